@@ -1,0 +1,209 @@
+//! Body-appendage mechanics shared by the continuous model and the LGVI (DESIGN section 3):
+//! masses, the 6x6 mass matrix `M6(Q)`, the Legendre map and its inverse, kinetic energy and
+//! total angular momentum.
+//!
+//! `v = (W_b, W_a)` (body rates in their own frames), `Q = R_b^T R_a`,
+//! `M_bb = J_b - mu hat(d_b)^2`, `M_aa = J_a - mu hat(d_a)^2`, `M_ba = mu hat(d_b) Q hat(d_a)`.
+
+use crate::params::{JointKind, ParamError, PlantParams};
+use crate::so3::{hat, So3};
+use nalgebra::{Matrix3, Matrix4, Matrix6, SMatrix, Vector3, Vector4, Vector6};
+
+/// Mass properties and joint geometry derived from [`PlantParams`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Geometry {
+    /// Joint kind.
+    pub joint: JointKind,
+    /// Body mass.
+    pub m_b: f64,
+    /// Appendage mass.
+    pub m_a: f64,
+    /// `mu = m_a m_b / (m_a + m_b)`.
+    pub mu: f64,
+    /// Body inertia (body frame).
+    pub j_b: Matrix3<f64>,
+    /// Appendage inertia (appendage frame).
+    pub j_a: Matrix3<f64>,
+    /// `J_d = tr(J)/2 I - J` of the body.
+    pub jd_b: Matrix3<f64>,
+    /// `J_d` of the appendage.
+    pub jd_a: Matrix3<f64>,
+    /// Body COM to joint (body frame).
+    pub d_b: Vector3<f64>,
+    /// Appendage COM to joint (appendage frame).
+    pub d_a: Vector3<f64>,
+    /// Unit joint axis (body frame; also appendage frame, as `E n = n`).
+    pub n: Vector3<f64>,
+}
+
+/// `J_d = tr(J)/2 I - J`.
+pub fn j_d(j: &Matrix3<f64>) -> Matrix3<f64> {
+    0.5 * j.trace() * Matrix3::identity() - j
+}
+
+impl Geometry {
+    /// Validates `p` and derives the geometry.
+    pub fn new(p: &PlantParams) -> Result<Self, ParamError> {
+        p.validate()?;
+        let j_b = Matrix3::from_diagonal(&Vector3::from(p.j_body));
+        let j_a = Matrix3::from_diagonal(&Vector3::from(p.j_app));
+        Ok(Geometry {
+            joint: p.joint_type,
+            m_b: p.m_body,
+            m_a: p.m_app,
+            mu: p.m_app * p.m_body / (p.m_app + p.m_body),
+            jd_b: j_d(&j_b),
+            jd_a: j_d(&j_a),
+            j_b,
+            j_a,
+            d_b: Vector3::from(p.d_body),
+            d_a: Vector3::from(p.d_app),
+            n: p.unit_axis(),
+        })
+    }
+
+    /// `E(theta) = exp(theta hat(n))`.
+    pub fn joint_rotation(&self, theta: f64) -> So3 {
+        So3::exp(&(theta * self.n))
+    }
+
+    /// `M6(Q)`.
+    pub fn mass_matrix(&self, q: &So3) -> Matrix6<f64> {
+        let hb = hat(&self.d_b);
+        let ha = hat(&self.d_a);
+        let mbb = self.j_b - self.mu * hb * hb;
+        let maa = self.j_a - self.mu * ha * ha;
+        let mba = self.mu * hb * q.matrix() * ha;
+        let mut m = Matrix6::zeros();
+        m.fixed_view_mut::<3, 3>(0, 0).copy_from(&mbb);
+        m.fixed_view_mut::<3, 3>(0, 3).copy_from(&mba);
+        m.fixed_view_mut::<3, 3>(3, 0).copy_from(&mba.transpose());
+        m.fixed_view_mut::<3, 3>(3, 3).copy_from(&maa);
+        m
+    }
+
+    /// The map `B(theta)` from `(W_b, theta_dot)` to `v = (W_b, E^T W_b + theta_dot n)`.
+    pub fn revolute_velocity_map(&self, e: &So3) -> SMatrix<f64, 6, 4> {
+        let mut b = SMatrix::<f64, 6, 4>::zeros();
+        b.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&Matrix3::identity());
+        b.fixed_view_mut::<3, 3>(3, 0)
+            .copy_from(&e.matrix().transpose());
+        b.fixed_view_mut::<3, 1>(3, 3).copy_from(&self.n);
+        b
+    }
+
+    /// Revolute mass matrix `B^T M6 B`: maps `(W_b, theta_dot)` to `(P, p_theta)`, with `P` the
+    /// total angular momentum in the body frame and `p_theta = n . P_a`.
+    pub fn revolute_mass_matrix(&self, theta: f64) -> Matrix4<f64> {
+        self.revolute_mass_matrix_at(&self.joint_rotation(theta))
+    }
+
+    /// [`Geometry::revolute_mass_matrix`] at a given `E(theta)`.
+    pub fn revolute_mass_matrix_at(&self, e: &So3) -> Matrix4<f64> {
+        // B^T M6 B with B = [[I, 0], [E^T, n]], by blocks:
+        // [[Mbb + Mba E^T + E Mab + E Maa E^T, (Mba + E Maa) n], [n^T (Mab + Maa E^T), n^T Maa n]].
+        let hb = hat(&self.d_b);
+        let ha = hat(&self.d_a);
+        let em = e.matrix();
+        let mbb = self.j_b - self.mu * hb * hb;
+        let maa = self.j_a - self.mu * ha * ha;
+        let mba = self.mu * hb * em * ha;
+        let mba_et = mba * em.transpose();
+        let e_maa = em * maa;
+        let top = mbb + mba_et + mba_et.transpose() + e_maa * em.transpose();
+        let side = (mba + e_maa) * self.n;
+        let mut m = Matrix4::zeros();
+        m.fixed_view_mut::<3, 3>(0, 0).copy_from(&top);
+        m.fixed_view_mut::<3, 1>(0, 3).copy_from(&side);
+        m.fixed_view_mut::<1, 3>(3, 0).copy_from(&side.transpose());
+        m[(3, 3)] = self.n.dot(&(maa * self.n));
+        m
+    }
+
+    /// Locked inertia about the system COM, body frame:
+    /// `J_b + E J_a E^T + mu (|c|^2 I - c c^T)`, `c = E d_a - d_b`.
+    pub fn locked_inertia(&self, theta: f64) -> Matrix3<f64> {
+        let e = self.joint_rotation(theta);
+        let c = e * self.d_a - self.d_b;
+        self.j_b
+            + e.matrix() * self.j_a * e.matrix().transpose()
+            + self.mu * (c.norm_squared() * Matrix3::identity() - c * c.transpose())
+    }
+
+    /// Body rate per joint rate at zero momentum: the body pitch rate induced by unit joint rate
+    /// (component along `n`), at joint angle `theta`.
+    pub fn body_rate_per_joint_rate(&self, theta: f64) -> f64 {
+        let m4 = self.revolute_mass_matrix(theta);
+        let mbb: Matrix3<f64> = m4.fixed_view::<3, 3>(0, 0).into();
+        let mbt: Vector3<f64> = m4.fixed_view::<3, 1>(0, 3).into();
+        // P = Mbb W_b + mbt theta_dot = 0.
+        let w = mbb.try_inverse().map(|i| -(i * mbt)).unwrap_or_default();
+        w.dot(&self.n)
+    }
+
+    /// Kinetic energy `1/2 v^T M6 v`.
+    pub fn energy(&self, q: &So3, v: &Vector6<f64>) -> f64 {
+        0.5 * v.dot(&(self.mass_matrix(q) * v))
+    }
+
+    /// `z = x_b - x_a = R_a d_a - R_b d_b` (world).
+    pub fn relative_position(&self, r_b: &So3, r_a: &So3) -> Vector3<f64> {
+        r_a * &self.d_a - r_b * &self.d_b
+    }
+
+    /// `z_dot = R_b hat(d_b) W_b - R_a hat(d_a) W_a` (world).
+    pub fn relative_velocity(
+        &self,
+        r_b: &So3,
+        r_a: &So3,
+        w_b: &Vector3<f64>,
+        w_a: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        r_b * &self.d_b.cross(w_b) - r_a * &self.d_a.cross(w_a)
+    }
+
+    /// Solves `(P, p_theta) = B^T M6 B (W_b, theta_dot)`.
+    pub fn revolute_velocities(&self, theta: f64, p: &Vector3<f64>, p_theta: f64) -> Vector4<f64> {
+        let m4 = self.revolute_mass_matrix(theta);
+        let rhs = Vector4::new(p.x, p.y, p.z, p_theta);
+        m4.cholesky()
+            .map(|c| c.solve(&rhs))
+            .unwrap_or_else(Vector4::zeros)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn body_rate_per_joint_rate_matches_design_folded_and_extended() {
+        let g = Geometry::new(&PlantParams::harpoon_v2()).unwrap();
+        let folded = g.body_rate_per_joint_rate(0.0).abs();
+        let extended = g.body_rate_per_joint_rate(std::f64::consts::PI).abs();
+        // DESIGN section 5 / issue 3: 0.014 folded, 0.37 extended.
+        assert!((folded - 0.014).abs() < 0.001, "{folded}");
+        assert!((extended - 0.37).abs() < 0.01, "{extended}");
+    }
+
+    #[test]
+    fn revolute_mass_matrix_by_blocks_equals_b_transpose_m6_b() {
+        let g = Geometry::new(&PlantParams::harpoon_v2()).unwrap();
+        for theta in [0.0, 0.7, 2.0, 3.1] {
+            let e = g.joint_rotation(theta);
+            let b = g.revolute_velocity_map(&e);
+            let full = b.transpose() * g.mass_matrix(&e) * b;
+            assert!((full - g.revolute_mass_matrix_at(&e)).norm() < 1e-20);
+        }
+    }
+
+    #[test]
+    fn mass_matrix_is_symmetric_positive_definite() {
+        let g = Geometry::new(&PlantParams::harpoon_v2()).unwrap();
+        let q = So3::from_euler_zyx(0.3, 1.2, -0.4);
+        let m = g.mass_matrix(&q);
+        assert!((m - m.transpose()).norm() < 1e-20);
+        assert!(m.cholesky().is_some());
+    }
+}

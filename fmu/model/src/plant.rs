@@ -1,0 +1,933 @@
+//! The plant: body + appendage integrated by the Lie group variational integrator of DESIGN
+//! section 4, with free-fall COM, body position, the rate servo, the gear and diagnostics.
+//!
+//! Discrete Lagrangian (`F_i = R_i[k]^T R_i[k+1]`, `J_d = tr(J)/2 I - J`,
+//! `Dz = R_a[k](F_a - I) d_a - R_b[k](F_b - I) d_b`):
+//! `L_d = (1/h)[tr((I - F_b) J_d,b) + tr((I - F_a) J_d,a)] + mu/(2h) |Dz|^2`.
+//! Discrete Legendre transforms (body-frame momenta, `mv(F, Jd) = vee(F Jd - Jd F^T)`,
+//! `mv'(F, Jd) = vee(Jd F - F^T Jd)`):
+//! `P_b- = mv(F_b)/h + mu/h (R_b[k]^T Dz) x d_b`, `P_a- = mv(F_a)/h - mu/h (R_a[k]^T Dz) x d_a`,
+//! `P_b+ = mv'(F_b)/h + mu/h (R_b[k+1]^T Dz) x d_b`, `P_a+ = mv'(F_a)/h - mu/h (R_a[k+1]^T Dz) x d_a`.
+//! The motor torque enters by the trapezoidal discrete Lagrange-d'Alembert rule
+//! (`f- = h/2 tau[k]`, `f+ = h/2 tau[k+1]`); the servo's `tau[k+1]` is solved exactly.
+//! The implicit equations are solved by Newton on the Lie algebra (right perturbations
+//! `F <- F exp(hat d)`) with an analytic Jacobian; `R[k+1] = R[k] F[k]` keeps SO(3) by
+//! construction.
+
+use crate::gear::Gear;
+use crate::mechanics::Geometry;
+use crate::moser_veselov::{MoserVeselov, MvError};
+use crate::params::{JointKind, ParamError, PlantParams};
+use crate::servo::RateServo;
+use crate::so3::{compose_increments, exp_minus_identity, hat, increment_log, vee2, So3};
+use nalgebra::{Matrix3, Matrix4, SMatrix, Vector3, Vector4, Vector6};
+
+/// Why the plant could not be built or stepped.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlantError {
+    /// A parameter is invalid.
+    #[error(transparent)]
+    Param(#[from] ParamError),
+    /// The implicit step equations could not be solved, even with sub-divided steps.
+    #[error("LGVI step at t = {t} s (h = {h} s) failed: {detail}")]
+    Solver {
+        /// Time at the start of the failing step.
+        t: f64,
+        /// Step size.
+        h: f64,
+        /// What failed.
+        detail: String,
+    },
+    /// The Moser-Veselov map failed (locked joint).
+    #[error("locked-joint Moser-Veselov step at t = {t} s failed: {source}")]
+    MoserVeselov {
+        /// Time at the start of the failing step.
+        t: f64,
+        /// The map's error.
+        source: MvError,
+    },
+    /// A step size or command was not finite, or the step not positive.
+    #[error("invalid step input: {0}")]
+    BadInput(String),
+}
+
+/// Momenta, the LGVI's state besides the attitudes.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum Momenta {
+    /// Total angular momentum in the body frame.
+    Locked {
+        /// `P`.
+        p: Vector3<f64>,
+    },
+    /// Total body-frame momentum `P = P_b + E P_a` and the joint momentum `p_theta = n . P_a`.
+    Revolute {
+        /// `P`.
+        p: Vector3<f64>,
+        /// `p_theta`.
+        p_theta: f64,
+    },
+    /// Body and appendage momenta, each in its own frame.
+    Spherical {
+        /// `P_b`.
+        p_b: Vector3<f64>,
+        /// `P_a`.
+        p_a: Vector3<f64>,
+    },
+}
+
+/// Solutions of the last two steps (rotation vectors of `F_b`, `F_a`, and the joint increment),
+/// from which the next step's Newton guess is extrapolated to O(h^3).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+struct Guess {
+    h: f64,
+    f_b: Vector3<f64>,
+    f_a: Vector3<f64>,
+    dtheta: f64,
+    /// The step before, if it had the same size.
+    prev: Option<(Vector3<f64>, Vector3<f64>, f64)>,
+}
+
+impl Guess {
+    /// Linear extrapolation `2 x[k-1] - x[k-2]` for a step of the same size, else the last
+    /// solution scaled to the new step.
+    fn predict(&self, h: f64) -> (Vector3<f64>, Vector3<f64>, f64) {
+        match self.prev {
+            Some((fb, fa, dt)) if h == self.h => (
+                2.0 * self.f_b - fb,
+                2.0 * self.f_a - fa,
+                2.0 * self.dtheta - dt,
+            ),
+            _ => {
+                let r = h / self.h;
+                (r * self.f_b, r * self.f_a, r * self.dtheta)
+            }
+        }
+    }
+
+    /// The guess after a step of size `h` solved with `(f_b, f_a, dtheta)`.
+    fn after(
+        previous: Option<Guess>,
+        h: f64,
+        f_b: Vector3<f64>,
+        f_a: Vector3<f64>,
+        dtheta: f64,
+    ) -> Guess {
+        Guess {
+            h,
+            f_b,
+            f_a,
+            dtheta,
+            prev: previous
+                .filter(|g| g.h == h)
+                .map(|g| (g.f_b, g.f_a, g.dtheta)),
+        }
+    }
+}
+
+/// The complete dynamic state of the plant (everything a step reads), for FMU state save/restore.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PlantState {
+    /// Time (s).
+    pub t: f64,
+    /// Body attitude.
+    pub r_b: So3,
+    /// Appendage attitude.
+    pub r_a: So3,
+    /// Joint angle (revolute and locked).
+    pub theta: f64,
+    /// Momenta.
+    pub momenta: Momenta,
+    /// Applied motor torque at `t` (body frame).
+    pub tau: Vector3<f64>,
+    /// Command the stored torque was computed with.
+    pub tau_cmd: Vector3<f64>,
+    /// Current joint-rate command.
+    pub cmd: Vector3<f64>,
+    guess: Option<Guess>,
+    /// System COM position at t = 0.
+    pub x_c0: Vector3<f64>,
+    /// System COM velocity at t = 0.
+    pub v_c0: Vector3<f64>,
+    /// The gear.
+    pub gear: Gear,
+    /// Internal steps taken.
+    pub steps: u64,
+}
+
+/// Body and appendage rates derived from the momenta.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rates {
+    /// Body rate (body frame).
+    pub w_b: Vector3<f64>,
+    /// Appendage rate (appendage frame).
+    pub w_a: Vector3<f64>,
+    /// Joint rate about `n` (revolute; 0 for locked; `n . omega_rel` for spherical).
+    pub theta_dot: f64,
+    /// Appendage rate relative to the body, body frame.
+    pub omega_rel: Vector3<f64>,
+}
+
+/// Everything the plant FMU reports (DESIGN section 7).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantOutputs {
+    /// Body attitude quaternion `(w, x, y, z)`.
+    pub q: [f64; 4],
+    /// Body attitude matrix, row-major `R[i][j]`.
+    pub r: [[f64; 3]; 3],
+    /// ZYX roll (rad).
+    pub roll: f64,
+    /// ZYX pitch (rad).
+    pub pitch: f64,
+    /// ZYX yaw (rad).
+    pub yaw: f64,
+    /// `atan2(R13, R33)` (rad).
+    pub pitch_planar: f64,
+    /// Body rate, body frame (rad/s).
+    pub omega_b: [f64; 3],
+    /// Joint angle (rad).
+    pub theta: f64,
+    /// Joint rate (rad/s).
+    pub theta_dot: f64,
+    /// Appendage rate relative to the body, body frame (rad/s).
+    pub omega_rel: [f64; 3],
+    /// Body COM position (m).
+    pub p: [f64; 3],
+    /// Body COM velocity (m/s).
+    pub v: [f64; 3],
+    /// Total angular momentum about the system COM, world (N m s).
+    pub l: [f64; 3],
+    /// Attitude kinetic energy (J).
+    pub energy: f64,
+    /// Applied motor torque, body frame (N m).
+    pub tau: [f64; 3],
+    /// Gear fired.
+    pub gear_fired: bool,
+    /// Gear reached the ceiling.
+    pub gear_hit: bool,
+    /// Gear position (m); the body position before firing.
+    pub gear_p: [f64; 3],
+    /// Angle between gear axis and +Z at the hit (rad); 0 until fired.
+    pub gear_hit_angle: f64,
+    /// Hit time (s); 0 until the gear has hit.
+    pub t_hit: f64,
+}
+
+/// The body-appendage plant (LGVI).
+#[derive(Debug, Clone)]
+pub struct Plant {
+    params: PlantParams,
+    geo: Geometry,
+    servo: RateServo,
+    /// Locked-joint map (locked joint only), built at `theta0`.
+    mv_lock: Option<MoserVeselov>,
+    /// Total angular momentum at release (world).
+    pi0: Vector3<f64>,
+    state: PlantState,
+}
+
+/// `vee(F hat(x) Jd - (F hat(x) Jd)^T)` as a matrix in `x`: the derivative of `mv(F, Jd)`
+/// under `F <- F (I + hat x)`. Closed form `(tr(F Jd) I - F Jd) F` (from
+/// `A hat(x) A^T = hat(cof(A) x)` and `hat(y) G + G^T hat(y) = hat((tr G I - G) y)`).
+#[inline]
+fn dmv(f: &Matrix3<f64>, jd: &Matrix3<f64>) -> Matrix3<f64> {
+    let g = f * jd;
+    (g.trace() * Matrix3::identity() - g) * f
+}
+
+const NEWTON_MAX_ITER: usize = 30;
+/// Newton stops once the update is below this (rad). The chord iteration contracts by ~1e-5 per
+/// step, so the error left is ~1e-18 rad: momentum residuals stay at round-off.
+const NEWTON_TOL: f64 = 1e-13;
+
+impl Plant {
+    /// Builds the plant at its release state. Validates the parameters.
+    pub fn new(params: PlantParams) -> Result<Self, PlantError> {
+        let geo = Geometry::new(&params)?;
+        let servo = RateServo {
+            kv: params.servo_kv,
+            tau_max: params.servo_tau_max,
+            rate_max: params.servo_rate_max,
+        };
+        let r_b = So3::from_euler_zyx(params.roll0, params.pitch0, params.yaw0);
+        let e0 = geo.joint_rotation(params.theta0);
+        let r_a = r_b * e0;
+        let w_b = Vector3::from(params.omega_b0);
+        let theta_dot0 = if params.joint_type == JointKind::Locked {
+            0.0
+        } else {
+            params.theta_dot0
+        };
+        let w_a = e0.transpose() * w_b + theta_dot0 * geo.n;
+        let v = Vector6::new(w_b.x, w_b.y, w_b.z, w_a.x, w_a.y, w_a.z);
+        let pv = geo.mass_matrix(&e0) * v;
+        let p_b: Vector3<f64> = pv.fixed_rows::<3>(0).into();
+        let p_a: Vector3<f64> = pv.fixed_rows::<3>(3).into();
+        let momenta = match params.joint_type {
+            JointKind::Locked => Momenta::Locked { p: p_b + e0 * p_a },
+            JointKind::Revolute => Momenta::Revolute {
+                p: p_b + e0 * p_a,
+                p_theta: geo.n.dot(&p_a),
+            },
+            JointKind::Spherical => Momenta::Spherical { p_b, p_a },
+        };
+        let mv_lock = if params.joint_type == JointKind::Locked {
+            Some(
+                MoserVeselov::new(geo.locked_inertia(params.theta0)).map_err(|e| {
+                    PlantError::Param(ParamError::new(
+                        "J_body",
+                        params.j_body,
+                        &format!("locked inertia unusable: {e}"),
+                    ))
+                })?,
+            )
+        } else {
+            None
+        };
+        let frac = geo.m_a / (geo.m_a + geo.m_b);
+        let z0 = geo.relative_position(&r_b, &r_a);
+        let zdot0 = geo.relative_velocity(&r_b, &r_a, &w_b, &w_a);
+        let x_c0 = Vector3::from(params.p0) - frac * z0;
+        let v_c0 = Vector3::from(params.v0) - frac * zdot0;
+        let gear = Gear::new(params.gear_speed, params.ceiling_height, params.gravity);
+        let mut plant = Plant {
+            pi0: Vector3::zeros(),
+            params,
+            geo,
+            servo,
+            mv_lock,
+            state: PlantState {
+                t: 0.0,
+                r_b,
+                r_a,
+                theta: 0.0,
+                momenta,
+                tau: Vector3::zeros(),
+                tau_cmd: Vector3::zeros(),
+                cmd: Vector3::zeros(),
+                guess: None,
+                x_c0,
+                v_c0,
+                gear,
+                steps: 0,
+            },
+        };
+        plant.state.theta = plant.params.theta0;
+        plant.pi0 = plant.angular_momentum();
+        let rates = plant.rates();
+        plant.state.tau = plant.servo_torque(&Vector3::zeros(), &rates);
+        Ok(plant)
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &PlantParams {
+        &self.params
+    }
+
+    /// The derived geometry.
+    pub fn geometry(&self) -> &Geometry {
+        &self.geo
+    }
+
+    /// The dynamic state.
+    pub fn state(&self) -> &PlantState {
+        &self.state
+    }
+
+    /// Restores a state taken with [`Plant::state`] from a plant with the same parameters.
+    pub fn set_state(&mut self, state: PlantState) {
+        self.state = state;
+    }
+
+    /// Time (s).
+    pub fn time(&self) -> f64 {
+        self.state.t
+    }
+
+    /// Body attitude `R_b`.
+    pub fn r_body(&self) -> &So3 {
+        &self.state.r_b
+    }
+
+    /// Appendage attitude `R_a`.
+    pub fn r_app(&self) -> &So3 {
+        &self.state.r_a
+    }
+
+    /// Joint angle (revolute, locked).
+    pub fn theta(&self) -> f64 {
+        self.state.theta
+    }
+
+    /// Internal steps taken so far.
+    pub fn steps(&self) -> u64 {
+        self.state.steps
+    }
+
+    /// Sets the joint-rate command (body frame, rad/s), held until changed.
+    pub fn set_command(&mut self, omega_cmd: Vector3<f64>) {
+        self.state.cmd = omega_cmd;
+    }
+
+    /// Fires the gear now (once).
+    pub fn fire(&mut self) {
+        let (p, v) = (self.body_position(), self.body_velocity());
+        let s = &mut self.state;
+        s.gear.fire(s.t, p, v, &s.r_b);
+    }
+
+    /// The gear.
+    pub fn gear(&self) -> &Gear {
+        &self.state.gear
+    }
+
+    /// Rates from the momenta (continuous Legendre map inverted).
+    pub fn rates(&self) -> Rates {
+        let s = &self.state;
+        let g = &self.geo;
+        match s.momenta {
+            Momenta::Locked { p } => {
+                let j = self
+                    .mv_lock
+                    .as_ref()
+                    .map(|m| *m.inertia())
+                    .unwrap_or_else(|| g.locked_inertia(s.theta));
+                let w_b = j.cholesky().map(|c| c.solve(&p)).unwrap_or_default();
+                let e = g.joint_rotation(s.theta);
+                Rates {
+                    w_b,
+                    w_a: e.transpose() * w_b,
+                    theta_dot: 0.0,
+                    omega_rel: Vector3::zeros(),
+                }
+            }
+            Momenta::Revolute { p, p_theta } => {
+                let x = g.revolute_velocities(s.theta, &p, p_theta);
+                let w_b = Vector3::new(x[0], x[1], x[2]);
+                let e = g.joint_rotation(s.theta);
+                Rates {
+                    w_b,
+                    w_a: e.transpose() * w_b + x[3] * g.n,
+                    theta_dot: x[3],
+                    omega_rel: x[3] * g.n,
+                }
+            }
+            Momenta::Spherical { p_b, p_a } => {
+                let q = s.r_b.transpose() * s.r_a;
+                let m = g.mass_matrix(&q);
+                let rhs = Vector6::new(p_b.x, p_b.y, p_b.z, p_a.x, p_a.y, p_a.z);
+                let v = m.cholesky().map(|c| c.solve(&rhs)).unwrap_or_default();
+                let w_b: Vector3<f64> = v.fixed_rows::<3>(0).into();
+                let w_a: Vector3<f64> = v.fixed_rows::<3>(3).into();
+                let omega_rel = q * w_a - w_b;
+                Rates {
+                    w_b,
+                    w_a,
+                    theta_dot: g.n.dot(&omega_rel),
+                    omega_rel,
+                }
+            }
+        }
+    }
+
+    fn servo_torque(&self, cmd: &Vector3<f64>, rates: &Rates) -> Vector3<f64> {
+        match self.geo.joint {
+            JointKind::Locked => Vector3::zeros(),
+            JointKind::Revolute => {
+                self.servo.torque(self.geo.n.dot(cmd), rates.theta_dot) * self.geo.n
+            }
+            JointKind::Spherical => self.servo.torque_vec(cmd, &rates.omega_rel),
+        }
+    }
+
+    /// Total angular momentum about the system COM, world frame.
+    pub fn angular_momentum(&self) -> Vector3<f64> {
+        let s = &self.state;
+        match s.momenta {
+            Momenta::Locked { p } | Momenta::Revolute { p, .. } => s.r_b * p,
+            Momenta::Spherical { p_b, p_a } => s.r_b * p_b + s.r_a * p_a,
+        }
+    }
+
+    /// Total angular momentum at release.
+    pub fn initial_angular_momentum(&self) -> Vector3<f64> {
+        self.pi0
+    }
+
+    /// Attitude kinetic energy `1/2 v^T M6 v`.
+    pub fn energy(&self) -> f64 {
+        let r = self.rates();
+        let q = self.state.r_b.transpose() * self.state.r_a;
+        let v = Vector6::new(r.w_b.x, r.w_b.y, r.w_b.z, r.w_a.x, r.w_a.y, r.w_a.z);
+        self.geo.energy(&q, &v)
+    }
+
+    /// System COM position (free fall).
+    pub fn com_position(&self) -> Vector3<f64> {
+        let t = self.state.t;
+        self.state.x_c0 + self.state.v_c0 * t
+            - Vector3::new(0.0, 0.0, 0.5 * self.params.gravity * t * t)
+    }
+
+    /// System COM velocity.
+    pub fn com_velocity(&self) -> Vector3<f64> {
+        self.state.v_c0 - Vector3::new(0.0, 0.0, self.params.gravity * self.state.t)
+    }
+
+    /// Body COM position `x_c + (m_a/M) z`.
+    pub fn body_position(&self) -> Vector3<f64> {
+        let frac = self.geo.m_a / (self.geo.m_a + self.geo.m_b);
+        self.com_position() + frac * self.geo.relative_position(&self.state.r_b, &self.state.r_a)
+    }
+
+    /// Body COM velocity `v_c + (m_a/M) z_dot`.
+    pub fn body_velocity(&self) -> Vector3<f64> {
+        let frac = self.geo.m_a / (self.geo.m_a + self.geo.m_b);
+        let r = self.rates();
+        self.com_velocity()
+            + frac
+                * self
+                    .geo
+                    .relative_velocity(&self.state.r_b, &self.state.r_a, &r.w_b, &r.w_a)
+    }
+
+    /// All outputs of DESIGN section 7.
+    pub fn outputs(&self) -> PlantOutputs {
+        let s = &self.state;
+        let rates = self.rates();
+        let m = s.r_b.matrix();
+        let (roll, pitch, yaw) = s.r_b.to_euler_zyx();
+        let p = self.body_position();
+        let gear = &s.gear;
+        let flight = gear.flight();
+        let hit = gear.hit(s.t);
+        PlantOutputs {
+            q: s.r_b.to_quaternion(),
+            r: [
+                [m[(0, 0)], m[(0, 1)], m[(0, 2)]],
+                [m[(1, 0)], m[(1, 1)], m[(1, 2)]],
+                [m[(2, 0)], m[(2, 1)], m[(2, 2)]],
+            ],
+            roll,
+            pitch,
+            yaw,
+            pitch_planar: s.r_b.pitch_planar(),
+            omega_b: rates.w_b.into(),
+            theta: if self.geo.joint == JointKind::Spherical {
+                0.0
+            } else {
+                s.theta
+            },
+            theta_dot: rates.theta_dot,
+            omega_rel: rates.omega_rel.into(),
+            p: p.into(),
+            v: self.body_velocity().into(),
+            l: self.angular_momentum().into(),
+            energy: self.energy(),
+            tau: s.tau.into(),
+            gear_fired: gear.fired(),
+            gear_hit: hit,
+            gear_p: gear.position(s.t).unwrap_or(p).into(),
+            gear_hit_angle: flight.map(|f| f.hit_angle).unwrap_or(0.0),
+            t_hit: if hit {
+                flight.and_then(|f| f.t_hit).unwrap_or(0.0)
+            } else {
+                0.0
+            },
+        }
+    }
+
+    /// Advances by `dt` with the current command held, in equal internal steps of at most
+    /// `h_max`. On a solver failure the state is left at the last good internal step.
+    pub fn do_step(&mut self, dt: f64) -> Result<(), PlantError> {
+        let cmd = self.state.cmd;
+        self.advance(dt, |_| cmd)
+    }
+
+    /// Advances by `dt` with a time-varying command `cmd(t)` (evaluated at internal step ends),
+    /// in equal internal steps of at most `h_max`.
+    pub fn advance(
+        &mut self,
+        dt: f64,
+        cmd: impl Fn(f64) -> Vector3<f64>,
+    ) -> Result<(), PlantError> {
+        if !(dt.is_finite() && dt >= 0.0) {
+            return Err(PlantError::BadInput(format!(
+                "communication step {dt} s must be finite and >= 0"
+            )));
+        }
+        if dt == 0.0 {
+            return Ok(());
+        }
+        let n = ((dt / self.params.h_max) * (1.0 - 1e-12)).ceil().max(1.0) as u64;
+        let h = dt / n as f64;
+        let t0 = self.state.t;
+        for k in 0..n {
+            let t_end = t0 + (k + 1) as f64 * h;
+            self.step_subdividing(h, &cmd, t_end, 0)?;
+        }
+        self.state.cmd = cmd(self.state.t);
+        Ok(())
+    }
+
+    fn step_subdividing(
+        &mut self,
+        h: f64,
+        cmd: &impl Fn(f64) -> Vector3<f64>,
+        t_end: f64,
+        depth: u32,
+    ) -> Result<(), PlantError> {
+        match self.step_once(h, cmd, t_end) {
+            Ok(()) => Ok(()),
+            Err(e) if depth >= 6 => Err(e),
+            Err(_) => {
+                self.state.guess = None;
+                let mid = t_end - 0.5 * h;
+                self.step_subdividing(0.5 * h, cmd, mid, depth + 1)?;
+                self.step_subdividing(0.5 * h, cmd, t_end, depth + 1)
+            }
+        }
+    }
+
+    /// One internal LGVI step of size `h`, ending at `t_end` (the exact end time, to avoid
+    /// accumulating round-off in `t`).
+    fn step_once(
+        &mut self,
+        h: f64,
+        cmd: &impl Fn(f64) -> Vector3<f64>,
+        t_end: f64,
+    ) -> Result<(), PlantError> {
+        let t0 = self.state.t;
+        let c0 = cmd(t0);
+        if !c0.iter().all(|x| x.is_finite()) {
+            return Err(PlantError::BadInput(format!(
+                "joint-rate command {c0:?} at t = {t0} is not finite"
+            )));
+        }
+        if c0 != self.state.tau_cmd {
+            let rates = self.rates();
+            self.state.tau = self.servo_torque(&c0, &rates);
+            self.state.tau_cmd = c0;
+        }
+        let c1 = cmd(t_end);
+        if !c1.iter().all(|x| x.is_finite()) {
+            return Err(PlantError::BadInput(format!(
+                "joint-rate command {c1:?} at t = {t_end} is not finite"
+            )));
+        }
+        match self.state.momenta {
+            Momenta::Locked { p } => self.step_locked(h, p)?,
+            Momenta::Revolute { p, p_theta } => self.step_revolute(h, p, p_theta, &c1)?,
+            Momenta::Spherical { p_b, p_a } => self.step_spherical(h, p_b, p_a, &c1)?,
+        }
+        self.state.tau_cmd = c1;
+        self.state.t = t_end;
+        self.state.steps += 1;
+        Ok(())
+    }
+
+    fn step_locked(&mut self, h: f64, p: Vector3<f64>) -> Result<(), PlantError> {
+        let mv = self.mv_lock.as_ref().expect("locked joint has its map");
+        let t = self.state.t;
+        let f = match self.params.mv_solver {
+            crate::MvSolver::NewtonRodrigues => {
+                let guess = self.state.guess.map(|g| g.predict(h).0);
+                mv.solve_newton(h, &p, guess.as_ref())
+            }
+            solver => mv.solve(h, &p, solver),
+        }
+        .map_err(|source| PlantError::MoserVeselov { t, source })?;
+        let s = &mut self.state;
+        s.r_b = s.r_b * f;
+        s.r_a = s.r_b * self.geo.joint_rotation(s.theta);
+        s.momenta = Momenta::Locked {
+            p: f.transpose() * p,
+        };
+        let fv = f.log();
+        s.guess = Some(Guess::after(s.guess, h, fv, fv, 0.0));
+        Ok(())
+    }
+
+    /// Revolute step: unknowns `F_b` and `theta[k+1]`, `F_a = E0^T F_b E1`;
+    /// `P_b- + E0 P_a- = P[k]`, `n . P_a- = p_theta[k] + h/2 tau[k]`;
+    /// then `P[k+1] = P_b+ + E1 P_a+`, `p_theta[k+1] = n . P_a+ + h/2 tau[k+1]`.
+    /// Increments `X = F - I` are carried instead of `F` so that `F J_d - J_d F^T` loses no
+    /// digits to cancellation (this is what keeps momentum at round-off over 1e6 steps).
+    fn step_revolute(
+        &mut self,
+        h: f64,
+        p: Vector3<f64>,
+        p_theta: f64,
+        cmd1: &Vector3<f64>,
+    ) -> Result<(), PlantError> {
+        let g = &self.geo;
+        let n = g.n;
+        let mu_h = g.mu / h;
+        let theta0 = self.state.theta;
+        let e0 = *g.joint_rotation(theta0).matrix();
+        let e0t = e0.transpose();
+        let tau0 = n.dot(&self.state.tau);
+        let (mut x_b, mut dtheta) = match self.state.guess {
+            Some(gs) => {
+                let (fb, _, dt) = gs.predict(h);
+                (exp_minus_identity(&fb), dt)
+            }
+            None => {
+                let r = self.rates();
+                let f = MoserVeselov::new(g.locked_inertia(theta0))
+                    .and_then(|mv| mv.solve(h, &p, self.params.mv_solver))
+                    .unwrap_or_else(|_| So3::exp(&(h * r.w_b)));
+                (exp_minus_identity(&f.log()), h * r.theta_dot)
+            }
+        };
+        let ha = hat(&g.d_a);
+        let hb = hat(&g.d_b);
+        let eye = Matrix3::identity();
+        // E1 = E0 exp(dtheta hat n) and X_a = E0^T X_b E1 + (exp(dtheta hat n) - I).
+        let joint_step = |x_b: &Matrix3<f64>, dtheta: f64| {
+            let x_d = exp_minus_identity(&(dtheta * n));
+            let e1 = e0 + e0 * x_d;
+            (e1, e0t * x_b * e1 + x_d)
+        };
+        let mut converged = false;
+        let mut last = f64::INFINITY;
+        let mut lu = None;
+        for _ in 0..NEWTON_MAX_ITER {
+            let (e1, x_a) = joint_step(&x_b, dtheta);
+            let dz = e0 * x_a * g.d_a - x_b * g.d_b;
+            let dz_a = e0t * dz;
+            let pbm = vee2(&(x_b * g.jd_b)) / h + mu_h * dz.cross(&g.d_b);
+            let pam = vee2(&(x_a * g.jd_a)) / h - mu_h * dz_a.cross(&g.d_a);
+            let r1 = pbm + e0 * pam - p;
+            let r2 = n.dot(&pam) - p_theta - 0.5 * h * tau0;
+            // Jacobian in (delta, eps): F_b <- F_b exp(delta), theta1 <- theta1 + eps,
+            // so F_a <- F_a exp(delta_a) with delta_a = E1^T delta + n eps. Chord Newton: the
+            // factorised Jacobian is kept while the updates shrink fast (the guess is within
+            // O(h^2) of the solution, so the contraction is ~1e-5 per iteration).
+            if lu.is_none() {
+                let fbm = eye + x_b;
+                let fam = eye + x_a;
+                let gb = fbm * hb;
+                let ga = -(e0 * fam * ha);
+                let dpb_db = dmv(&fbm, &g.jd_b) / h - mu_h * hb * gb;
+                let dpb_da = -mu_h * hb * ga;
+                let dpa_db = mu_h * ha * e0t * gb;
+                let ka = dmv(&fam, &g.jd_a) / h + mu_h * ha * e0t * ga;
+                let e1t = e1.transpose();
+                let j11 = dpb_db + dpb_da * e1t + e0 * (dpa_db + ka * e1t);
+                let j12 = (dpb_da + e0 * ka) * n;
+                let j21 = (dpa_db + ka * e1t).transpose() * n;
+                let j22 = n.dot(&(ka * n));
+                let mut jac = Matrix4::zeros();
+                jac.fixed_view_mut::<3, 3>(0, 0).copy_from(&j11);
+                jac.fixed_view_mut::<3, 1>(0, 3).copy_from(&j12);
+                jac.fixed_view_mut::<1, 3>(3, 0).copy_from(&j21.transpose());
+                jac[(3, 3)] = j22;
+                lu = Some(jac.lu());
+            }
+            let rhs = -Vector4::new(r1.x, r1.y, r1.z, r2);
+            let Some(d) = lu.as_ref().and_then(|f| f.solve(&rhs)) else {
+                break;
+            };
+            let delta = Vector3::new(d[0], d[1], d[2]);
+            x_b = compose_increments(&x_b, &exp_minus_identity(&delta));
+            dtheta += d[3];
+            let prev = last;
+            last = d.norm();
+            if !last.is_finite() {
+                break;
+            }
+            if last <= NEWTON_TOL {
+                converged = true;
+                break;
+            }
+            if last > 1e-2 * prev {
+                lu = None; // contracting slowly: refresh the Jacobian (full Newton)
+            }
+        }
+        if !converged {
+            return Err(PlantError::Solver {
+                t: self.state.t,
+                h,
+                detail: format!("revolute Newton did not converge (last update {last:e})"),
+            });
+        }
+        // Re-derive X_b from its rotation vector so composition round-off is not carried on.
+        let f_b = increment_log(&x_b);
+        let x_b = exp_minus_identity(&f_b);
+        // Forward Legendre transform at the converged point.
+        let theta1 = theta0 + dtheta;
+        let (_, x_a) = joint_step(&x_b, dtheta);
+        // E1 from the exponential of the new angle, not the product, so that round-off does
+        // not accumulate in the joint rotation over many steps.
+        let e1 = g.joint_rotation(theta1);
+        let dz = e0 * x_a * g.d_a - x_b * g.d_b;
+        let dz_a = e0t * dz;
+        let pap = vee2(&(g.jd_a * x_a)) / h - mu_h * (dz_a + x_a.transpose() * dz_a).cross(&g.d_a);
+        // P[k+1] = P_b+ + E1 P_a+ equals F_b^T P[k] at the solution (discrete Noether, paper
+        // eq. 3); the rotated form keeps |P| and R_b P to round-off instead of summing the large,
+        // cancelling coupling terms.
+        let p1 = p + x_b.transpose() * p;
+        let q1 = n.dot(&pap);
+        // theta_dot[k+1] is affine in tau[k+1]: (W_b, theta_dot) = M4^-1 (P1, q1 + h/2 tau1).
+        let m4 = g.revolute_mass_matrix_at(&e1);
+        let chol = m4.cholesky().ok_or_else(|| PlantError::Solver {
+            t: self.state.t,
+            h,
+            detail: "revolute mass matrix not positive definite".into(),
+        })?;
+        let x0 = chol.solve(&Vector4::new(p1.x, p1.y, p1.z, q1));
+        let xc = chol.solve(&Vector4::new(0.0, 0.0, 0.0, 1.0));
+        let tau1 = self
+            .servo
+            .torque_implicit(n.dot(cmd1), x0[3], 0.5 * h * xc[3]);
+        let s = &mut self.state;
+        s.r_b = s.r_b.compose_increment(&x_b);
+        s.r_a = s.r_b * e1;
+        s.theta = theta1;
+        s.momenta = Momenta::Revolute {
+            p: p1,
+            p_theta: q1 + 0.5 * h * tau1,
+        };
+        s.tau = tau1 * n;
+        s.guess = Some(Guess::after(s.guess, h, f_b, increment_log(&x_a), dtheta));
+        Ok(())
+    }
+
+    /// Spherical step: unknowns `F_b`, `F_a`; `P_b- = P_b - h/2 tau[k]`,
+    /// `P_a- = P_a + h/2 Q^T tau[k]`; then `P_b = P_b+ - h/2 tau[k+1]`,
+    /// `P_a = P_a+ + h/2 Q[k+1]^T tau[k+1]`. Increments as in the revolute step.
+    fn step_spherical(
+        &mut self,
+        h: f64,
+        p_b: Vector3<f64>,
+        p_a: Vector3<f64>,
+        cmd1: &Vector3<f64>,
+    ) -> Result<(), PlantError> {
+        let g = &self.geo;
+        let mu_h = g.mu / h;
+        let q0 = self.state.r_b.transpose() * self.state.r_a;
+        let q0m = *q0.matrix();
+        let q0t = q0m.transpose();
+        let tau0 = self.state.tau;
+        let target_b = p_b - 0.5 * h * tau0;
+        let target_a = p_a + 0.5 * h * q0t * tau0;
+        let (mut x_b, mut x_a) = match self.state.guess {
+            Some(gs) => {
+                let (fb, fa, _) = gs.predict(h);
+                (exp_minus_identity(&fb), exp_minus_identity(&fa))
+            }
+            None => {
+                let r = self.rates();
+                (
+                    exp_minus_identity(&(h * r.w_b)),
+                    exp_minus_identity(&(h * r.w_a)),
+                )
+            }
+        };
+        let ha = hat(&g.d_a);
+        let hb = hat(&g.d_b);
+        let eye = Matrix3::identity();
+        let mut converged = false;
+        let mut last = f64::INFINITY;
+        let mut lu = None;
+        for _ in 0..NEWTON_MAX_ITER {
+            let dz = q0m * x_a * g.d_a - x_b * g.d_b;
+            let dz_a = q0t * dz;
+            let rb = vee2(&(x_b * g.jd_b)) / h + mu_h * dz.cross(&g.d_b) - target_b;
+            let ra = vee2(&(x_a * g.jd_a)) / h - mu_h * dz_a.cross(&g.d_a) - target_a;
+            if lu.is_none() {
+                let fbm = eye + x_b;
+                let fam = eye + x_a;
+                let gb = fbm * hb;
+                let ga = -(q0m * fam * ha);
+                let mut jac = SMatrix::<f64, 6, 6>::zeros();
+                jac.fixed_view_mut::<3, 3>(0, 0)
+                    .copy_from(&(dmv(&fbm, &g.jd_b) / h - mu_h * hb * gb));
+                jac.fixed_view_mut::<3, 3>(0, 3)
+                    .copy_from(&(-mu_h * hb * ga));
+                jac.fixed_view_mut::<3, 3>(3, 0)
+                    .copy_from(&(mu_h * ha * q0t * gb));
+                jac.fixed_view_mut::<3, 3>(3, 3)
+                    .copy_from(&(dmv(&fam, &g.jd_a) / h + mu_h * ha * q0t * ga));
+                lu = Some(jac.lu());
+            }
+            let rhs = -Vector6::new(rb.x, rb.y, rb.z, ra.x, ra.y, ra.z);
+            let Some(d) = lu.as_ref().and_then(|f| f.solve(&rhs)) else {
+                break;
+            };
+            x_b = compose_increments(&x_b, &exp_minus_identity(&Vector3::new(d[0], d[1], d[2])));
+            x_a = compose_increments(&x_a, &exp_minus_identity(&Vector3::new(d[3], d[4], d[5])));
+            let prev = last;
+            last = d.norm();
+            if !last.is_finite() {
+                break;
+            }
+            if last <= NEWTON_TOL {
+                converged = true;
+                break;
+            }
+            if last > 1e-2 * prev {
+                lu = None;
+            }
+        }
+        if !converged {
+            return Err(PlantError::Solver {
+                t: self.state.t,
+                h,
+                detail: format!("spherical Newton did not converge (last update {last:e})"),
+            });
+        }
+        let f_b = increment_log(&x_b);
+        let f_a = increment_log(&x_a);
+        let x_b = exp_minus_identity(&f_b);
+        let x_a = exp_minus_identity(&f_a);
+        let dz = q0m * x_a * g.d_a - x_b * g.d_b;
+        let dz_a = q0t * dz;
+        // P_b+ = F_b^T P_b- + mu/h (F_b^T dz) x ((I - F_b^T) d_b), and likewise for the
+        // appendage: the same transforms as DESIGN section 4 rewritten around the solved
+        // P_b- = target_b, P_a- = target_a, so the large coupling terms that cancel between
+        // body and appendage are never formed (momentum stays at round-off).
+        let fb_t = |v: &Vector3<f64>| v + x_b.transpose() * v;
+        let fa_t = |v: &Vector3<f64>| v + x_a.transpose() * v;
+        let pbp = fb_t(&target_b) - mu_h * fb_t(&dz).cross(&(x_b.transpose() * g.d_b));
+        let pap = fa_t(&target_a) + mu_h * fa_t(&dz_a).cross(&(x_a.transpose() * g.d_a));
+        let r_b1 = self.state.r_b.compose_increment(&x_b);
+        let r_a1 = self.state.r_a.compose_increment(&x_a);
+        let q1 = r_b1.transpose() * r_a1;
+        let q1m = *q1.matrix();
+        // omega_rel[k+1] = [-I, Q1] M6^-1 (pbp - h/2 tau1, pap + h/2 Q1^T tau1) = a + B tau1.
+        let m6 = g.mass_matrix(&q1);
+        let chol = m6.cholesky().ok_or_else(|| PlantError::Solver {
+            t: self.state.t,
+            h,
+            detail: "mass matrix not positive definite".into(),
+        })?;
+        let v0 = chol.solve(&Vector6::new(pbp.x, pbp.y, pbp.z, pap.x, pap.y, pap.z));
+        let rel = |v: &Vector6<f64>| -> Vector3<f64> {
+            q1m * Vector3::new(v[3], v[4], v[5]) - Vector3::new(v[0], v[1], v[2])
+        };
+        let a = rel(&v0);
+        let mut bmat = Matrix3::zeros();
+        for i in 0..3 {
+            let mut e = Vector3::zeros();
+            e[i] = 0.5 * h;
+            let on_app = q1m.transpose() * e;
+            let col = chol.solve(&Vector6::new(
+                -e.x, -e.y, -e.z, on_app.x, on_app.y, on_app.z,
+            ));
+            bmat.set_column(i, &rel(&col));
+        }
+        let bmat = 0.5 * (bmat + bmat.transpose());
+        let tau1 = self.servo.torque_vec_implicit(cmd1, &a, &bmat);
+        let s = &mut self.state;
+        s.r_b = r_b1;
+        s.r_a = r_a1;
+        s.momenta = Momenta::Spherical {
+            p_b: pbp - 0.5 * h * tau1,
+            p_a: pap + 0.5 * h * q1m.transpose() * tau1,
+        };
+        s.tau = tau1;
+        s.guess = Some(Guess::after(s.guess, h, f_b, f_a, 0.0));
+        Ok(())
+    }
+}
