@@ -5,7 +5,9 @@
 //! Conventions and equations: `shared/DESIGN.md` sections 2-4 and 6.
 
 pub mod continuous;
+pub mod controller;
 pub mod gear;
+pub mod governor;
 pub mod mechanics;
 pub mod moser_veselov;
 pub mod params;
@@ -14,7 +16,12 @@ pub mod servo;
 pub mod so3;
 
 pub use continuous::{ContinuousModel, OracleState};
+pub use controller::{
+    Controller, ControllerOutput, ControllerParams, ControllerSnapshot, ControllerState,
+    JointModel, Measurement,
+};
 pub use gear::{Gear, GearFlight};
+pub use governor::{GovernorLimits, GovernorReport, Prediction, ReferenceGovernor};
 pub use mechanics::Geometry;
 pub use moser_veselov::{MoserVeselov, MvError, MvSolver};
 pub use params::{JointKind, ParamError, PlantParams};

@@ -1,0 +1,99 @@
+//! The plant's interface: sub-stepping, bad input, state save/restore, free fall and the gear.
+
+use harpoon_model::{JointKind, Plant, PlantError, PlantParams, PlantState};
+use nalgebra::Vector3;
+
+#[test]
+fn a_communication_step_is_split_into_internal_steps_of_at_most_h_max() {
+    let mut plant = Plant::new(PlantParams::harpoon_v2()).unwrap();
+    plant.do_step(5e-3).unwrap();
+    assert_eq!(plant.steps(), 5);
+    plant.do_step(2.5e-3).unwrap();
+    assert_eq!(plant.steps(), 8);
+    assert!((plant.time() - 7.5e-3).abs() < 1e-15);
+    plant.do_step(0.0).unwrap();
+    assert_eq!(plant.steps(), 8);
+}
+
+#[test]
+fn bad_steps_and_commands_are_errors_not_crashes() {
+    let mut plant = Plant::new(PlantParams::harpoon_v2()).unwrap();
+    for dt in [f64::NAN, -1e-3, f64::INFINITY] {
+        assert!(
+            matches!(plant.do_step(dt), Err(PlantError::BadInput(_))),
+            "{dt}"
+        );
+    }
+    plant.set_command(Vector3::new(0.0, f64::NAN, 0.0));
+    let e = plant.do_step(1e-3).unwrap_err();
+    assert!(e.to_string().contains("not finite"), "{e}");
+    assert_eq!(plant.time(), 0.0);
+    let mut p = PlantParams::harpoon_v2();
+    p.m_app = 0.0;
+    match Plant::new(p) {
+        Err(PlantError::Param(e)) => assert_eq!(e.field, "m_app"),
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn saved_state_restores_a_bit_identical_continuation_also_through_json() {
+    for joint in [JointKind::Locked, JointKind::Revolute, JointKind::Spherical] {
+        let mut p = PlantParams::harpoon_v2();
+        p.joint_type = joint;
+        p.omega_b0 = [0.3, 1.0, -0.2];
+        let mut plant = Plant::new(p).unwrap();
+        plant.set_command(Vector3::new(1.0, 30.0, -2.0));
+        for _ in 0..20 {
+            plant.do_step(5e-3).unwrap();
+        }
+        let saved = plant.state().clone();
+        let json = serde_json::to_string(&saved).unwrap();
+        for _ in 0..20 {
+            plant.do_step(5e-3).unwrap();
+        }
+        let reference = plant.outputs();
+        plant.set_state(saved);
+        for _ in 0..20 {
+            plant.do_step(5e-3).unwrap();
+        }
+        assert_eq!(plant.outputs(), reference, "{joint:?}");
+        plant.set_state(serde_json::from_str::<PlantState>(&json).unwrap());
+        for _ in 0..20 {
+            plant.do_step(5e-3).unwrap();
+        }
+        assert_eq!(plant.outputs(), reference, "{joint:?} via JSON");
+    }
+}
+
+#[test]
+fn the_system_com_falls_freely_and_the_body_follows_it() {
+    let p = PlantParams::harpoon_v2();
+    let mut plant = Plant::new(p.clone()).unwrap();
+    plant.set_command(Vector3::new(0.0, 40.0, 0.0));
+    let x_c0 = plant.com_position();
+    for _ in 0..100 {
+        plant.do_step(5e-3).unwrap();
+    }
+    let t = plant.time();
+    let expected = x_c0 - Vector3::new(0.0, 0.0, 0.5 * p.gravity * t * t);
+    assert!((plant.com_position() - expected).norm() < 1e-12);
+    // Body COM = system COM + (m_a/M) z, z = R_a d_a - R_b d_b.
+    let frac = p.m_app / (p.m_app + p.m_body);
+    let z = *plant.r_app() * Vector3::from(p.d_app) - *plant.r_body() * Vector3::from(p.d_body);
+    assert!((plant.body_position() - (plant.com_position() + frac * z)).norm() < 1e-15);
+    let o = plant.outputs();
+    assert_eq!(o.p, <[f64; 3]>::from(plant.body_position()));
+}
+
+#[test]
+fn the_gear_fired_upright_goes_down_and_never_hits() {
+    let mut plant = Plant::new(PlantParams::harpoon_v2()).unwrap();
+    plant.do_step(0.05).unwrap();
+    plant.fire();
+    plant.do_step(0.5).unwrap();
+    let o = plant.outputs();
+    assert!(o.gear_fired && !o.gear_hit);
+    assert!((o.gear_hit_angle - std::f64::consts::PI).abs() < 1e-9);
+    assert!(o.gear_p[2] < o.p[2], "gear below the body");
+}
