@@ -169,9 +169,34 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "case,t_fire,err_at_fire_deg,gear_hit,gear_hit_angle_deg,max_err_from_0.4s_deg,\
          max_err_from_0.5s_deg,t_end\n",
     );
+    println!(
+        "{:<16} {:>8} {:>13} {:>9} {:>13} {:>17} {:>17}",
+        "case",
+        "fire (s)",
+        "err@fire(deg)",
+        "gear hit",
+        "hit ang.(deg)",
+        "max err>0.4s(deg)",
+        "max err>0.5s(deg)"
+    );
     for case in &cases {
         let line = run(case, &dir)?;
-        println!("{line}");
+        let f: Vec<&str> = line.split(',').collect();
+        let num = |i: usize| {
+            f[i].parse::<f64>()
+                .map(|x| format!("{x:.3}"))
+                .unwrap_or("-".into())
+        };
+        println!(
+            "{:<16} {:>8} {:>13} {:>9} {:>13} {:>17} {:>17}",
+            f[0],
+            num(1),
+            num(2),
+            if f[3] == "1" { "yes" } else { "no" },
+            num(4),
+            num(5),
+            num(6)
+        );
         summary.push_str(&line);
         summary.push('\n');
     }

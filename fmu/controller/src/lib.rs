@@ -1,0 +1,342 @@
+//! The Harpoon controller FMU (`harpoon_controller`, FMI 2.0 Co-Simulation): DESIGN section 7's
+//! controller variables mapped onto [`harpoon_model::Controller`].
+//!
+//! A sampled-data controller with sampling interval `h` (parameter, default 5 ms): samples are
+//! taken at `t = startTime + k h`. At a sample instant the outputs are the controller's response
+//! to the inputs as currently set (direct feedthrough, no computational delay: a master sets
+//! `R_*`, reads `omega_cmd_*` and `fire`, passes them to the plant, then steps both);
+//! `fmi2DoStep` commits every sample in `[t, t + step)` with the inputs held. Between sample
+//! instants the outputs hold the last committed sample. With the communication step equal to
+//! `h` this is exactly the library loop `out = controller.step(R(t_k)); plant.step(out)`.
+
+use harpoon_fmi2::{
+    boolean_input, boolean_output, boolean_parameter, integer_parameter, real_input, real_output,
+    real_parameter, DefaultExperiment, Events, Model, ModelError, ModelInfo, StepError,
+    UnitDefinition, Variable,
+};
+use harpoon_model::{Controller, ControllerOutput, ControllerParams, JointKind, Measurement};
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// The controller FMU's inputs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ControllerInputs {
+    /// Measured attitude, row-major (`R_11 ... R_33`).
+    pub r: [[f64; 3]; 3],
+    /// Measured body rate (`omega_b_x/y/z`), read only with `use_rate_input`.
+    pub omega_b: [f64; 3],
+    /// Arm switch.
+    pub arm: bool,
+}
+
+impl Default for ControllerInputs {
+    fn default() -> Self {
+        ControllerInputs {
+            r: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            omega_b: [0.0; 3],
+            arm: false,
+        }
+    }
+}
+
+impl ControllerInputs {
+    /// As the library's measurement.
+    pub fn measurement(&self) -> Measurement {
+        let r = &self.r;
+        Measurement {
+            r: Matrix3::new(
+                r[0][0], r[0][1], r[0][2], r[1][0], r[1][1], r[1][2], r[2][0], r[2][1], r[2][2],
+            ),
+            omega: Some(Vector3::from(self.omega_b)),
+            arm: self.arm,
+        }
+    }
+}
+
+/// A sample computed from the current inputs but not yet committed by `fmi2DoStep`.
+#[derive(Debug, Clone)]
+struct PendingSample {
+    inputs: ControllerInputs,
+    after: Controller,
+    output: ControllerOutput,
+}
+
+/// The controller FMU's model.
+#[derive(Debug, Clone)]
+pub struct ControllerFmu {
+    /// Parameters (start values: `ControllerParams::default()`).
+    pub params: ControllerParams,
+    /// Inputs.
+    pub inputs: ControllerInputs,
+    /// `startTime`: sample k is at `start_time + k h`.
+    pub start_time: f64,
+    /// Samples committed.
+    pub samples: u64,
+    /// The controller after the last committed sample, once initialized.
+    pub controller: Option<Controller>,
+    /// The outputs shown now (pending sample at a sample instant, else the last committed).
+    pub shown: Option<ControllerOutput>,
+    pending: Option<PendingSample>,
+}
+
+/// The controller FMU's complete state.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ControllerFmuSnapshot {
+    /// Parameters.
+    pub params: ControllerParams,
+    /// Inputs.
+    pub inputs: ControllerInputs,
+    /// `startTime`.
+    pub start_time: f64,
+    /// Samples committed.
+    pub samples: u64,
+    /// The controller (parameters and state), once initialized.
+    pub controller: Option<Controller>,
+}
+
+impl ControllerFmu {
+    fn out<T>(&self, f: impl Fn(&ControllerOutput) -> T) -> Option<T> {
+        self.shown.as_ref().map(f)
+    }
+
+    /// Time of the next sample to commit.
+    fn next_sample_time(&self) -> f64 {
+        self.start_time + self.samples as f64 * self.params.h
+    }
+
+    /// Tolerance for "at a sample instant" (s).
+    fn tolerance(&self) -> f64 {
+        1e-6 * self.params.h
+    }
+
+    /// The sample at the next sample instant with the current inputs (cached while the inputs
+    /// are unchanged).
+    fn pending(&mut self) -> Option<&PendingSample> {
+        let controller = self.controller.as_ref()?;
+        let fresh = self
+            .pending
+            .as_ref()
+            .is_some_and(|p| p.inputs == self.inputs);
+        if !fresh {
+            let mut after = controller.clone();
+            let output = after.step(&self.inputs.measurement());
+            self.pending = Some(PendingSample {
+                inputs: self.inputs,
+                after,
+                output,
+            });
+        }
+        self.pending.as_ref()
+    }
+}
+
+impl Model for ControllerFmu {
+    type Snapshot = ControllerFmuSnapshot;
+
+    fn info() -> &'static ModelInfo<Self> {
+        &INFO
+    }
+
+    fn new() -> Self {
+        ControllerFmu {
+            params: ControllerParams::default(),
+            inputs: ControllerInputs::default(),
+            start_time: 0.0,
+            samples: 0,
+            controller: None,
+            shown: None,
+            pending: None,
+        }
+    }
+
+    fn initialize(&mut self, start_time: f64, events: &mut Events) -> Result<(), ModelError> {
+        self.controller = None;
+        self.shown = None;
+        self.pending = None;
+        self.samples = 0;
+        self.start_time = start_time;
+        let controller = Controller::new(self.params.clone()).map_err(|p| {
+            ModelError(format!(
+                "invalid parameter {} = {}: {}",
+                fmu_names(&p.field),
+                p.value,
+                p.expected
+            ))
+        })?;
+        events.push(format!(
+            "controller built: target roll/pitch/yaw = {:?} rad, sampling h = {} s",
+            [self.params.roll_d, self.params.pitch_d, self.params.yaw_d],
+            self.params.h
+        ));
+        self.shown = Some(*controller.output());
+        self.controller = Some(controller);
+        Ok(())
+    }
+
+    fn calculate(&mut self, time: f64) -> Result<(), ModelError> {
+        let at_sample = (time - self.next_sample_time()).abs() <= self.tolerance();
+        self.shown = if at_sample {
+            self.pending().map(|p| p.output)
+        } else {
+            self.controller.as_ref().map(|c| *c.output())
+        };
+        Ok(())
+    }
+
+    fn do_step(&mut self, time: f64, step: f64, events: &mut Events) -> Result<(), StepError> {
+        let end = time + step;
+        while self.next_sample_time() < end - self.tolerance() {
+            let was_fired = self.controller.as_ref().is_some_and(Controller::fired);
+            let sample = self
+                .pending()
+                .cloned()
+                .ok_or_else(|| StepError::Error("the controller is not initialized".into()))?;
+            if sample.output.fire && !was_fired {
+                events.push(format!(
+                    "fire latched at t = {} s, error {:.3} deg",
+                    self.next_sample_time(),
+                    sample.output.theta_err.to_degrees()
+                ));
+            }
+            self.controller = Some(sample.after);
+            self.pending = None;
+            self.samples += 1;
+        }
+        self.shown = self.controller.as_ref().map(|c| *c.output());
+        Ok(())
+    }
+
+    fn snapshot(&self) -> ControllerFmuSnapshot {
+        ControllerFmuSnapshot {
+            params: self.params.clone(),
+            inputs: self.inputs,
+            start_time: self.start_time,
+            samples: self.samples,
+            controller: self.controller.clone(),
+        }
+    }
+
+    fn restore(&mut self, s: ControllerFmuSnapshot) -> Result<(), ModelError> {
+        self.params = s.params;
+        self.inputs = s.inputs;
+        self.start_time = s.start_time;
+        self.samples = s.samples;
+        self.shown = s.controller.as_ref().map(|c| *c.output());
+        self.controller = s.controller;
+        self.pending = None;
+        Ok(())
+    }
+}
+
+/// The FMU variable names behind a `ControllerParams` field name (`model.*` fields are the
+/// nominal model's; only `model_joint_type` of them is an FMU parameter).
+pub fn fmu_names(field: &str) -> String {
+    let vars = INFO.variables;
+    for candidate in [field.to_string(), format!("model_{field}")] {
+        if vars.iter().any(|v| v.name == candidate) {
+            return candidate;
+        }
+    }
+    field.to_string()
+}
+
+/// Units of the controller's variables.
+pub const UNITS: &[UnitDefinition] = &[
+    UnitDefinition::new("rad", 0, 0, 0, 1),
+    UnitDefinition::new("rad/s", 0, 0, -1, 1),
+    UnitDefinition::new("rad/s2", 0, 0, -2, 1),
+    UnitDefinition::new("1/s", 0, 0, -1, 0),
+    UnitDefinition::new("1/s2", 0, 0, -2, 0),
+    UnitDefinition::new("s", 0, 0, 1, 0),
+];
+
+type C = ControllerFmu;
+
+/// The variable table (DESIGN section 7). Value references are stable: new variables get new
+/// numbers, existing ones never change.
+pub static VARIABLES: &[Variable<ControllerFmu>] = &[
+    // Inputs.
+    real_input!(C, "R_11", 0, None, "Measured body attitude R_b (body to world), row 1 column 1", m => m.inputs.r[0][0]),
+    real_input!(C, "R_12", 1, None, "Measured attitude, row 1 column 2", m => m.inputs.r[0][1]),
+    real_input!(C, "R_13", 2, None, "Measured attitude, row 1 column 3", m => m.inputs.r[0][2]),
+    real_input!(C, "R_21", 3, None, "Measured attitude, row 2 column 1", m => m.inputs.r[1][0]),
+    real_input!(C, "R_22", 4, None, "Measured attitude, row 2 column 2", m => m.inputs.r[1][1]),
+    real_input!(C, "R_23", 5, None, "Measured attitude, row 2 column 3", m => m.inputs.r[1][2]),
+    real_input!(C, "R_31", 6, None, "Measured attitude, row 3 column 1", m => m.inputs.r[2][0]),
+    real_input!(C, "R_32", 7, None, "Measured attitude, row 3 column 2", m => m.inputs.r[2][1]),
+    real_input!(C, "R_33", 8, None, "Measured attitude, row 3 column 3", m => m.inputs.r[2][2]),
+    real_input!(C, "omega_b_x", 9, Some("rad/s"), "Measured body rate, body x (read only with use_rate_input)", m => m.inputs.omega_b[0]),
+    real_input!(C, "omega_b_y", 10, Some("rad/s"), "Measured body rate, body y", m => m.inputs.omega_b[1]),
+    real_input!(C, "omega_b_z", 11, Some("rad/s"), "Measured body rate, body z", m => m.inputs.omega_b[2]),
+    boolean_input!(C, "arm", 12, "Operator's arm switch: the gear never fires without it", m => m.inputs.arm),
+    // Outputs.
+    real_output!(C, "omega_cmd_x", 100, Discrete, Some("rad/s"), "Joint-rate command, body x (held until the next sample)", m => m.out(|o| o.omega_cmd.x)),
+    real_output!(C, "omega_cmd_y", 101, Discrete, Some("rad/s"), "Joint-rate command, body y", m => m.out(|o| o.omega_cmd.y)),
+    real_output!(C, "omega_cmd_z", 102, Discrete, Some("rad/s"), "Joint-rate command, body z", m => m.out(|o| o.omega_cmd.z)),
+    boolean_output!(C, "fire", 103, "Fire latch for the landing gear", m => m.out(|o| o.fire)),
+    real_output!(C, "u_x", 104, Discrete, Some("rad/s2"), "Angular-acceleration demand u, body x", m => m.out(|o| o.u.x)),
+    real_output!(C, "u_y", 105, Discrete, Some("rad/s2"), "Angular-acceleration demand u, body y", m => m.out(|o| o.u.y)),
+    real_output!(C, "u_z", 106, Discrete, Some("rad/s2"), "Angular-acceleration demand u, body z", m => m.out(|o| o.u.z)),
+    real_output!(C, "theta_err", 107, Discrete, Some("rad"), "Eigen-axis angle between R_d and the measured attitude", m => m.out(|o| o.theta_err)),
+    real_output!(C, "alpha", 108, Discrete, None, "Reference-governor step in [0, 1]", m => m.out(|o| o.alpha)),
+    real_output!(C, "ref_q_w", 109, Discrete, None, "Governed reference Gamma as a quaternion, scalar part", m => m.out(|o| o.ref_q[0])),
+    real_output!(C, "ref_q_x", 110, Discrete, None, "Governed reference Gamma, x", m => m.out(|o| o.ref_q[1])),
+    real_output!(C, "ref_q_y", 111, Discrete, None, "Governed reference Gamma, y", m => m.out(|o| o.ref_q[2])),
+    real_output!(C, "ref_q_z", 112, Discrete, None, "Governed reference Gamma, z", m => m.out(|o| o.ref_q[3])),
+    boolean_output!(C, "fault", 113, "The measurement was refused at this sample (command held)", m => m.out(|o| o.fault)),
+    real_output!(C, "omega_m_x", 114, Discrete, Some("rad/s"), "Body rate used by the control law, body x", m => m.out(|o| o.omega_m.x)),
+    real_output!(C, "omega_m_y", 115, Discrete, Some("rad/s"), "Body rate used, body y", m => m.out(|o| o.omega_m.y)),
+    real_output!(C, "omega_m_z", 116, Discrete, Some("rad/s"), "Body rate used, body z", m => m.out(|o| o.omega_m.z)),
+    real_output!(C, "theta_est", 117, Discrete, Some("rad"), "Dead-reckoned joint angle", m => m.out(|o| o.theta_est)),
+    real_output!(C, "rho_used", 118, Discrete, None, "Allocation ratio used (body rate per joint rate)", m => m.out(|o| o.rho_used)),
+    // Parameters.
+    real_parameter!(C, "h", 200, Some("s"), "Sampling interval (use it as the communication step)", m => m.params.h),
+    real_parameter!(C, "roll_d", 201, Some("rad"), "Desired roll (ZYX)", m => m.params.roll_d),
+    real_parameter!(C, "pitch_d", 202, Some("rad"), "Desired pitch (ZYX); pi is the perching flip", m => m.params.pitch_d),
+    real_parameter!(C, "yaw_d", 203, Some("rad"), "Desired yaw (ZYX)", m => m.params.yaw_d),
+    real_parameter!(C, "K_R_x", 204, Some("1/s2"), "Attitude gain K2, x", m => m.params.k_r[0]),
+    real_parameter!(C, "K_R_y", 205, Some("1/s2"), "Attitude gain K2, y", m => m.params.k_r[1]),
+    real_parameter!(C, "K_R_z", 206, Some("1/s2"), "Attitude gain K2, z", m => m.params.k_r[2]),
+    real_parameter!(C, "K_omega", 207, Some("1/s"), "Rate gain", m => m.params.k_omega),
+    real_parameter!(C, "rho", 208, None, "Fixed body rate per joint rate (revolute, without rho_schedule)", m => m.params.rho),
+    real_parameter!(C, "omega_max", 209, Some("rad/s"), "Joint-rate command limit", m => m.params.omega_max),
+    real_parameter!(C, "fire_angle", 210, Some("rad"), "Largest attitude error at which the gear may fire", m => m.params.fire_angle),
+    real_parameter!(C, "fire_rate_max", 211, Some("rad/s"), "Largest body-rate norm at which the gear may fire", m => m.params.fire_rate_max),
+    boolean_parameter!(C, "use_rate_input", 212, "Take the body rate from omega_b_* instead of differencing attitudes", m => m.params.use_rate_input),
+    boolean_parameter!(C, "gov_enable", 213, "Enable the reference governor (else Gamma = R_d, alpha = 1)", m => m.params.gov_enable),
+    real_parameter!(C, "gov_theta_max", 214, Some("rad"), "Governor: largest angle between Gamma and the measured attitude", m => m.params.gov_theta_max),
+    real_parameter!(C, "gov_rate_margin", 215, None, "Governor: predicted command kept below gov_rate_margin * omega_max", m => m.params.gov_rate_margin),
+    integer_parameter!(C, "gov_iterations", 216, 1, 60, "Governor: bisection steps on alpha",
+        m => m.params.gov_iterations as i32,
+        (m, x) => m.params.gov_iterations = x.max(1) as u32),
+    boolean_parameter!(C, "gov_mv_locked", 217, "Governor: Moser-Veselov existence with the locked inertia (else the body's)", m => m.params.gov_mv_locked),
+    real_parameter!(C, "rho_x", 218, None, "Fixed per-axis allocation ratio, x (spherical, without rho_schedule)", m => m.params.rho_axes[0]),
+    real_parameter!(C, "rho_y", 219, None, "Fixed per-axis allocation ratio, y", m => m.params.rho_axes[1]),
+    real_parameter!(C, "rho_z", 220, None, "Fixed per-axis allocation ratio, z", m => m.params.rho_axes[2]),
+    boolean_parameter!(C, "rho_schedule", 221, "Schedule the allocation on the nominal model at the estimated joint state", m => m.params.rho_schedule),
+    real_parameter!(C, "rho_min", 222, None, "Floor of the scheduled allocation ratios", m => m.params.rho_min),
+    boolean_parameter!(C, "bob_servo_model", 223, "Dead-reckon the joint through the nominal servo model (else integrate the command)", m => m.params.bob_servo_model),
+    boolean_parameter!(C, "servo_lead", 224, "Lead the command by the nominal servo lag", m => m.params.servo_lead),
+    real_parameter!(C, "meas_orth_tol", 225, None, "Measured matrices with ||M^T M - I||_F above this are refused", m => m.params.meas_orth_tol),
+    integer_parameter!(C, "model_joint_type", 226, 0, 2, "Joint of the controller's nominal model: 0 locked, 1 revolute, 2 spherical",
+        m => m.params.model.joint_type.code(),
+        (m, x) => m.params.model.joint_type = JointKind::from_code(x).unwrap_or(m.params.model.joint_type)),
+];
+
+/// The controller FMU's static description.
+pub static INFO: ModelInfo<ControllerFmu> = ModelInfo::new(
+    "harpoon_controller",
+    "Harpoon discrete geometric attitude controller: reference governor, momentum-exchange \
+     allocation to the appendage and landing-gear trigger, sampled at h (default 5 ms).",
+    env!("CARGO_PKG_VERSION"),
+    UNITS,
+    DefaultExperiment {
+        start_time: 0.0,
+        stop_time: 0.6,
+        step_size: 0.005,
+    },
+    VARIABLES,
+    true,
+);
+
+harpoon_fmi2::export_fmi2!(crate::ControllerFmu);

@@ -1,0 +1,250 @@
+//! The controller FMU through its exported C functions: bit-for-bit the library controller in the
+//! closed loop with the library plant, sampled-data semantics, FMU state, instances, misuse.
+
+use harpoon_controller::fmi2_exports::FUNCTIONS;
+use harpoon_controller::ControllerFmu;
+use harpoon_fmi2::abi::*;
+use harpoon_fmi2::testing::Slave;
+use harpoon_model::{Controller, ControllerParams, Measurement, Plant, PlantParams};
+
+const R: [&str; 9] = [
+    "R_11", "R_12", "R_13", "R_21", "R_22", "R_23", "R_31", "R_32", "R_33",
+];
+const OUT: [&str; 12] = [
+    "omega_cmd_x",
+    "omega_cmd_y",
+    "omega_cmd_z",
+    "u_x",
+    "u_y",
+    "u_z",
+    "theta_err",
+    "alpha",
+    "ref_q_w",
+    "ref_q_x",
+    "ref_q_y",
+    "ref_q_z",
+];
+
+fn vr(name: &str) -> u32 {
+    harpoon_controller::INFO
+        .variable_by_name(name)
+        .unwrap_or_else(|| panic!("no variable {name}"))
+        .value_reference
+}
+
+fn vrs(names: &[&str]) -> Vec<u32> {
+    names.iter().map(|n| vr(n)).collect()
+}
+
+fn slave() -> Slave {
+    Slave::instantiate(
+        FUNCTIONS,
+        "controller",
+        harpoon_fmi2::xml::guid::<ControllerFmu>(),
+        false,
+    )
+    .expect("instantiate")
+}
+
+fn armed() -> Slave {
+    let s = slave();
+    assert_eq!(s.set_boolean(&[vr("arm")], &[true]), Fmi2Status::Ok);
+    s.initialize();
+    s
+}
+
+fn matrix(plant: &Plant) -> Vec<f64> {
+    let m = plant.r_body().matrix();
+    (0..3)
+        .flat_map(|i| (0..3).map(move |j| m[(i, j)]))
+        .collect()
+}
+
+/// One closed-loop sample through the FMU: attitude in, outputs out, then the step.
+fn fmu_sample(s: &Slave, plant: &Plant, t: f64, h: f64) -> (Vec<f64>, bool) {
+    assert_eq!(s.set_real(&vrs(&R), &matrix(plant)), Fmi2Status::Ok);
+    let out = s.get_real(&vrs(&OUT)).unwrap();
+    let fire = s.get_boolean(&[vr("fire")]).unwrap()[0];
+    assert_eq!(s.do_step(t, h), Fmi2Status::Ok, "{:?}", s.take_log());
+    (out, fire)
+}
+
+#[test]
+fn closed_loop_flip_is_bit_for_bit_the_library_controller() {
+    let s = armed();
+    let mut lib = Controller::new(ControllerParams::default()).unwrap();
+    let mut plant = Plant::new(PlantParams::harpoon_v2()).unwrap();
+    let h = 0.005;
+    let mut fired_at = None;
+    for k in 0..100 {
+        let t = k as f64 * h;
+        let want = lib.step(&Measurement {
+            r: *plant.r_body().matrix(),
+            omega: None,
+            arm: true,
+        });
+        let (got, fire) = fmu_sample(&s, &plant, t, h);
+        let want_v = [
+            want.omega_cmd.x,
+            want.omega_cmd.y,
+            want.omega_cmd.z,
+            want.u.x,
+            want.u.y,
+            want.u.z,
+            want.theta_err,
+            want.alpha,
+            want.ref_q[0],
+            want.ref_q[1],
+            want.ref_q[2],
+            want.ref_q[3],
+        ];
+        for (i, (a, b)) in got.iter().zip(want_v).enumerate() {
+            assert_eq!(
+                a.to_bits(),
+                b.to_bits(),
+                "sample {k}, {}: {a} vs {b}",
+                OUT[i]
+            );
+        }
+        assert_eq!(fire, want.fire);
+        if fire && fired_at.is_none() {
+            fired_at = Some(t);
+            plant.fire();
+        }
+        plant.set_command(want.omega_cmd);
+        plant.do_step(h).unwrap();
+    }
+    let t = fired_at.expect("the flip fires within 0.5 s");
+    assert!(t <= 0.30, "fired at {t}");
+}
+
+#[test]
+fn outputs_follow_the_inputs_only_at_sample_instants() {
+    let s = armed();
+    let probe = [vr("omega_cmd_y")];
+    let upright = s.get_real(&probe).unwrap()[0];
+    // A different attitude at the sample instant changes the pending sample at once.
+    let tilted = {
+        let m = harpoon_model::So3::ry(0.3);
+        let m = m.matrix();
+        (0..3)
+            .flat_map(|i| (0..3).map(move |j| m[(i, j)]))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(s.set_real(&vrs(&R), &tilted), Fmi2Status::Ok);
+    let at_sample = s.get_real(&probe).unwrap()[0];
+    assert_ne!(at_sample, upright);
+    // Steps of 1 ms with h = 5 ms: the sample at t = 0 is committed, then the output holds until
+    // t = 5 ms whatever the inputs do.
+    assert_eq!(s.do_step(0.0, 0.001), Fmi2Status::Ok);
+    let held = s.get_real(&probe).unwrap()[0];
+    assert_eq!(held, at_sample);
+    assert_eq!(
+        s.set_real(&vrs(&R), &[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]),
+        Fmi2Status::Ok
+    );
+    assert_eq!(s.get_real(&probe).unwrap()[0], held);
+    for k in 1..5 {
+        assert_eq!(s.do_step(k as f64 * 0.001, 0.001), Fmi2Status::Ok);
+    }
+    // t = 5 ms is the next sample instant: the output answers the inputs again.
+    assert_ne!(s.get_real(&probe).unwrap()[0], held);
+}
+
+/// Runs the closed loop with the library plant, returning the FMU outputs' bits.
+fn run(s: &Slave, plant: &mut Plant, k0: usize, n: usize) -> Vec<Vec<u64>> {
+    let h = 0.005;
+    (k0..k0 + n)
+        .map(|k| {
+            let (out, _) = fmu_sample(s, plant, k as f64 * h, h);
+            plant.set_command(nalgebra::Vector3::new(out[0], out[1], out[2]));
+            plant.do_step(h).unwrap();
+            out.iter().map(|x| x.to_bits()).collect()
+        })
+        .collect()
+}
+
+#[test]
+fn state_save_restore_and_serialization_continue_identically() {
+    let s = armed();
+    let mut plant = Plant::new(PlantParams::harpoon_v2()).unwrap();
+    run(&s, &mut plant, 0, 20);
+    let mut state = s.get_state().unwrap();
+    let plant_at_20 = plant.clone();
+    let first = run(&s, &mut plant, 20, 20);
+    assert_eq!(s.set_state(state), Fmi2Status::Ok);
+    let mut replay = plant_at_20.clone();
+    assert_eq!(run(&s, &mut replay, 20, 20), first);
+    let bytes = s.serialize(state).unwrap();
+    assert_eq!(s.free_state(&mut state), Fmi2Status::Ok);
+    drop(s);
+    let fresh = slave();
+    let mut copy = fresh.deserialize(&bytes).unwrap();
+    assert_eq!(fresh.set_state(copy), Fmi2Status::Ok);
+    let mut replay = plant_at_20;
+    assert_eq!(run(&fresh, &mut replay, 20, 20), first);
+    assert_eq!(fresh.free_state(&mut copy), Fmi2Status::Ok);
+}
+
+#[test]
+fn two_instances_are_independent_also_on_two_threads() {
+    let reference = {
+        let s = armed();
+        run(
+            &s,
+            &mut Plant::new(PlantParams::harpoon_v2()).unwrap(),
+            0,
+            30,
+        )
+    };
+    let threads: Vec<_> = (0..2)
+        .map(|i| {
+            std::thread::spawn(move || {
+                let other = slave();
+                assert_eq!(
+                    other.set_real(&[vr("pitch_d")], &[1.0 + i as f64]),
+                    Fmi2Status::Ok
+                );
+                other.initialize();
+                let s = armed();
+                let mut p1 = Plant::new(PlantParams::harpoon_v2()).unwrap();
+                let mut p2 = p1.clone();
+                let mut got = Vec::new();
+                for k in 0..30 {
+                    got.extend(run(&s, &mut p1, k, 1));
+                    run(&other, &mut p2, k, 1);
+                }
+                got
+            })
+        })
+        .collect();
+    for t in threads {
+        assert_eq!(t.join().unwrap(), reference);
+    }
+}
+
+#[test]
+fn misuse_is_rejected_with_messages() {
+    let s = slave();
+    assert_eq!(s.set_real(&[vr("R_11")], &[f64::NAN]), Fmi2Status::Error);
+    assert!(s.logged_error("R_11 (vr 0) = NaN rejected"));
+    assert_eq!(s.set_real(&[vr("K_omega")], &[-1.0]), Fmi2Status::Ok);
+    assert_eq!(s.setup(0.0), Fmi2Status::Ok);
+    assert_eq!(s.enter_initialization_mode(), Fmi2Status::Ok);
+    assert_eq!(s.exit_initialization_mode(), Fmi2Status::Error);
+    assert!(s.logged_error("invalid parameter K_omega = -1.0"));
+    assert_eq!(s.reset(), Fmi2Status::Ok);
+    assert_eq!(
+        s.set_integer(&[vr("gov_iterations")], &[0]),
+        Fmi2Status::Error
+    );
+    assert!(s.logged_error("below its min = 1"));
+    s.initialize();
+    assert_eq!(s.set_real(&[vr("pitch_d")], &[1.0]), Fmi2Status::Error);
+    assert!(s.logged_error("cannot be set in state StepComplete"));
+    assert_eq!(s.set_real(&[vr("alpha")], &[1.0]), Fmi2Status::Error);
+    assert!(s.logged_error("has causality output"));
+    // A garbage attitude is the controller's fault path, not a call error.
+    assert_eq!(s.set_real(&[vr("R_11")], &[7.0]), Fmi2Status::Ok);
+    assert!(s.get_boolean(&[vr("fault")]).unwrap()[0]);
+}

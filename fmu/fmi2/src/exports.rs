@@ -1,0 +1,1354 @@
+//! The FMI 2.0 Co-Simulation functions, generic over the [`Model`]. [`crate::export_fmi2!`]
+//! emits the `#[no_mangle] extern "C"` symbols that call these.
+//!
+//! # Safety
+//!
+//! Every function here is `unsafe` because the environment hands over raw pointers: each one
+//! must be NULL or valid for the documented number of elements (the FMI 2.0 contract). NULL is
+//! checked and rejected with a log message; so are misaligned pointers and unknown
+//! `fmi2Component`/`fmi2FMUstate` handles, which are looked up, never dereferenced.
+
+use crate::abi::*;
+use crate::instance::{
+    masks, register, unregister, with_instance, CallResult, Failure, Instance, Phase, SavedState,
+    STATE_FORMAT,
+};
+use crate::logger::Logger;
+use crate::model::{Events, Model, StepError};
+use crate::variables::{Accessor, BaseType, Causality, Initial, Variability, Variable};
+use std::ffi::{c_char, c_int, CStr, CString};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+// ---------------------------------------------------------------------------------------------
+// Pointer helpers: the only places that turn environment pointers into references.
+// ---------------------------------------------------------------------------------------------
+
+/// Checks a pointer the environment passes for `n` elements of `T`.
+fn check_array<T>(ptr: *const T, n: usize, what: &str) -> Result<(), Failure> {
+    if n == 0 {
+        return Ok(());
+    }
+    if ptr.is_null() {
+        return Err(Failure::rejected(format!(
+            "argument {what} is NULL but {n} element(s) were announced"
+        )));
+    }
+    if !ptr.is_aligned() {
+        return Err(Failure::rejected(format!("argument {what} is misaligned")));
+    }
+    if n.checked_mul(std::mem::size_of::<T>().max(1))
+        .is_none_or(|bytes| bytes > isize::MAX as usize)
+    {
+        return Err(Failure::rejected(format!(
+            "argument {what}: {n} elements is more than memory can hold"
+        )));
+    }
+    Ok(())
+}
+
+/// An input array from the environment.
+///
+/// # Safety
+/// `ptr` must be NULL or valid for reading `n` elements (FMI contract).
+unsafe fn input_slice<'a, T>(ptr: *const T, n: usize, what: &str) -> Result<&'a [T], Failure> {
+    check_array(ptr, n, what)?;
+    if n == 0 {
+        return Ok(&[]);
+    }
+    // SAFETY: non-NULL, aligned, size fits; validity for n elements is the caller's contract.
+    Ok(unsafe { std::slice::from_raw_parts(ptr, n) })
+}
+
+/// An output array from the environment.
+///
+/// # Safety
+/// `ptr` must be NULL or valid for writing `n` elements (FMI contract).
+unsafe fn output_slice<'a, T>(ptr: *mut T, n: usize, what: &str) -> Result<&'a mut [T], Failure> {
+    check_array(ptr as *const T, n, what)?;
+    if n == 0 {
+        return Ok(&mut []);
+    }
+    // SAFETY: as `input_slice`, for writing.
+    Ok(unsafe { std::slice::from_raw_parts_mut(ptr, n) })
+}
+
+/// A single output value from the environment.
+///
+/// # Safety
+/// `ptr` must be NULL or valid for writing one `T`.
+unsafe fn output_ref<'a, T>(ptr: *mut T, what: &str) -> Result<&'a mut T, Failure> {
+    let slice = unsafe { output_slice(ptr, 1, what)? };
+    Ok(&mut slice[0])
+}
+
+/// A C string from the environment.
+///
+/// # Safety
+/// `ptr` must be NULL or point to a NUL-terminated string.
+unsafe fn input_str<'a>(ptr: *const c_char, what: &str) -> Result<&'a str, Failure> {
+    if ptr.is_null() {
+        return Err(Failure::rejected(format!("argument {what} is NULL")));
+    }
+    // SAFETY: non-NULL and NUL-terminated by the FMI contract.
+    let s = unsafe { CStr::from_ptr(ptr) };
+    s.to_str()
+        .map_err(|_| Failure::rejected(format!("argument {what} is not valid UTF-8")))
+}
+
+fn describe<M>(v: &Variable<M>) -> String {
+    format!("{} (vr {})", v.name, v.value_reference)
+}
+
+fn bool_of(b: Fmi2Boolean) -> bool {
+    b != FMI2_FALSE
+}
+
+fn fmi_bool(b: bool) -> Fmi2Boolean {
+    if b {
+        FMI2_TRUE
+    } else {
+        FMI2_FALSE
+    }
+}
+
+/// Looks up `vr` as a variable of `base` type.
+fn variable_of<M: Model>(vr: u32, base: BaseType) -> Result<&'static Variable<M>, Failure> {
+    let v = M::info().variable(vr).ok_or_else(|| {
+        Failure::rejected(format!(
+            "unknown value reference {vr} ({} has no such variable)",
+            M::info().model_identifier
+        ))
+    })?;
+    if v.accessor.base_type() != base {
+        return Err(Failure::rejected(format!(
+            "{} is of type {}, not {}",
+            describe(v),
+            v.accessor.base_type().as_str(),
+            base.as_str()
+        )));
+    }
+    Ok(v)
+}
+
+/// Whether `v` may be set in `phase` (FMI 2.0 section 4.2.4).
+fn check_settable<M: Model>(v: &Variable<M>, phase: Phase) -> Result<(), Failure> {
+    if !v.accessor.settable() {
+        return Err(Failure::rejected(format!(
+            "{} has causality {} and cannot be set",
+            describe(v),
+            v.causality.as_str()
+        )));
+    }
+    let allowed = match phase {
+        Phase::Instantiated => {
+            v.causality == Causality::Input
+                || matches!(v.initial, Some(Initial::Exact) | Some(Initial::Approx))
+        }
+        Phase::InitializationMode => {
+            v.causality == Causality::Input || v.initial == Some(Initial::Exact)
+        }
+        Phase::StepComplete => {
+            v.causality == Causality::Input
+                || (v.causality == Causality::Parameter && v.variability == Variability::Tunable)
+        }
+        _ => false,
+    };
+    if allowed {
+        Ok(())
+    } else {
+        Err(Failure::rejected(format!(
+            "{} ({} {}) cannot be set in state {phase:?}: fixed parameters are set before \
+             fmi2ExitInitializationMode",
+            describe(v),
+            v.variability.as_str(),
+            v.causality.as_str()
+        )))
+    }
+}
+
+/// Before reading calculated variables: in initialization mode (re)build the model, then let it
+/// bring its calculated values up to date with the inputs.
+fn prepare_get<M: Model>(
+    instance: &mut Instance<M>,
+    function: &str,
+    vrs: &[u32],
+) -> Result<(), Failure> {
+    let needs_model = vrs.iter().any(|vr| {
+        M::info()
+            .variable(*vr)
+            .is_some_and(|v| !matches!(v.causality, Causality::Parameter | Causality::Input))
+    });
+    if !needs_model {
+        return Ok(());
+    }
+    if instance.phase == Phase::InitializationMode {
+        instance.ensure_initialized(function)?;
+    }
+    if !instance.dirty {
+        let time = instance.time;
+        instance
+            .model
+            .calculate(time)
+            .map_err(|e| Failure::rejected(format!("outputs cannot be computed: {e}")))?;
+    }
+    Ok(())
+}
+
+/// Reads `vrs` into `out` through the table.
+fn get_values<M: Model, T>(
+    instance: &mut Instance<M>,
+    function: &str,
+    vrs: &[u32],
+    out: &mut [T],
+    base: BaseType,
+    read: impl Fn(&Accessor<M>, &M) -> Option<T>,
+) -> CallResult {
+    prepare_get(instance, function, vrs)?;
+    for (vr, slot) in vrs.iter().zip(out.iter_mut()) {
+        let v = variable_of::<M>(*vr, base)?;
+        *slot = read(&v.accessor, &instance.model).ok_or_else(|| {
+            Failure::rejected(format!(
+                "{} is not available before the model is initialized",
+                describe(v)
+            ))
+        })?;
+    }
+    Ok(Fmi2Status::Ok)
+}
+
+/// Checks every value first, then writes them all: a rejected call changes nothing.
+fn set_values<M: Model, T: Copy>(
+    instance: &mut Instance<M>,
+    vrs: &[u32],
+    values: &[T],
+    base: BaseType,
+    check: impl Fn(&Variable<M>, T) -> Result<(), String>,
+    write: impl Fn(&Accessor<M>, &mut M, T),
+) -> CallResult {
+    let mut checked = Vec::with_capacity(vrs.len());
+    for (vr, value) in vrs.iter().zip(values) {
+        let v = variable_of::<M>(*vr, base)?;
+        check_settable(v, instance.phase)?;
+        check(v, *value).map_err(Failure::rejected)?;
+        checked.push((v, *value));
+    }
+    for (v, value) in checked {
+        write(&v.accessor, &mut instance.model, value);
+        if v.causality == Causality::Parameter && instance.phase != Phase::StepComplete {
+            instance.dirty = true;
+        }
+    }
+    Ok(Fmi2Status::Ok)
+}
+
+fn check_range<T: PartialOrd + std::fmt::Display + Copy>(
+    name: String,
+    x: T,
+    min: Option<T>,
+    max: Option<T>,
+) -> Result<(), String> {
+    if let Some(lo) = min {
+        if x < lo {
+            return Err(format!("{name} = {x} is below its min = {lo}"));
+        }
+    }
+    if let Some(hi) = max {
+        if x > hi {
+            return Err(format!("{name} = {x} is above its max = {hi}"));
+        }
+    }
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------------------------
+// Common functions
+// ---------------------------------------------------------------------------------------------
+
+/// `fmi2GetTypesPlatform`.
+pub fn get_types_platform() -> *const c_char {
+    FMI2_TYPES_PLATFORM.as_ptr()
+}
+
+/// `fmi2GetVersion`.
+pub fn get_version() -> *const c_char {
+    FMI2_VERSION.as_ptr()
+}
+
+/// `fmi2Instantiate`. Returns NULL (after logging why, when a logger was given) for a NULL
+/// callback struct, a NULL instance name, a type other than Co-Simulation or a wrong GUID.
+///
+/// # Safety
+/// Pointers must be NULL or valid per FMI 2.0.
+pub unsafe fn instantiate<M: Model>(
+    instance_name: Fmi2String,
+    fmu_type: c_int,
+    fmu_guid: Fmi2String,
+    _fmu_resource_location: Fmi2String,
+    functions: *const Fmi2CallbackFunctions,
+    _visible: Fmi2Boolean,
+    logging_on: Fmi2Boolean,
+) -> Fmi2Component {
+    let outcome = catch_unwind(AssertUnwindSafe(|| {
+        if functions.is_null() || !functions.is_aligned() {
+            return std::ptr::null_mut();
+        }
+        // SAFETY: non-NULL and aligned; the struct is the environment's, read once by value.
+        let callbacks = unsafe { *functions };
+        let name = if instance_name.is_null() {
+            None
+        } else {
+            // SAFETY: non-NULL, NUL-terminated by the FMI contract.
+            Some(unsafe { CStr::from_ptr(instance_name) }.to_owned())
+        };
+        let logger = Logger::new(
+            callbacks.logger,
+            callbacks.component_environment,
+            name.clone().unwrap_or_else(|| c"(NULL)".to_owned()),
+            bool_of(logging_on),
+        );
+        let info = M::info();
+        let fail = |message: String| {
+            logger.status(
+                Fmi2Status::Error,
+                &format!("fmi2Instantiate: {message}; no instance created"),
+            );
+            std::ptr::null_mut()
+        };
+        if name.is_none() {
+            return fail("argument instanceName is NULL".into());
+        }
+        if fmu_type != FMI2_CO_SIMULATION {
+            return fail(format!(
+                "fmuType = {fmu_type}: {} supports only Co-Simulation (fmi2CoSimulation = 1)",
+                info.model_identifier
+            ));
+        }
+        // SAFETY: NULL or NUL-terminated by the FMI contract.
+        let guid = match unsafe { input_str(fmu_guid, "fmuGUID") } {
+            Ok(g) => g,
+            Err(f) => return fail(f.message),
+        };
+        let expected = crate::xml::guid::<M>();
+        if guid != expected {
+            return fail(format!(
+                "fmuGUID = {guid} does not match this binary's {expected} (modelDescription.xml \
+                 and binary out of step?)"
+            ));
+        }
+        if logger.traces_calls() {
+            logger.trace(&format!(
+                "fmi2Instantiate(instanceName={}, fmuType={fmu_type}, fmuGUID={guid}, \
+                 loggingOn={logging_on})",
+                logger.instance_name()
+            ));
+        }
+        register(Instance::<M>::new(logger))
+    }));
+    outcome.unwrap_or(std::ptr::null_mut())
+}
+
+/// `fmi2FreeInstance`. An unknown or already freed pointer is ignored.
+///
+/// # Safety
+/// `c` must be NULL or a value returned by `fmi2Instantiate` (unknown values are ignored).
+pub unsafe fn free_instance<M: Model>(c: Fmi2Component) {
+    let outcome = catch_unwind(AssertUnwindSafe(|| {
+        if let Some(entry) = unregister::<M>(c) {
+            let instance = entry
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
+            if instance.logger.traces_calls() {
+                instance.logger.trace("fmi2FreeInstance()");
+            }
+        }
+    }));
+    drop(outcome);
+}
+
+/// `fmi2SetDebugLogging`.
+///
+/// # Safety
+/// `categories` must be NULL or valid for `n_categories` strings.
+pub unsafe fn set_debug_logging<M: Model>(
+    c: Fmi2Component,
+    logging_on: Fmi2Boolean,
+    n_categories: usize,
+    categories: *const Fmi2String,
+) -> Fmi2Status {
+    with_instance::<M>(
+        c,
+        "fmi2SetDebugLogging",
+        masks::ANY,
+        || format!("loggingOn={logging_on}, nCategories={n_categories}"),
+        |instance| {
+            // SAFETY: FMI contract on `categories`.
+            let pointers = unsafe { input_slice(categories, n_categories, "categories[]")? };
+            let mut names = Vec::with_capacity(pointers.len());
+            for (i, p) in pointers.iter().enumerate() {
+                // SAFETY: each entry NULL or NUL-terminated by the FMI contract.
+                names.push(unsafe { input_str(*p, &format!("categories[{i}]"))? });
+            }
+            instance
+                .logger
+                .set_debug_logging(bool_of(logging_on), &names)
+                .map_err(|unknown| {
+                    Failure::rejected(format!(
+                        "unknown log category \"{unknown}\" (known: {})",
+                        crate::logger::LOG_CATEGORIES
+                            .iter()
+                            .map(|c| c.name)
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ))
+                })?;
+            Ok(Fmi2Status::Ok)
+        },
+    )
+}
+
+/// `fmi2SetupExperiment`.
+///
+/// # Safety
+/// `c` as for every function.
+pub unsafe fn setup_experiment<M: Model>(
+    c: Fmi2Component,
+    tolerance_defined: Fmi2Boolean,
+    tolerance: Fmi2Real,
+    start_time: Fmi2Real,
+    stop_time_defined: Fmi2Boolean,
+    stop_time: Fmi2Real,
+) -> Fmi2Status {
+    with_instance::<M>(
+        c,
+        "fmi2SetupExperiment",
+        masks::INSTANTIATED,
+        || {
+            format!(
+                "toleranceDefined={tolerance_defined}, tolerance={tolerance}, \
+                 startTime={start_time}, stopTimeDefined={stop_time_defined}, stopTime={stop_time}"
+            )
+        },
+        |instance| {
+            if !start_time.is_finite() {
+                return Err(Failure::rejected(format!(
+                    "startTime = {start_time} is not finite"
+                )));
+            }
+            if bool_of(tolerance_defined) && !(tolerance.is_finite() && tolerance > 0.0) {
+                return Err(Failure::rejected(format!(
+                    "tolerance = {tolerance} must be finite and positive"
+                )));
+            }
+            let stop = if bool_of(stop_time_defined) {
+                if !(stop_time.is_finite() && stop_time >= start_time) {
+                    return Err(Failure::rejected(format!(
+                        "stopTime = {stop_time} must be finite and >= startTime = {start_time}"
+                    )));
+                }
+                Some(stop_time)
+            } else {
+                None
+            };
+            instance.start_time = start_time;
+            instance.time = start_time;
+            instance.stop_time = stop;
+            instance.dirty = true;
+            Ok(Fmi2Status::Ok)
+        },
+    )
+}
+
+/// `fmi2EnterInitializationMode`.
+///
+/// # Safety
+/// `c` as for every function.
+pub unsafe fn enter_initialization_mode<M: Model>(c: Fmi2Component) -> Fmi2Status {
+    with_instance::<M>(
+        c,
+        "fmi2EnterInitializationMode",
+        masks::INSTANTIATED,
+        String::new,
+        |instance| {
+            instance.phase = Phase::InitializationMode;
+            Ok(Fmi2Status::Ok)
+        },
+    )
+}
+
+/// `fmi2ExitInitializationMode`: builds the model from the parameters (validating them).
+///
+/// # Safety
+/// `c` as for every function.
+pub unsafe fn exit_initialization_mode<M: Model>(c: Fmi2Component) -> Fmi2Status {
+    with_instance::<M>(
+        c,
+        "fmi2ExitInitializationMode",
+        masks::INITIALIZATION_MODE,
+        String::new,
+        |instance| {
+            instance
+                .ensure_initialized("fmi2ExitInitializationMode")
+                .map_err(|f| Failure::model(f.message))?;
+            instance.time = instance.start_time;
+            instance.phase = Phase::StepComplete;
+            Ok(Fmi2Status::Ok)
+        },
+    )
+}
+
+/// `fmi2Terminate`.
+///
+/// # Safety
+/// `c` as for every function.
+pub unsafe fn terminate<M: Model>(c: Fmi2Component) -> Fmi2Status {
+    with_instance::<M>(
+        c,
+        "fmi2Terminate",
+        masks::TERMINATE,
+        String::new,
+        |instance| {
+            instance.phase = Phase::Terminated;
+            Ok(Fmi2Status::Ok)
+        },
+    )
+}
+
+/// `fmi2Reset`: back to the start values, as after `fmi2Instantiate`.
+///
+/// # Safety
+/// `c` as for every function.
+pub unsafe fn reset<M: Model>(c: Fmi2Component) -> Fmi2Status {
+    with_instance::<M>(c, "fmi2Reset", masks::ANY, String::new, |instance| {
+        instance.model = M::new();
+        instance.phase = Phase::Instantiated;
+        instance.time = 0.0;
+        instance.start_time = 0.0;
+        instance.stop_time = None;
+        instance.dirty = true;
+        instance.strings.clear();
+        Ok(Fmi2Status::Ok)
+    })
+}
+
+// ---------------------------------------------------------------------------------------------
+// Getters and setters
+// ---------------------------------------------------------------------------------------------
+
+/// `fmi2GetReal`.
+///
+/// # Safety
+/// `vr` and `value` must be NULL or valid for `nvr` elements.
+pub unsafe fn get_real<M: Model>(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    nvr: usize,
+    value: *mut Fmi2Real,
+) -> Fmi2Status {
+    with_instance::<M>(
+        c,
+        "fmi2GetReal",
+        masks::GET,
+        || format!("nvr={nvr}"),
+        |instance| {
+            // SAFETY: FMI contract on `vr` and `value`.
+            let vrs = unsafe { input_slice(vr, nvr, "vr[]")? };
+            let out = unsafe { output_slice(value, nvr, "value[]")? };
+            get_values(
+                instance,
+                "fmi2GetReal",
+                vrs,
+                out,
+                BaseType::Real,
+                |a, m| match a {
+                    Accessor::Real { get, .. } => get(m),
+                    _ => None,
+                },
+            )
+        },
+    )
+}
+
+/// `fmi2GetInteger`.
+///
+/// # Safety
+/// `vr` and `value` must be NULL or valid for `nvr` elements.
+pub unsafe fn get_integer<M: Model>(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    nvr: usize,
+    value: *mut Fmi2Integer,
+) -> Fmi2Status {
+    with_instance::<M>(
+        c,
+        "fmi2GetInteger",
+        masks::GET,
+        || format!("nvr={nvr}"),
+        |instance| {
+            // SAFETY: FMI contract on `vr` and `value`.
+            let vrs = unsafe { input_slice(vr, nvr, "vr[]")? };
+            let out = unsafe { output_slice(value, nvr, "value[]")? };
+            get_values(
+                instance,
+                "fmi2GetInteger",
+                vrs,
+                out,
+                BaseType::Integer,
+                |a, m| match a {
+                    Accessor::Integer { get, .. } => get(m),
+                    _ => None,
+                },
+            )
+        },
+    )
+}
+
+/// `fmi2GetBoolean`.
+///
+/// # Safety
+/// `vr` and `value` must be NULL or valid for `nvr` elements.
+pub unsafe fn get_boolean<M: Model>(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    nvr: usize,
+    value: *mut Fmi2Boolean,
+) -> Fmi2Status {
+    with_instance::<M>(
+        c,
+        "fmi2GetBoolean",
+        masks::GET,
+        || format!("nvr={nvr}"),
+        |instance| {
+            // SAFETY: FMI contract on `vr` and `value`.
+            let vrs = unsafe { input_slice(vr, nvr, "vr[]")? };
+            let out = unsafe { output_slice(value, nvr, "value[]")? };
+            get_values(
+                instance,
+                "fmi2GetBoolean",
+                vrs,
+                out,
+                BaseType::Boolean,
+                |a, m| match a {
+                    Accessor::Boolean { get, .. } => get(m).map(fmi_bool),
+                    _ => None,
+                },
+            )
+        },
+    )
+}
+
+/// `fmi2GetString`. The strings stay valid until the next `fmi2GetString` on this instance.
+///
+/// # Safety
+/// `vr` and `value` must be NULL or valid for `nvr` elements.
+pub unsafe fn get_string<M: Model>(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    nvr: usize,
+    value: *mut Fmi2String,
+) -> Fmi2Status {
+    with_instance::<M>(
+        c,
+        "fmi2GetString",
+        masks::GET,
+        || format!("nvr={nvr}"),
+        |instance| {
+            // SAFETY: FMI contract on `vr` and `value`.
+            let vrs = unsafe { input_slice(vr, nvr, "vr[]")? };
+            let out = unsafe { output_slice(value, nvr, "value[]")? };
+            let mut strings = vec![String::new(); nvr];
+            get_values(
+                instance,
+                "fmi2GetString",
+                vrs,
+                &mut strings,
+                BaseType::String,
+                |a, m| match a {
+                    Accessor::String { get, .. } => get(m),
+                    _ => None,
+                },
+            )?;
+            instance.strings = strings
+                .into_iter()
+                .map(|s| CString::new(s.replace('\0', "")).unwrap_or_default())
+                .collect();
+            for (slot, s) in out.iter_mut().zip(&instance.strings) {
+                *slot = s.as_ptr();
+            }
+            Ok(Fmi2Status::Ok)
+        },
+    )
+}
+
+/// `fmi2SetReal`. Non-finite values and values outside `min`/`max` are rejected.
+///
+/// # Safety
+/// `vr` and `value` must be NULL or valid for `nvr` elements.
+pub unsafe fn set_real<M: Model>(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    nvr: usize,
+    value: *const Fmi2Real,
+) -> Fmi2Status {
+    with_instance::<M>(
+        c,
+        "fmi2SetReal",
+        masks::SET,
+        || format!("nvr={nvr}"),
+        |instance| {
+            // SAFETY: FMI contract on `vr` and `value`.
+            let vrs = unsafe { input_slice(vr, nvr, "vr[]")? };
+            let values = unsafe { input_slice(value, nvr, "value[]")? };
+            set_values(
+                instance,
+                vrs,
+                values,
+                BaseType::Real,
+                |v, x| {
+                    if !x.is_finite() {
+                        return Err(format!(
+                            "{} = {x} rejected: not a finite number",
+                            describe(v)
+                        ));
+                    }
+                    match v.accessor {
+                        Accessor::Real { min, max, .. } => check_range(describe(v), x, min, max),
+                        _ => Ok(()),
+                    }
+                },
+                |a, m, x| {
+                    if let Accessor::Real { set: Some(set), .. } = a {
+                        set(m, x)
+                    }
+                },
+            )
+        },
+    )
+}
+
+/// `fmi2SetInteger`. Values outside `min`/`max` are rejected.
+///
+/// # Safety
+/// `vr` and `value` must be NULL or valid for `nvr` elements.
+pub unsafe fn set_integer<M: Model>(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    nvr: usize,
+    value: *const Fmi2Integer,
+) -> Fmi2Status {
+    with_instance::<M>(
+        c,
+        "fmi2SetInteger",
+        masks::SET,
+        || format!("nvr={nvr}"),
+        |instance| {
+            // SAFETY: FMI contract on `vr` and `value`.
+            let vrs = unsafe { input_slice(vr, nvr, "vr[]")? };
+            let values = unsafe { input_slice(value, nvr, "value[]")? };
+            set_values(
+                instance,
+                vrs,
+                values,
+                BaseType::Integer,
+                |v, x| match v.accessor {
+                    Accessor::Integer { min, max, .. } => check_range(describe(v), x, min, max),
+                    _ => Ok(()),
+                },
+                |a, m, x| {
+                    if let Accessor::Integer { set: Some(set), .. } = a {
+                        set(m, x)
+                    }
+                },
+            )
+        },
+    )
+}
+
+/// `fmi2SetBoolean` (any non-zero value is true).
+///
+/// # Safety
+/// `vr` and `value` must be NULL or valid for `nvr` elements.
+pub unsafe fn set_boolean<M: Model>(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    nvr: usize,
+    value: *const Fmi2Boolean,
+) -> Fmi2Status {
+    with_instance::<M>(
+        c,
+        "fmi2SetBoolean",
+        masks::SET,
+        || format!("nvr={nvr}"),
+        |instance| {
+            // SAFETY: FMI contract on `vr` and `value`.
+            let vrs = unsafe { input_slice(vr, nvr, "vr[]")? };
+            let values = unsafe { input_slice(value, nvr, "value[]")? };
+            set_values(
+                instance,
+                vrs,
+                values,
+                BaseType::Boolean,
+                |_, _| Ok(()),
+                |a, m, x| {
+                    if let Accessor::Boolean { set: Some(set), .. } = a {
+                        set(m, bool_of(x))
+                    }
+                },
+            )
+        },
+    )
+}
+
+/// `fmi2SetString`. NULL strings and invalid UTF-8 are rejected.
+///
+/// # Safety
+/// `vr` and `value` must be NULL or valid for `nvr` elements, each string NULL or
+/// NUL-terminated.
+pub unsafe fn set_string<M: Model>(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    nvr: usize,
+    value: *const Fmi2String,
+) -> Fmi2Status {
+    with_instance::<M>(
+        c,
+        "fmi2SetString",
+        masks::SET,
+        || format!("nvr={nvr}"),
+        |instance| {
+            // SAFETY: FMI contract on `vr` and `value`.
+            let vrs = unsafe { input_slice(vr, nvr, "vr[]")? };
+            let pointers = unsafe { input_slice(value, nvr, "value[]")? };
+            let mut strings = Vec::with_capacity(nvr);
+            for (i, p) in pointers.iter().enumerate() {
+                // SAFETY: FMI contract on each string.
+                strings.push(unsafe { input_str(*p, &format!("value[{i}]"))? });
+            }
+            set_values(
+                instance,
+                vrs,
+                &strings,
+                BaseType::String,
+                |_, _| Ok(()),
+                |a, m, s| {
+                    if let Accessor::String { set: Some(set), .. } = a {
+                        set(m, s)
+                    }
+                },
+            )
+        },
+    )
+}
+
+// ---------------------------------------------------------------------------------------------
+// FMU state
+// ---------------------------------------------------------------------------------------------
+
+/// Finds a saved state of this instance.
+fn saved_state<M: Model>(
+    instance: &Instance<M>,
+    state: Fmi2FmuState,
+) -> Result<&SavedState<M::Snapshot>, Failure> {
+    if state.is_null() {
+        return Err(Failure::rejected("argument FMUstate is NULL"));
+    }
+    instance
+        .states
+        .get(&(state as usize))
+        .map(|b| b.as_ref())
+        .ok_or_else(|| {
+            Failure::rejected(format!(
+                "FMUstate {state:p} is not a live state of this instance (freed, or from \
+                 another instance?)"
+            ))
+        })
+}
+
+/// Stores `saved` in `*slot`: into the state it already points to, or a new one.
+fn store_state<M: Model>(
+    instance: &mut Instance<M>,
+    slot: &mut Fmi2FmuState,
+    saved: SavedState<M::Snapshot>,
+) -> Result<(), Failure> {
+    if slot.is_null() {
+        let boxed = Box::new(saved);
+        let key = &*boxed as *const SavedState<M::Snapshot> as usize;
+        instance.states.insert(key, boxed);
+        *slot = key as Fmi2FmuState;
+        return Ok(());
+    }
+    match instance.states.get_mut(&(*slot as usize)) {
+        Some(existing) => {
+            **existing = saved;
+            Ok(())
+        }
+        None => Err(Failure::rejected(format!(
+            "*FMUstate = {:p} is neither NULL nor a live state of this instance",
+            *slot
+        ))),
+    }
+}
+
+/// `fmi2GetFMUstate`: a new state, or the given one overwritten when `*FMUstate` is non-NULL.
+///
+/// # Safety
+/// `fmu_state` must be NULL or valid for reading and writing one pointer.
+pub unsafe fn get_fmu_state<M: Model>(
+    c: Fmi2Component,
+    fmu_state: *mut Fmi2FmuState,
+) -> Fmi2Status {
+    with_instance::<M>(c, "fmi2GetFMUstate", masks::ANY, String::new, |instance| {
+        // SAFETY: FMI contract on `fmu_state`.
+        let slot = unsafe { output_ref(fmu_state, "FMUstate")? };
+        let saved = instance.save();
+        store_state(instance, slot, saved)?;
+        Ok(Fmi2Status::Ok)
+    })
+}
+
+/// `fmi2SetFMUstate`: the instance continues from the saved state (which stays valid).
+///
+/// # Safety
+/// `c` as for every function; `fmu_state` is looked up, not dereferenced.
+pub unsafe fn set_fmu_state<M: Model>(c: Fmi2Component, fmu_state: Fmi2FmuState) -> Fmi2Status {
+    with_instance::<M>(c, "fmi2SetFMUstate", masks::ANY, String::new, |instance| {
+        let saved = saved_state(instance, fmu_state)?.clone();
+        instance.load(&saved)?;
+        instance.logger.event(&format!(
+            "FMU state restored (t = {}, state {:?})",
+            instance.time, instance.phase
+        ));
+        Ok(Fmi2Status::Ok)
+    })
+}
+
+/// `fmi2FreeFMUstate`: frees `*FMUstate` and sets it to NULL; a NULL `*FMUstate` is ignored.
+///
+/// # Safety
+/// `fmu_state` must be NULL or valid for reading and writing one pointer.
+pub unsafe fn free_fmu_state<M: Model>(
+    c: Fmi2Component,
+    fmu_state: *mut Fmi2FmuState,
+) -> Fmi2Status {
+    with_instance::<M>(c, "fmi2FreeFMUstate", masks::ANY, String::new, |instance| {
+        // SAFETY: FMI contract on `fmu_state`.
+        let slot = unsafe { output_ref(fmu_state, "FMUstate")? };
+        if slot.is_null() {
+            return Ok(Fmi2Status::Ok);
+        }
+        match instance.states.remove(&(*slot as usize)) {
+            Some(_) => {
+                *slot = std::ptr::null_mut();
+                Ok(Fmi2Status::Ok)
+            }
+            None => Err(Failure::rejected(format!(
+                "*FMUstate = {:p} is not a live state of this instance",
+                *slot
+            ))),
+        }
+    })
+}
+
+/// The serialized form of a saved state: JSON (f64 round-trips exactly).
+fn serialize<M: Model>(saved: &SavedState<M::Snapshot>) -> Result<Vec<u8>, Failure> {
+    serde_json::to_vec(saved)
+        .map_err(|e| Failure::model(format!("the FMU state cannot be serialized: {e}")))
+}
+
+/// `fmi2SerializedFMUstateSize`.
+///
+/// # Safety
+/// `size` must be NULL or valid for writing one `size_t`.
+pub unsafe fn serialized_fmu_state_size<M: Model>(
+    c: Fmi2Component,
+    fmu_state: Fmi2FmuState,
+    size: *mut usize,
+) -> Fmi2Status {
+    with_instance::<M>(
+        c,
+        "fmi2SerializedFMUstateSize",
+        masks::ANY,
+        String::new,
+        |instance| {
+            // SAFETY: FMI contract on `size`.
+            let out = unsafe { output_ref(size, "size")? };
+            let bytes = serialize::<M>(saved_state(instance, fmu_state)?)?;
+            *out = bytes.len();
+            Ok(Fmi2Status::Ok)
+        },
+    )
+}
+
+/// `fmi2SerializeFMUstate`: `size` must be what `fmi2SerializedFMUstateSize` reported.
+///
+/// # Safety
+/// `serialized_state` must be NULL or valid for writing `size` bytes.
+pub unsafe fn serialize_fmu_state<M: Model>(
+    c: Fmi2Component,
+    fmu_state: Fmi2FmuState,
+    serialized_state: *mut Fmi2Byte,
+    size: usize,
+) -> Fmi2Status {
+    with_instance::<M>(
+        c,
+        "fmi2SerializeFMUstate",
+        masks::ANY,
+        || format!("size={size}"),
+        |instance| {
+            let bytes = serialize::<M>(saved_state(instance, fmu_state)?)?;
+            if size != bytes.len() {
+                return Err(Failure::rejected(format!(
+                    "size = {size} but the serialized state has {} bytes (see \
+                     fmi2SerializedFMUstateSize)",
+                    bytes.len()
+                )));
+            }
+            // SAFETY: FMI contract on `serialized_state` for `size` bytes.
+            let out =
+                unsafe { output_slice(serialized_state as *mut u8, size, "serializedState")? };
+            if size == 0 {
+                return Err(Failure::rejected("argument serializedState is empty"));
+            }
+            out.copy_from_slice(&bytes);
+            Ok(Fmi2Status::Ok)
+        },
+    )
+}
+
+/// `fmi2DeSerializeFMUstate`: a new state of this instance (or `*FMUstate` overwritten).
+///
+/// # Safety
+/// `serialized_state` must be NULL or valid for reading `size` bytes; `fmu_state` NULL or valid
+/// for reading and writing one pointer.
+pub unsafe fn de_serialize_fmu_state<M: Model>(
+    c: Fmi2Component,
+    serialized_state: *const Fmi2Byte,
+    size: usize,
+    fmu_state: *mut Fmi2FmuState,
+) -> Fmi2Status {
+    with_instance::<M>(
+        c,
+        "fmi2DeSerializeFMUstate",
+        masks::ANY,
+        || format!("size={size}"),
+        |instance| {
+            if size == 0 {
+                return Err(Failure::rejected("size = 0: no serialized state given"));
+            }
+            // SAFETY: FMI contract on both pointers.
+            let bytes =
+                unsafe { input_slice(serialized_state as *const u8, size, "serializedState")? };
+            let slot = unsafe { output_ref(fmu_state, "FMUstate")? };
+            let saved: SavedState<M::Snapshot> = serde_json::from_slice(bytes).map_err(|e| {
+                Failure::rejected(format!("the serialized state is not valid: {e}"))
+            })?;
+            if saved.format != STATE_FORMAT {
+                return Err(Failure::rejected(format!(
+                    "the serialized state has format \"{}\", expected \"{STATE_FORMAT}\"",
+                    saved.format
+                )));
+            }
+            let guid = crate::xml::guid::<M>();
+            if saved.guid != guid {
+                return Err(Failure::rejected(format!(
+                    "the serialized state is of an FMU with GUID {}, not {guid}",
+                    saved.guid
+                )));
+            }
+            store_state(instance, slot, saved)?;
+            Ok(Fmi2Status::Ok)
+        },
+    )
+}
+
+/// `fmi2GetDirectionalDerivative`: not provided (`providesDirectionalDerivative = false`).
+///
+/// # Safety
+/// `c` as for every function; the arrays are not read.
+pub unsafe fn get_directional_derivative<M: Model>(c: Fmi2Component) -> Fmi2Status {
+    with_instance::<M>(
+        c,
+        "fmi2GetDirectionalDerivative",
+        masks::GET,
+        String::new,
+        |_| {
+            Err(Failure::rejected(
+                "not provided by this FMU (providesDirectionalDerivative = false)",
+            ))
+        },
+    )
+}
+
+// ---------------------------------------------------------------------------------------------
+// Co-Simulation functions
+// ---------------------------------------------------------------------------------------------
+
+/// `fmi2SetRealInputDerivatives`: not supported (`canInterpolateInputs = false`).
+///
+/// # Safety
+/// `c` as for every function; the arrays are not read.
+pub unsafe fn set_real_input_derivatives<M: Model>(c: Fmi2Component) -> Fmi2Status {
+    with_instance::<M>(
+        c,
+        "fmi2SetRealInputDerivatives",
+        masks::SET_INPUT_DERIVATIVES,
+        String::new,
+        |_| {
+            Err(Failure::rejected(
+                "not supported by this FMU (canInterpolateInputs = false): inputs are held \
+                 constant over a communication step",
+            ))
+        },
+    )
+}
+
+/// `fmi2GetRealOutputDerivatives`: not supported (`maxOutputDerivativeOrder = 0`).
+///
+/// # Safety
+/// `c` as for every function; the arrays are not read.
+pub unsafe fn get_real_output_derivatives<M: Model>(c: Fmi2Component) -> Fmi2Status {
+    with_instance::<M>(
+        c,
+        "fmi2GetRealOutputDerivatives",
+        masks::GET_OUTPUT_DERIVATIVES,
+        String::new,
+        |_| {
+            Err(Failure::rejected(
+                "not supported by this FMU (maxOutputDerivativeOrder = 0)",
+            ))
+        },
+    )
+}
+
+/// Largest mismatch between `currentCommunicationPoint` and the instance's time accepted as
+/// rounding (relative to max(1, |t|)).
+const TIME_TOLERANCE: f64 = 1e-9;
+
+/// `fmi2DoStep`.
+///
+/// # Safety
+/// `c` as for every function.
+pub unsafe fn do_step<M: Model>(
+    c: Fmi2Component,
+    current_communication_point: Fmi2Real,
+    communication_step_size: Fmi2Real,
+    no_set_fmu_state_prior: Fmi2Boolean,
+) -> Fmi2Status {
+    with_instance::<M>(
+        c,
+        "fmi2DoStep",
+        masks::DO_STEP,
+        || {
+            format!(
+                "currentCommunicationPoint={current_communication_point}, \
+                 communicationStepSize={communication_step_size}, \
+                 noSetFMUStatePriorToCurrentPoint={no_set_fmu_state_prior}"
+            )
+        },
+        |instance| {
+            let t = current_communication_point;
+            let h = communication_step_size;
+            if !t.is_finite() {
+                return Err(Failure::rejected(format!(
+                    "currentCommunicationPoint = {t} is not finite"
+                )));
+            }
+            if !(h.is_finite() && h > 0.0) {
+                return Err(Failure::rejected(format!(
+                    "communicationStepSize = {h} must be finite and positive"
+                )));
+            }
+            let tolerance = TIME_TOLERANCE * instance.time.abs().max(1.0);
+            if (t - instance.time).abs() > tolerance {
+                return Err(Failure::rejected(format!(
+                    "currentCommunicationPoint = {t} but the FMU is at t = {}",
+                    instance.time
+                )));
+            }
+            if let Some(stop) = instance.stop_time {
+                if t + h > stop + TIME_TOLERANCE * stop.abs().max(1.0) {
+                    return Err(Failure::rejected(format!(
+                        "the step to {} passes stopTime = {stop}",
+                        t + h
+                    )));
+                }
+            }
+            let mut events = Events::new();
+            let result = instance.model.do_step(t, h, &mut events);
+            instance.log_events(&events);
+            match result {
+                Ok(()) => {
+                    instance.time = t + h;
+                    Ok(Fmi2Status::Ok)
+                }
+                Err(StepError::Discard {
+                    message,
+                    last_successful_time,
+                }) => {
+                    instance.time = last_successful_time;
+                    instance.phase = Phase::StepFailed;
+                    Err(Failure::discard(format!(
+                        "step from t = {t} by {h} stopped at t = {last_successful_time}: {message}"
+                    )))
+                }
+                Err(StepError::Error(message)) => Err(Failure::model(format!(
+                    "step from t = {t} by {h} failed: {message}"
+                ))),
+            }
+        },
+    )
+}
+
+/// `fmi2CancelStep`: steps are synchronous, so there is never a step to cancel.
+///
+/// # Safety
+/// `c` as for every function.
+pub unsafe fn cancel_step<M: Model>(c: Fmi2Component) -> Fmi2Status {
+    with_instance::<M>(c, "fmi2CancelStep", masks::CANCEL_STEP, String::new, |_| {
+        Ok(Fmi2Status::Ok)
+    })
+}
+
+/// Checks a status kind and an output pointer for the `fmi2Get*Status` functions.
+fn status_kind(kind: c_int) -> Result<&'static str, Failure> {
+    match kind {
+        FMI2_DO_STEP_STATUS => Ok("fmi2DoStepStatus"),
+        FMI2_PENDING_STATUS => Ok("fmi2PendingStatus"),
+        FMI2_LAST_SUCCESSFUL_TIME => Ok("fmi2LastSuccessfulTime"),
+        FMI2_TERMINATED => Ok("fmi2Terminated"),
+        _ => Err(Failure::rejected(format!(
+            "status kind {kind} is not a fmi2StatusKind (0..=3)"
+        ))),
+    }
+}
+
+fn status_not_provided(kind: &str, which: &str) -> Failure {
+    Failure::discard(format!(
+        "{kind} is not provided as {which} status (steps are synchronous; see FMI 2.0 \
+         section 4.2.3)"
+    ))
+}
+
+/// `fmi2GetStatus`: `fmi2DoStepStatus` only exists after `fmi2Pending`, so `fmi2Discard`.
+///
+/// # Safety
+/// `value` must be NULL or valid for writing one `fmi2Status`.
+pub unsafe fn get_status<M: Model>(
+    c: Fmi2Component,
+    kind: c_int,
+    value: *mut Fmi2Status,
+) -> Fmi2Status {
+    with_instance::<M>(
+        c,
+        "fmi2GetStatus",
+        masks::GET_STATUS,
+        || format!("s={kind}"),
+        |_| {
+            let kind = status_kind(kind)?;
+            // SAFETY: FMI contract on `value`.
+            let _out = unsafe { output_ref(value, "value")? };
+            Err(status_not_provided(kind, "an fmi2Status"))
+        },
+    )
+}
+
+/// `fmi2GetRealStatus`: `fmi2LastSuccessfulTime` is the time the FMU has reached.
+///
+/// # Safety
+/// `value` must be NULL or valid for writing one `fmi2Real`.
+pub unsafe fn get_real_status<M: Model>(
+    c: Fmi2Component,
+    kind: c_int,
+    value: *mut Fmi2Real,
+) -> Fmi2Status {
+    with_instance::<M>(
+        c,
+        "fmi2GetRealStatus",
+        masks::GET_STATUS,
+        || format!("s={kind}"),
+        |instance| {
+            let name = status_kind(kind)?;
+            // SAFETY: FMI contract on `value`.
+            let out = unsafe { output_ref(value, "value")? };
+            if kind == FMI2_LAST_SUCCESSFUL_TIME {
+                *out = instance.time;
+                Ok(Fmi2Status::Ok)
+            } else {
+                Err(status_not_provided(name, "a Real"))
+            }
+        },
+    )
+}
+
+/// `fmi2GetIntegerStatus`: FMI 2.0 defines no Integer status.
+///
+/// # Safety
+/// `value` must be NULL or valid for writing one `fmi2Integer`.
+pub unsafe fn get_integer_status<M: Model>(
+    c: Fmi2Component,
+    kind: c_int,
+    value: *mut Fmi2Integer,
+) -> Fmi2Status {
+    with_instance::<M>(
+        c,
+        "fmi2GetIntegerStatus",
+        masks::GET_STATUS,
+        || format!("s={kind}"),
+        |_| {
+            let name = status_kind(kind)?;
+            // SAFETY: FMI contract on `value`.
+            let _out = unsafe { output_ref(value, "value")? };
+            Err(status_not_provided(name, "an Integer"))
+        },
+    )
+}
+
+/// `fmi2GetBooleanStatus`: `fmi2Terminated` is false (this FMU never asks to stop).
+///
+/// # Safety
+/// `value` must be NULL or valid for writing one `fmi2Boolean`.
+pub unsafe fn get_boolean_status<M: Model>(
+    c: Fmi2Component,
+    kind: c_int,
+    value: *mut Fmi2Boolean,
+) -> Fmi2Status {
+    with_instance::<M>(
+        c,
+        "fmi2GetBooleanStatus",
+        masks::GET_STATUS,
+        || format!("s={kind}"),
+        |_| {
+            let name = status_kind(kind)?;
+            // SAFETY: FMI contract on `value`.
+            let out = unsafe { output_ref(value, "value")? };
+            if kind == FMI2_TERMINATED {
+                *out = FMI2_FALSE;
+                Ok(Fmi2Status::Ok)
+            } else {
+                Err(status_not_provided(name, "a Boolean"))
+            }
+        },
+    )
+}
+
+/// `fmi2GetStringStatus`: `fmi2PendingStatus` only exists while a step is pending.
+///
+/// # Safety
+/// `value` must be NULL or valid for writing one `fmi2String`.
+pub unsafe fn get_string_status<M: Model>(
+    c: Fmi2Component,
+    kind: c_int,
+    value: *mut Fmi2String,
+) -> Fmi2Status {
+    with_instance::<M>(
+        c,
+        "fmi2GetStringStatus",
+        masks::GET_STATUS,
+        || format!("s={kind}"),
+        |_| {
+            let name = status_kind(kind)?;
+            // SAFETY: FMI contract on `value`.
+            let _out = unsafe { output_ref(value, "value")? };
+            Err(status_not_provided(name, "a String"))
+        },
+    )
+}

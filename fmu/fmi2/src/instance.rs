@@ -1,0 +1,427 @@
+//! The instance: the FMI 2.0 Co-Simulation state machine around one [`Model`], the registry that
+//! turns the environment's `fmi2Component` pointers into instances without dereferencing them,
+//! and the FMU-state store.
+//!
+//! Every entry point goes through [`with_instance`]: look the pointer up (an unknown or freed
+//! pointer is rejected, never dereferenced), lock the instance, check that the function is
+//! allowed in the current [`Phase`] (logging the function's name otherwise), run the body inside
+//! `catch_unwind`. A call rejected for a bad argument (wrong state, NULL pointer, unknown value
+//! reference, mismatched length, non-finite value) returns `fmi2Error` with a log message and
+//! changes nothing; a failure of the model itself moves the instance to the error phase.
+
+use crate::abi::Fmi2Component;
+use crate::abi::Fmi2Status;
+use crate::logger::Logger;
+use crate::model::{Events, Model};
+use serde::{Deserialize, Serialize};
+use std::any::Any;
+use std::collections::HashMap;
+use std::ffi::CString;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::{Arc, Mutex, PoisonError, RwLock};
+
+/// The states of the FMI 2.0 Co-Simulation state machine this layer implements. Steps are
+/// synchronous, so `stepInProgress` and `stepCanceled` never occur.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Phase {
+    /// After `fmi2Instantiate` or `fmi2Reset`.
+    Instantiated,
+    /// Between `fmi2EnterInitializationMode` and `fmi2ExitInitializationMode`.
+    InitializationMode,
+    /// Initialized, ready for `fmi2DoStep`.
+    StepComplete,
+    /// `fmi2DoStep` returned `fmi2Discard`.
+    StepFailed,
+    /// After `fmi2Terminate`.
+    Terminated,
+    /// A call failed in the model; only diagnostics, `fmi2SetFMUstate`, `fmi2Reset` and
+    /// `fmi2FreeInstance` make sense.
+    Error,
+}
+
+impl Phase {
+    /// The bit of this phase in a [`Mask`].
+    pub const fn bit(self) -> u8 {
+        match self {
+            Phase::Instantiated => 1,
+            Phase::InitializationMode => 2,
+            Phase::StepComplete => 4,
+            Phase::StepFailed => 8,
+            Phase::Terminated => 16,
+            Phase::Error => 32,
+        }
+    }
+
+    /// Every phase.
+    pub const ALL: [Phase; 6] = [
+        Phase::Instantiated,
+        Phase::InitializationMode,
+        Phase::StepComplete,
+        Phase::StepFailed,
+        Phase::Terminated,
+        Phase::Error,
+    ];
+}
+
+/// A set of phases in which a function may be called.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Mask(pub u8);
+
+impl Mask {
+    /// Whether `phase` is in the set.
+    pub fn contains(self, phase: Phase) -> bool {
+        self.0 & phase.bit() != 0
+    }
+
+    /// The phases of the set, for messages.
+    pub fn describe(self) -> String {
+        Phase::ALL
+            .iter()
+            .filter(|p| self.contains(**p))
+            .map(|p| format!("{p:?}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
+/// Allowed phases per function (FMI 2.0 section 4.2.4, Co-Simulation state machine).
+pub mod masks {
+    use super::{Mask, Phase::*};
+
+    const fn of(phases: &[super::Phase]) -> Mask {
+        let mut bits = 0;
+        let mut i = 0;
+        while i < phases.len() {
+            bits |= phases[i].bit();
+            i += 1;
+        }
+        Mask(bits)
+    }
+
+    /// Every phase.
+    pub const ANY: Mask = of(&[
+        Instantiated,
+        InitializationMode,
+        StepComplete,
+        StepFailed,
+        Terminated,
+        Error,
+    ]);
+    /// `fmi2SetupExperiment`, `fmi2EnterInitializationMode`.
+    pub const INSTANTIATED: Mask = of(&[Instantiated]);
+    /// `fmi2ExitInitializationMode`.
+    pub const INITIALIZATION_MODE: Mask = of(&[InitializationMode]);
+    /// `fmi2Terminate`.
+    pub const TERMINATE: Mask = of(&[StepComplete, StepFailed]);
+    /// `fmi2GetReal` and the other getters, `fmi2GetDirectionalDerivative`.
+    pub const GET: Mask = of(&[
+        InitializationMode,
+        StepComplete,
+        StepFailed,
+        Terminated,
+        Error,
+    ]);
+    /// `fmi2SetReal` and the other setters (each variable is checked further).
+    pub const SET: Mask = of(&[Instantiated, InitializationMode, StepComplete]);
+    /// `fmi2SetRealInputDerivatives`.
+    pub const SET_INPUT_DERIVATIVES: Mask = of(&[Instantiated, InitializationMode, StepComplete]);
+    /// `fmi2GetRealOutputDerivatives`.
+    pub const GET_OUTPUT_DERIVATIVES: Mask = of(&[StepComplete, StepFailed, Terminated, Error]);
+    /// `fmi2DoStep`.
+    pub const DO_STEP: Mask = of(&[StepComplete]);
+    /// `fmi2CancelStep`: only while a step is in progress, which never happens here.
+    pub const CANCEL_STEP: Mask = Mask(0);
+    /// `fmi2GetStatus` and its typed variants.
+    pub const GET_STATUS: Mask = of(&[StepComplete, StepFailed, Terminated]);
+}
+
+/// A rejected or failed call: the status to return and the message to log.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Failure {
+    /// `fmi2Error` or `fmi2Discard`.
+    pub status: Fmi2Status,
+    /// What was wrong, naming the argument or variable and the value.
+    pub message: String,
+    /// Whether the instance moves to [`Phase::Error`] (model failures) or stays (bad calls).
+    pub enter_error_phase: bool,
+}
+
+impl Failure {
+    /// A rejected call: `fmi2Error`, nothing changed.
+    pub fn rejected(message: impl Into<String>) -> Self {
+        Failure {
+            status: Fmi2Status::Error,
+            message: message.into(),
+            enter_error_phase: false,
+        }
+    }
+
+    /// A model failure: `fmi2Error`, the instance enters the error phase.
+    pub fn model(message: impl Into<String>) -> Self {
+        Failure {
+            status: Fmi2Status::Error,
+            message: message.into(),
+            enter_error_phase: true,
+        }
+    }
+
+    /// `fmi2Discard` (the phase is set by the caller).
+    pub fn discard(message: impl Into<String>) -> Self {
+        Failure {
+            status: Fmi2Status::Discard,
+            message: message.into(),
+            enter_error_phase: false,
+        }
+    }
+}
+
+/// What a function body returns: a status (usually `fmi2OK`) or a failure to log.
+pub type CallResult = Result<Fmi2Status, Failure>;
+
+/// A saved FMU state: the layer's part and the model's snapshot.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SavedState<S> {
+    /// Format tag of the serialized form.
+    pub format: String,
+    /// GUID of the FMU that saved it.
+    pub guid: String,
+    /// Phase at saving.
+    pub phase: Phase,
+    /// Communication time (s).
+    pub time: f64,
+    /// `startTime` of `fmi2SetupExperiment`.
+    pub start_time: f64,
+    /// `stopTime`, if defined.
+    pub stop_time: Option<f64>,
+    /// Whether parameters changed since the model was last initialized.
+    pub dirty: bool,
+    /// The model's state.
+    pub model: S,
+}
+
+/// The format tag written into serialized states.
+pub const STATE_FORMAT: &str = "harpoon-fmi2-state/1";
+
+/// One FMU instance.
+pub struct Instance<M: Model> {
+    /// The instance's logger.
+    pub logger: Logger,
+    /// Current phase.
+    pub phase: Phase,
+    /// Current communication time (s).
+    pub time: f64,
+    /// `startTime` (s).
+    pub start_time: f64,
+    /// `stopTime` (s), if defined.
+    pub stop_time: Option<f64>,
+    /// Parameters or inputs changed since the last [`Model::initialize`] (or never initialized).
+    pub dirty: bool,
+    /// The model.
+    pub model: M,
+    /// Strings handed out by the last `fmi2GetString`, kept alive until the next one.
+    pub strings: Vec<CString>,
+    /// Saved FMU states, keyed by the address handed to the environment.
+    pub states: HashMap<usize, Box<SavedState<M::Snapshot>>>,
+}
+
+impl<M: Model> Instance<M> {
+    /// A fresh instance in [`Phase::Instantiated`].
+    pub fn new(logger: Logger) -> Self {
+        Instance {
+            logger,
+            phase: Phase::Instantiated,
+            time: 0.0,
+            start_time: 0.0,
+            stop_time: None,
+            dirty: true,
+            model: M::new(),
+            strings: Vec::new(),
+            states: HashMap::new(),
+        }
+    }
+
+    /// Runs [`Model::initialize`] if parameters changed since the last run; logs its events.
+    pub fn ensure_initialized(&mut self, function: &str) -> Result<(), Failure> {
+        if !self.dirty {
+            return Ok(());
+        }
+        let mut events = Events::new();
+        let result = self.model.initialize(self.start_time, &mut events);
+        self.log_events(&events);
+        match result {
+            Ok(()) => {
+                self.dirty = false;
+                Ok(())
+            }
+            Err(e) => Err(Failure::rejected(format!(
+                "{function}: the model cannot be initialized: {e}"
+            ))),
+        }
+    }
+
+    /// Logs model events under `logEvents`.
+    pub fn log_events(&self, events: &Events) {
+        for e in events {
+            self.logger.event(e);
+        }
+    }
+
+    /// The layer's state plus the model's snapshot.
+    pub fn save(&self) -> SavedState<M::Snapshot> {
+        SavedState {
+            format: STATE_FORMAT.to_string(),
+            guid: crate::xml::guid::<M>().to_string(),
+            phase: self.phase,
+            time: self.time,
+            start_time: self.start_time,
+            stop_time: self.stop_time,
+            dirty: self.dirty,
+            model: self.model.snapshot(),
+        }
+    }
+
+    /// Restores a saved state (checked to be of this FMU).
+    pub fn load(&mut self, saved: &SavedState<M::Snapshot>) -> Result<(), Failure> {
+        if saved.guid != crate::xml::guid::<M>() {
+            return Err(Failure::rejected(format!(
+                "the FMU state was saved by an FMU with GUID {}, not {}",
+                saved.guid,
+                crate::xml::guid::<M>()
+            )));
+        }
+        self.model
+            .restore(saved.model.clone())
+            .map_err(|e| Failure::rejected(format!("the FMU state cannot be restored: {e}")))?;
+        self.phase = saved.phase;
+        self.time = saved.time;
+        self.start_time = saved.start_time;
+        self.stop_time = saved.stop_time;
+        self.dirty = saved.dirty;
+        Ok(())
+    }
+}
+
+/// A registered instance, type-erased so one registry serves every model type.
+type Entry = Arc<dyn Any + Send + Sync>;
+
+/// Live instances by the address handed out as `fmi2Component`. The address is only a key: an
+/// instance is reached through its `Arc`, so a freed or foreign pointer is never dereferenced,
+/// and a call in flight keeps its instance alive even if another thread frees it.
+static REGISTRY: RwLock<Option<HashMap<usize, Entry>>> = RwLock::new(None);
+
+/// Registers a new instance and returns its `fmi2Component`.
+pub fn register<M: Model>(instance: Instance<M>) -> Fmi2Component {
+    let entry: Arc<Mutex<Instance<M>>> = Arc::new(Mutex::new(instance));
+    let key = Arc::as_ptr(&entry) as usize;
+    let mut registry = REGISTRY.write().unwrap_or_else(PoisonError::into_inner);
+    registry.get_or_insert_with(HashMap::new).insert(key, entry);
+    key as Fmi2Component
+}
+
+/// The instance behind `c`, if `c` is a live instance of model `M`.
+pub fn lookup<M: Model>(c: Fmi2Component) -> Option<Arc<Mutex<Instance<M>>>> {
+    if c.is_null() {
+        return None;
+    }
+    let registry = REGISTRY.read().unwrap_or_else(PoisonError::into_inner);
+    let entry = registry.as_ref()?.get(&(c as usize))?.clone();
+    drop(registry);
+    entry.downcast::<Mutex<Instance<M>>>().ok()
+}
+
+/// Removes `c` from the registry; returns the instance if it was a live instance of `M`.
+pub fn unregister<M: Model>(c: Fmi2Component) -> Option<Arc<Mutex<Instance<M>>>> {
+    let instance = lookup::<M>(c)?;
+    let mut registry = REGISTRY.write().unwrap_or_else(PoisonError::into_inner);
+    registry.as_mut()?.remove(&(c as usize));
+    Some(instance)
+}
+
+/// The text of a panic payload.
+pub fn panic_message(payload: &(dyn Any + Send)) -> String {
+    if let Some(s) = payload.downcast_ref::<&str>() {
+        (*s).to_string()
+    } else if let Some(s) = payload.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "unknown panic".to_string()
+    }
+}
+
+/// Runs one FMI function for the instance behind `c`: lookup, lock, trace under `logAll`,
+/// phase check against `allowed`, then `body` inside `catch_unwind`. Failures are logged as
+/// `"<function>: <message>"`; a panic puts the instance into the error phase.
+pub fn with_instance<M: Model>(
+    c: Fmi2Component,
+    function: &'static str,
+    allowed: Mask,
+    trace: impl FnOnce() -> String,
+    body: impl FnOnce(&mut Instance<M>) -> CallResult,
+) -> Fmi2Status {
+    let outcome = catch_unwind(AssertUnwindSafe(|| {
+        // An unknown pointer has no logger to report to: the status is all we can give.
+        let Some(entry) = lookup::<M>(c) else {
+            return Fmi2Status::Error;
+        };
+        let mut guard = entry.lock().unwrap_or_else(PoisonError::into_inner);
+        let instance = &mut *guard;
+        if instance.logger.traces_calls() {
+            instance.logger.trace(&format!("{function}({})", trace()));
+        }
+        if !allowed.contains(instance.phase) {
+            let message = if allowed.0 == 0 {
+                format!(
+                    "{function}: illegal call sequence: not allowed in state {:?} (only while an \
+                     asynchronous step is in progress, which this FMU never has)",
+                    instance.phase
+                )
+            } else {
+                format!(
+                    "{function}: illegal call sequence: not allowed in state {:?} (allowed in: {})",
+                    instance.phase,
+                    allowed.describe()
+                )
+            };
+            instance.logger.status(Fmi2Status::Error, &message);
+            return Fmi2Status::Error;
+        }
+        match body(instance) {
+            Ok(status) => status,
+            Err(failure) => {
+                if failure.enter_error_phase {
+                    instance.phase = Phase::Error;
+                }
+                let message = if failure.message.starts_with(function) {
+                    failure.message
+                } else {
+                    format!("{function}: {}", failure.message)
+                };
+                instance.logger.status(failure.status, &message);
+                failure.status
+            }
+        }
+    }));
+    match outcome {
+        Ok(status) => status,
+        Err(payload) => {
+            let message = panic_message(payload.as_ref());
+            // The panic left the instance's lock poisoned; the instance is consistent enough to
+            // log and to be reset or freed.
+            let report = catch_unwind(AssertUnwindSafe(|| {
+                if let Some(entry) = lookup::<M>(c) {
+                    let mut instance = entry.lock().unwrap_or_else(PoisonError::into_inner);
+                    instance.phase = Phase::Error;
+                    instance.logger.status(
+                        Fmi2Status::Error,
+                        &format!(
+                            "{function}: internal error (panic: {message}); the instance is in \
+                             the error state: call fmi2Reset or fmi2FreeInstance"
+                        ),
+                    );
+                }
+            }));
+            drop(report);
+            Fmi2Status::Error
+        }
+    }
+}

@@ -1,0 +1,74 @@
+//! What a model implements to be exported as an FMI 2.0 Co-Simulation FMU.
+
+use crate::variables::ModelInfo;
+use serde::{de::DeserializeOwned, Serialize};
+
+/// A failure of the model itself (not of the call): the message names what went wrong.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelError(pub String);
+
+impl std::fmt::Display for ModelError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+/// Why a communication step did not complete.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StepError {
+    /// Only part of the step was computed (`fmi2Discard`): the model is consistent at
+    /// `last_successful_time`, which `fmi2GetRealStatus(fmi2LastSuccessfulTime)` reports.
+    Discard {
+        /// What went wrong.
+        message: String,
+        /// Time the model reached (s).
+        last_successful_time: f64,
+    },
+    /// The model cannot continue (`fmi2Error`).
+    Error(String),
+}
+
+/// Messages about model events, logged under `logEvents` after the call.
+pub type Events = Vec<String>;
+
+/// A model the shared layer can export ([`crate::export_fmi2!`]).
+///
+/// Call sequence (the layer enforces it): [`Model::new`] at `fmi2Instantiate` and `fmi2Reset`;
+/// parameters and inputs set through the variable table; [`Model::initialize`] when calculated
+/// values are first read in initialization mode and at `fmi2ExitInitializationMode` (again after
+/// any parameter changed); then [`Model::do_step`] per `fmi2DoStep`, with inputs set between
+/// steps. [`Model::snapshot`]/[`Model::restore`] back `fmi2GetFMUstate`/`fmi2SetFMUstate` and
+/// their serialized forms.
+pub trait Model: Sized + Send + 'static {
+    /// Everything needed to continue the simulation bit for bit (parameters, inputs, state).
+    type Snapshot: Serialize + DeserializeOwned + Clone + Send + 'static;
+
+    /// The model's static description and variable table.
+    fn info() -> &'static ModelInfo<Self>;
+
+    /// A model holding the start values of every variable.
+    fn new() -> Self;
+
+    /// Builds the model from its current parameters at `start_time`, validating them; an error
+    /// names the offending variable and value.
+    fn initialize(&mut self, start_time: f64, events: &mut Events) -> Result<(), ModelError>;
+
+    /// Advances from `time` by `step` with the inputs as set. Only called after a successful
+    /// [`Model::initialize`]; `step` is finite and positive.
+    fn do_step(&mut self, time: f64, step: f64, events: &mut Events) -> Result<(), StepError>;
+
+    /// Brings calculated values up to date with the current inputs at communication time
+    /// `time`, before they are read (for outputs that depend directly on inputs). Only called
+    /// once the model is initialized. The default does nothing.
+    fn calculate(&mut self, time: f64) -> Result<(), ModelError> {
+        let _ = time;
+        Ok(())
+    }
+
+    /// The complete state.
+    fn snapshot(&self) -> Self::Snapshot;
+
+    /// Restores a state taken by [`Model::snapshot`] (possibly of another instance of the same
+    /// model, via serialization).
+    fn restore(&mut self, snapshot: Self::Snapshot) -> Result<(), ModelError>;
+}

@@ -1,0 +1,371 @@
+//! The variable table: one entry per FMU variable, the single source for the getters/setters of
+//! the shared layer and for the generated `modelDescription.xml`.
+//!
+//! A model `M` lists its variables as a `static` slice of [`Variable<M>`]. Each entry carries the
+//! modelDescription attributes (name, value reference, causality, variability, initial, unit,
+//! description) and typed accessors: `get` reads the value from the model (`None` when it is not
+//! available yet, e.g. an output before initialization), `set` writes it (`None` for variables
+//! the environment may not set). Start values are not repeated in the table: they are what `get`
+//! returns on a freshly created model ([`crate::Model::new`]), so the XML's `start` attributes
+//! and the instance's start values cannot disagree.
+
+use std::collections::HashMap;
+
+/// `causality` of a variable (FMI 2.0 section 2.2.7).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Causality {
+    /// `parameter`: set by the environment before initialization.
+    Parameter,
+    /// `calculatedParameter`: computed from parameters.
+    CalculatedParameter,
+    /// `input`.
+    Input,
+    /// `output`.
+    Output,
+    /// `local`.
+    Local,
+}
+
+impl Causality {
+    /// The attribute value.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Causality::Parameter => "parameter",
+            Causality::CalculatedParameter => "calculatedParameter",
+            Causality::Input => "input",
+            Causality::Output => "output",
+            Causality::Local => "local",
+        }
+    }
+}
+
+/// `variability` of a variable.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Variability {
+    /// `constant`.
+    Constant,
+    /// `fixed`: set before initialization, constant afterwards.
+    Fixed,
+    /// `tunable`: may also change between communication steps.
+    Tunable,
+    /// `discrete`: changes only at communication points (and events).
+    Discrete,
+    /// `continuous` (Real only).
+    Continuous,
+}
+
+impl Variability {
+    /// The attribute value.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Variability::Constant => "constant",
+            Variability::Fixed => "fixed",
+            Variability::Tunable => "tunable",
+            Variability::Discrete => "discrete",
+            Variability::Continuous => "continuous",
+        }
+    }
+}
+
+/// `initial` of a variable (absent for inputs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Initial {
+    /// `exact`: the start value is the initial value.
+    Exact,
+    /// `approx`: the start value is a guess.
+    Approx,
+    /// `calculated`: computed during initialization; no start value.
+    Calculated,
+}
+
+impl Initial {
+    /// The attribute value.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Initial::Exact => "exact",
+            Initial::Approx => "approx",
+            Initial::Calculated => "calculated",
+        }
+    }
+}
+
+/// The FMI base type of a variable, with its typed accessors.
+pub enum Accessor<M> {
+    /// `Real`.
+    Real {
+        /// Reads the value.
+        get: fn(&M) -> Option<f64>,
+        /// Writes the value (already checked to be finite and within `min`/`max`).
+        set: Option<fn(&mut M, f64)>,
+        /// `min` attribute.
+        min: Option<f64>,
+        /// `max` attribute.
+        max: Option<f64>,
+    },
+    /// `Integer`.
+    Integer {
+        /// Reads the value.
+        get: fn(&M) -> Option<i32>,
+        /// Writes the value (already checked to be within `min`/`max`).
+        set: Option<fn(&mut M, i32)>,
+        /// `min` attribute.
+        min: Option<i32>,
+        /// `max` attribute.
+        max: Option<i32>,
+    },
+    /// `Boolean`.
+    Boolean {
+        /// Reads the value.
+        get: fn(&M) -> Option<bool>,
+        /// Writes the value.
+        set: Option<fn(&mut M, bool)>,
+    },
+    /// `String`.
+    String {
+        /// Reads the value.
+        get: fn(&M) -> Option<String>,
+        /// Writes the value.
+        set: Option<fn(&mut M, &str)>,
+    },
+}
+
+/// The base type of a variable, without accessors.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BaseType {
+    /// `Real`.
+    Real,
+    /// `Integer`.
+    Integer,
+    /// `Boolean`.
+    Boolean,
+    /// `String`.
+    String,
+}
+
+impl BaseType {
+    /// The element name in modelDescription.xml.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            BaseType::Real => "Real",
+            BaseType::Integer => "Integer",
+            BaseType::Boolean => "Boolean",
+            BaseType::String => "String",
+        }
+    }
+}
+
+impl<M> Accessor<M> {
+    /// The base type.
+    pub fn base_type(&self) -> BaseType {
+        match self {
+            Accessor::Real { .. } => BaseType::Real,
+            Accessor::Integer { .. } => BaseType::Integer,
+            Accessor::Boolean { .. } => BaseType::Boolean,
+            Accessor::String { .. } => BaseType::String,
+        }
+    }
+
+    /// Whether the environment may set the variable at all.
+    pub fn settable(&self) -> bool {
+        match self {
+            Accessor::Real { set, .. } => set.is_some(),
+            Accessor::Integer { set, .. } => set.is_some(),
+            Accessor::Boolean { set, .. } => set.is_some(),
+            Accessor::String { set, .. } => set.is_some(),
+        }
+    }
+}
+
+/// One FMU variable.
+pub struct Variable<M> {
+    /// Unique name (`variableNamingConvention = "flat"`).
+    pub name: &'static str,
+    /// Unique value reference.
+    pub value_reference: u32,
+    /// One-line description.
+    pub description: &'static str,
+    /// Causality.
+    pub causality: Causality,
+    /// Variability.
+    pub variability: Variability,
+    /// `initial`, or `None` where the attribute is not allowed (inputs).
+    pub initial: Option<Initial>,
+    /// Unit name (Real only), defined in the model's [`UnitDefinition`]s.
+    pub unit: Option<&'static str>,
+    /// Base type and accessors.
+    pub accessor: Accessor<M>,
+}
+
+impl<M> Variable<M> {
+    /// Whether modelDescription.xml gives this variable a start value (FMI 2.0: initial exact or
+    /// approx, or causality input).
+    pub fn has_start(&self) -> bool {
+        self.causality == Causality::Input
+            || matches!(self.initial, Some(Initial::Exact) | Some(Initial::Approx))
+    }
+}
+
+/// A unit in `UnitDefinitions`: its name and the SI base-unit exponents
+/// `(kg, m, s, A, K, mol, cd, rad)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UnitDefinition {
+    /// Unit name as used by variables.
+    pub name: &'static str,
+    /// Exponents of kg, m, s, A, K, mol, cd, rad.
+    pub exponents: [i32; 8],
+}
+
+impl UnitDefinition {
+    /// Names of the base-unit attributes in exponent order.
+    pub const BASE_UNITS: [&'static str; 8] = ["kg", "m", "s", "A", "K", "mol", "cd", "rad"];
+
+    /// A unit from its exponents of kg, m, s and rad (the only ones this project needs).
+    pub const fn new(name: &'static str, kg: i32, m: i32, s: i32, rad: i32) -> Self {
+        UnitDefinition {
+            name,
+            exponents: [kg, m, s, 0, 0, 0, 0, rad],
+        }
+    }
+}
+
+/// `DefaultExperiment`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DefaultExperiment {
+    /// `startTime` (s).
+    pub start_time: f64,
+    /// `stopTime` (s).
+    pub stop_time: f64,
+    /// `stepSize` (s): the suggested communication step.
+    pub step_size: f64,
+}
+
+/// Everything static about a model: identity, capabilities are fixed by the layer.
+pub struct ModelInfo<M: 'static> {
+    /// `modelName` and `modelIdentifier` (the shared library's name).
+    pub model_identifier: &'static str,
+    /// Model description.
+    pub description: &'static str,
+    /// `version` of the model.
+    pub version: &'static str,
+    /// Units used by the variables.
+    pub units: &'static [UnitDefinition],
+    /// `DefaultExperiment`.
+    pub default_experiment: DefaultExperiment,
+    /// The variables, in modelDescription order.
+    pub variables: &'static [Variable<M>],
+    /// Whether outputs depend directly on the inputs (computed from the inputs as set, without a
+    /// step: a sampled controller) or only through `fmi2DoStep` (a plant).
+    pub direct_feedthrough: bool,
+    /// Value reference -> index into `variables`, built on first use.
+    pub index: std::sync::OnceLock<HashMap<u32, usize>>,
+    /// GUID, derived from the generated XML on first use.
+    pub guid: std::sync::OnceLock<String>,
+}
+
+impl<M: 'static> ModelInfo<M> {
+    /// A model's info; `index` and `guid` are computed lazily.
+    pub const fn new(
+        model_identifier: &'static str,
+        description: &'static str,
+        version: &'static str,
+        units: &'static [UnitDefinition],
+        default_experiment: DefaultExperiment,
+        variables: &'static [Variable<M>],
+        direct_feedthrough: bool,
+    ) -> Self {
+        ModelInfo {
+            model_identifier,
+            description,
+            version,
+            units,
+            default_experiment,
+            variables,
+            direct_feedthrough,
+            index: std::sync::OnceLock::new(),
+            guid: std::sync::OnceLock::new(),
+        }
+    }
+
+    /// The variable with value reference `vr`, if any.
+    pub fn variable(&self, vr: u32) -> Option<&Variable<M>> {
+        let index = self.index.get_or_init(|| {
+            let mut map = HashMap::with_capacity(self.variables.len());
+            for (i, v) in self.variables.iter().enumerate() {
+                map.entry(v.value_reference).or_insert(i);
+            }
+            map
+        });
+        index.get(&vr).map(|&i| &self.variables[i])
+    }
+
+    /// The variable named `name`, if any.
+    pub fn variable_by_name(&self, name: &str) -> Option<&Variable<M>> {
+        self.variables.iter().find(|v| v.name == name)
+    }
+
+    /// Checks the table's internal consistency: unique names and value references, units
+    /// defined, legal causality/variability/initial combinations, Real-only continuity, setters
+    /// where the causality needs them. Returns every problem found.
+    pub fn check(&self) -> Vec<String> {
+        let mut problems = Vec::new();
+        let mut names = std::collections::HashSet::new();
+        let mut vrs = std::collections::HashSet::new();
+        for v in self.variables {
+            if !names.insert(v.name) {
+                problems.push(format!("duplicate variable name {}", v.name));
+            }
+            if !vrs.insert(v.value_reference) {
+                problems.push(format!(
+                    "duplicate value reference {} ({})",
+                    v.value_reference, v.name
+                ));
+            }
+            if let Some(u) = v.unit {
+                if !self.units.iter().any(|d| d.name == u) {
+                    problems.push(format!("{}: unit {u} not in the unit definitions", v.name));
+                }
+                if v.accessor.base_type() != BaseType::Real {
+                    problems.push(format!("{}: only Real variables have units", v.name));
+                }
+            }
+            if v.variability == Variability::Continuous && v.accessor.base_type() != BaseType::Real
+            {
+                problems.push(format!("{}: only Real variables can be continuous", v.name));
+            }
+            let legal = matches!(
+                (v.causality, v.variability, v.initial),
+                (
+                    Causality::Parameter,
+                    Variability::Fixed | Variability::Tunable,
+                    Some(Initial::Exact)
+                ) | (
+                    Causality::CalculatedParameter,
+                    Variability::Fixed | Variability::Tunable,
+                    Some(Initial::Calculated | Initial::Approx)
+                ) | (
+                    Causality::Input,
+                    Variability::Discrete | Variability::Continuous,
+                    None
+                ) | (
+                    Causality::Output,
+                    Variability::Discrete | Variability::Continuous,
+                    Some(Initial::Calculated | Initial::Exact | Initial::Approx)
+                ) | (Causality::Local, _, Some(_))
+            );
+            if !legal {
+                problems.push(format!(
+                    "{}: illegal combination causality {:?}, variability {:?}, initial {:?}",
+                    v.name, v.causality, v.variability, v.initial
+                ));
+            }
+            let wants_setter = matches!(v.causality, Causality::Parameter | Causality::Input);
+            if wants_setter != v.accessor.settable() {
+                problems.push(format!(
+                    "{}: a setter is needed exactly for parameters and inputs",
+                    v.name
+                ));
+            }
+        }
+        problems
+    }
+}

@@ -1,0 +1,304 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="harpoon_controller" guid="{dd3026fa-85eb-12e2-590c-35b4df3768e9}" description="Harpoon discrete geometric attitude controller: reference governor, momentum-exchange allocation to the appendage and landing-gear trigger, sampled at h (default 5 ms)." version="0.1.0" generationTool="harpoon-fmi2 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+  <CoSimulation modelIdentifier="harpoon_controller" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
+  <UnitDefinitions>
+    <Unit name="rad"><BaseUnit rad="1"/></Unit>
+    <Unit name="rad/s"><BaseUnit s="-1" rad="1"/></Unit>
+    <Unit name="rad/s2"><BaseUnit s="-2" rad="1"/></Unit>
+    <Unit name="1/s"><BaseUnit s="-1"/></Unit>
+    <Unit name="1/s2"><BaseUnit s="-2"/></Unit>
+    <Unit name="s"><BaseUnit s="1"/></Unit>
+  </UnitDefinitions>
+  <LogCategories>
+    <Category name="logEvents" description="Model events: initialization, gear fired, state restored."/>
+    <Category name="logStatusWarning" description="Calls returning fmi2Warning."/>
+    <Category name="logStatusDiscard" description="Calls returning fmi2Discard (always logged)."/>
+    <Category name="logStatusError" description="Calls returning fmi2Error (always logged)."/>
+    <Category name="logStatusFatal" description="Calls returning fmi2Fatal (always logged)."/>
+    <Category name="logStatusPending" description="Calls returning fmi2Pending (never happens: steps are synchronous)."/>
+    <Category name="logAll" description="Every FMI function call with its arguments."/>
+  </LogCategories>
+  <DefaultExperiment startTime="0" stopTime="0.6" stepSize="0.005"/>
+  <ModelVariables>
+    <!-- index 1 -->
+    <ScalarVariable name="R_11" valueReference="0" description="Measured body attitude R_b (body to world), row 1 column 1" causality="input" variability="continuous">
+      <Real start="1"/>
+    </ScalarVariable>
+    <!-- index 2 -->
+    <ScalarVariable name="R_12" valueReference="1" description="Measured attitude, row 1 column 2" causality="input" variability="continuous">
+      <Real start="0"/>
+    </ScalarVariable>
+    <!-- index 3 -->
+    <ScalarVariable name="R_13" valueReference="2" description="Measured attitude, row 1 column 3" causality="input" variability="continuous">
+      <Real start="0"/>
+    </ScalarVariable>
+    <!-- index 4 -->
+    <ScalarVariable name="R_21" valueReference="3" description="Measured attitude, row 2 column 1" causality="input" variability="continuous">
+      <Real start="0"/>
+    </ScalarVariable>
+    <!-- index 5 -->
+    <ScalarVariable name="R_22" valueReference="4" description="Measured attitude, row 2 column 2" causality="input" variability="continuous">
+      <Real start="1"/>
+    </ScalarVariable>
+    <!-- index 6 -->
+    <ScalarVariable name="R_23" valueReference="5" description="Measured attitude, row 2 column 3" causality="input" variability="continuous">
+      <Real start="0"/>
+    </ScalarVariable>
+    <!-- index 7 -->
+    <ScalarVariable name="R_31" valueReference="6" description="Measured attitude, row 3 column 1" causality="input" variability="continuous">
+      <Real start="0"/>
+    </ScalarVariable>
+    <!-- index 8 -->
+    <ScalarVariable name="R_32" valueReference="7" description="Measured attitude, row 3 column 2" causality="input" variability="continuous">
+      <Real start="0"/>
+    </ScalarVariable>
+    <!-- index 9 -->
+    <ScalarVariable name="R_33" valueReference="8" description="Measured attitude, row 3 column 3" causality="input" variability="continuous">
+      <Real start="1"/>
+    </ScalarVariable>
+    <!-- index 10 -->
+    <ScalarVariable name="omega_b_x" valueReference="9" description="Measured body rate, body x (read only with use_rate_input)" causality="input" variability="continuous">
+      <Real unit="rad/s" start="0"/>
+    </ScalarVariable>
+    <!-- index 11 -->
+    <ScalarVariable name="omega_b_y" valueReference="10" description="Measured body rate, body y" causality="input" variability="continuous">
+      <Real unit="rad/s" start="0"/>
+    </ScalarVariable>
+    <!-- index 12 -->
+    <ScalarVariable name="omega_b_z" valueReference="11" description="Measured body rate, body z" causality="input" variability="continuous">
+      <Real unit="rad/s" start="0"/>
+    </ScalarVariable>
+    <!-- index 13 -->
+    <ScalarVariable name="arm" valueReference="12" description="Operator&apos;s arm switch: the gear never fires without it" causality="input" variability="discrete">
+      <Boolean start="false"/>
+    </ScalarVariable>
+    <!-- index 14 -->
+    <ScalarVariable name="omega_cmd_x" valueReference="100" description="Joint-rate command, body x (held until the next sample)" causality="output" variability="discrete" initial="calculated">
+      <Real unit="rad/s"/>
+    </ScalarVariable>
+    <!-- index 15 -->
+    <ScalarVariable name="omega_cmd_y" valueReference="101" description="Joint-rate command, body y" causality="output" variability="discrete" initial="calculated">
+      <Real unit="rad/s"/>
+    </ScalarVariable>
+    <!-- index 16 -->
+    <ScalarVariable name="omega_cmd_z" valueReference="102" description="Joint-rate command, body z" causality="output" variability="discrete" initial="calculated">
+      <Real unit="rad/s"/>
+    </ScalarVariable>
+    <!-- index 17 -->
+    <ScalarVariable name="fire" valueReference="103" description="Fire latch for the landing gear" causality="output" variability="discrete" initial="calculated">
+      <Boolean/>
+    </ScalarVariable>
+    <!-- index 18 -->
+    <ScalarVariable name="u_x" valueReference="104" description="Angular-acceleration demand u, body x" causality="output" variability="discrete" initial="calculated">
+      <Real unit="rad/s2"/>
+    </ScalarVariable>
+    <!-- index 19 -->
+    <ScalarVariable name="u_y" valueReference="105" description="Angular-acceleration demand u, body y" causality="output" variability="discrete" initial="calculated">
+      <Real unit="rad/s2"/>
+    </ScalarVariable>
+    <!-- index 20 -->
+    <ScalarVariable name="u_z" valueReference="106" description="Angular-acceleration demand u, body z" causality="output" variability="discrete" initial="calculated">
+      <Real unit="rad/s2"/>
+    </ScalarVariable>
+    <!-- index 21 -->
+    <ScalarVariable name="theta_err" valueReference="107" description="Eigen-axis angle between R_d and the measured attitude" causality="output" variability="discrete" initial="calculated">
+      <Real unit="rad"/>
+    </ScalarVariable>
+    <!-- index 22 -->
+    <ScalarVariable name="alpha" valueReference="108" description="Reference-governor step in [0, 1]" causality="output" variability="discrete" initial="calculated">
+      <Real/>
+    </ScalarVariable>
+    <!-- index 23 -->
+    <ScalarVariable name="ref_q_w" valueReference="109" description="Governed reference Gamma as a quaternion, scalar part" causality="output" variability="discrete" initial="calculated">
+      <Real/>
+    </ScalarVariable>
+    <!-- index 24 -->
+    <ScalarVariable name="ref_q_x" valueReference="110" description="Governed reference Gamma, x" causality="output" variability="discrete" initial="calculated">
+      <Real/>
+    </ScalarVariable>
+    <!-- index 25 -->
+    <ScalarVariable name="ref_q_y" valueReference="111" description="Governed reference Gamma, y" causality="output" variability="discrete" initial="calculated">
+      <Real/>
+    </ScalarVariable>
+    <!-- index 26 -->
+    <ScalarVariable name="ref_q_z" valueReference="112" description="Governed reference Gamma, z" causality="output" variability="discrete" initial="calculated">
+      <Real/>
+    </ScalarVariable>
+    <!-- index 27 -->
+    <ScalarVariable name="fault" valueReference="113" description="The measurement was refused at this sample (command held)" causality="output" variability="discrete" initial="calculated">
+      <Boolean/>
+    </ScalarVariable>
+    <!-- index 28 -->
+    <ScalarVariable name="omega_m_x" valueReference="114" description="Body rate used by the control law, body x" causality="output" variability="discrete" initial="calculated">
+      <Real unit="rad/s"/>
+    </ScalarVariable>
+    <!-- index 29 -->
+    <ScalarVariable name="omega_m_y" valueReference="115" description="Body rate used, body y" causality="output" variability="discrete" initial="calculated">
+      <Real unit="rad/s"/>
+    </ScalarVariable>
+    <!-- index 30 -->
+    <ScalarVariable name="omega_m_z" valueReference="116" description="Body rate used, body z" causality="output" variability="discrete" initial="calculated">
+      <Real unit="rad/s"/>
+    </ScalarVariable>
+    <!-- index 31 -->
+    <ScalarVariable name="theta_est" valueReference="117" description="Dead-reckoned joint angle" causality="output" variability="discrete" initial="calculated">
+      <Real unit="rad"/>
+    </ScalarVariable>
+    <!-- index 32 -->
+    <ScalarVariable name="rho_used" valueReference="118" description="Allocation ratio used (body rate per joint rate)" causality="output" variability="discrete" initial="calculated">
+      <Real/>
+    </ScalarVariable>
+    <!-- index 33 -->
+    <ScalarVariable name="h" valueReference="200" description="Sampling interval (use it as the communication step)" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="s" start="0.005"/>
+    </ScalarVariable>
+    <!-- index 34 -->
+    <ScalarVariable name="roll_d" valueReference="201" description="Desired roll (ZYX)" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="rad" start="0"/>
+    </ScalarVariable>
+    <!-- index 35 -->
+    <ScalarVariable name="pitch_d" valueReference="202" description="Desired pitch (ZYX); pi is the perching flip" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="rad" start="3.141592653589793"/>
+    </ScalarVariable>
+    <!-- index 36 -->
+    <ScalarVariable name="yaw_d" valueReference="203" description="Desired yaw (ZYX)" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="rad" start="0"/>
+    </ScalarVariable>
+    <!-- index 37 -->
+    <ScalarVariable name="K_R_x" valueReference="204" description="Attitude gain K2, x" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="1/s2" start="600"/>
+    </ScalarVariable>
+    <!-- index 38 -->
+    <ScalarVariable name="K_R_y" valueReference="205" description="Attitude gain K2, y" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="1/s2" start="600"/>
+    </ScalarVariable>
+    <!-- index 39 -->
+    <ScalarVariable name="K_R_z" valueReference="206" description="Attitude gain K2, z" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="1/s2" start="600"/>
+    </ScalarVariable>
+    <!-- index 40 -->
+    <ScalarVariable name="K_omega" valueReference="207" description="Rate gain" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="1/s" start="60"/>
+    </ScalarVariable>
+    <!-- index 41 -->
+    <ScalarVariable name="rho" valueReference="208" description="Fixed body rate per joint rate (revolute, without rho_schedule)" causality="parameter" variability="fixed" initial="exact">
+      <Real start="0.4"/>
+    </ScalarVariable>
+    <!-- index 42 -->
+    <ScalarVariable name="omega_max" valueReference="209" description="Joint-rate command limit" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="rad/s" start="150"/>
+    </ScalarVariable>
+    <!-- index 43 -->
+    <ScalarVariable name="fire_angle" valueReference="210" description="Largest attitude error at which the gear may fire" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="rad" start="0.05235987755982989"/>
+    </ScalarVariable>
+    <!-- index 44 -->
+    <ScalarVariable name="fire_rate_max" valueReference="211" description="Largest body-rate norm at which the gear may fire" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="rad/s" start="20"/>
+    </ScalarVariable>
+    <!-- index 45 -->
+    <ScalarVariable name="use_rate_input" valueReference="212" description="Take the body rate from omega_b_* instead of differencing attitudes" causality="parameter" variability="fixed" initial="exact">
+      <Boolean start="false"/>
+    </ScalarVariable>
+    <!-- index 46 -->
+    <ScalarVariable name="gov_enable" valueReference="213" description="Enable the reference governor (else Gamma = R_d, alpha = 1)" causality="parameter" variability="fixed" initial="exact">
+      <Boolean start="true"/>
+    </ScalarVariable>
+    <!-- index 47 -->
+    <ScalarVariable name="gov_theta_max" valueReference="214" description="Governor: largest angle between Gamma and the measured attitude" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="rad" start="1.2217304763960306"/>
+    </ScalarVariable>
+    <!-- index 48 -->
+    <ScalarVariable name="gov_rate_margin" valueReference="215" description="Governor: predicted command kept below gov_rate_margin * omega_max" causality="parameter" variability="fixed" initial="exact">
+      <Real start="0.9"/>
+    </ScalarVariable>
+    <!-- index 49 -->
+    <ScalarVariable name="gov_iterations" valueReference="216" description="Governor: bisection steps on alpha" causality="parameter" variability="fixed" initial="exact">
+      <Integer min="1" max="60" start="12"/>
+    </ScalarVariable>
+    <!-- index 50 -->
+    <ScalarVariable name="gov_mv_locked" valueReference="217" description="Governor: Moser-Veselov existence with the locked inertia (else the body&apos;s)" causality="parameter" variability="fixed" initial="exact">
+      <Boolean start="false"/>
+    </ScalarVariable>
+    <!-- index 51 -->
+    <ScalarVariable name="rho_x" valueReference="218" description="Fixed per-axis allocation ratio, x (spherical, without rho_schedule)" causality="parameter" variability="fixed" initial="exact">
+      <Real start="0.4"/>
+    </ScalarVariable>
+    <!-- index 52 -->
+    <ScalarVariable name="rho_y" valueReference="219" description="Fixed per-axis allocation ratio, y" causality="parameter" variability="fixed" initial="exact">
+      <Real start="0.4"/>
+    </ScalarVariable>
+    <!-- index 53 -->
+    <ScalarVariable name="rho_z" valueReference="220" description="Fixed per-axis allocation ratio, z" causality="parameter" variability="fixed" initial="exact">
+      <Real start="0.06"/>
+    </ScalarVariable>
+    <!-- index 54 -->
+    <ScalarVariable name="rho_schedule" valueReference="221" description="Schedule the allocation on the nominal model at the estimated joint state" causality="parameter" variability="fixed" initial="exact">
+      <Boolean start="false"/>
+    </ScalarVariable>
+    <!-- index 55 -->
+    <ScalarVariable name="rho_min" valueReference="222" description="Floor of the scheduled allocation ratios" causality="parameter" variability="fixed" initial="exact">
+      <Real start="0.1"/>
+    </ScalarVariable>
+    <!-- index 56 -->
+    <ScalarVariable name="bob_servo_model" valueReference="223" description="Dead-reckon the joint through the nominal servo model (else integrate the command)" causality="parameter" variability="fixed" initial="exact">
+      <Boolean start="true"/>
+    </ScalarVariable>
+    <!-- index 57 -->
+    <ScalarVariable name="servo_lead" valueReference="224" description="Lead the command by the nominal servo lag" causality="parameter" variability="fixed" initial="exact">
+      <Boolean start="true"/>
+    </ScalarVariable>
+    <!-- index 58 -->
+    <ScalarVariable name="meas_orth_tol" valueReference="225" description="Measured matrices with ||M^T M - I||_F above this are refused" causality="parameter" variability="fixed" initial="exact">
+      <Real start="0.1"/>
+    </ScalarVariable>
+    <!-- index 59 -->
+    <ScalarVariable name="model_joint_type" valueReference="226" description="Joint of the controller&apos;s nominal model: 0 locked, 1 revolute, 2 spherical" causality="parameter" variability="fixed" initial="exact">
+      <Integer min="0" max="2" start="1"/>
+    </ScalarVariable>
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs>
+      <Unknown index="14" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
+      <Unknown index="15" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
+      <Unknown index="16" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
+      <Unknown index="17" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
+      <Unknown index="18" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
+      <Unknown index="19" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
+      <Unknown index="20" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
+      <Unknown index="21" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
+      <Unknown index="22" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
+      <Unknown index="23" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
+      <Unknown index="24" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
+      <Unknown index="25" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
+      <Unknown index="26" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
+      <Unknown index="27" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
+      <Unknown index="28" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
+      <Unknown index="29" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
+      <Unknown index="30" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
+      <Unknown index="31" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
+      <Unknown index="32" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
+    </Outputs>
+    <InitialUnknowns>
+      <Unknown index="14"/>
+      <Unknown index="15"/>
+      <Unknown index="16"/>
+      <Unknown index="17"/>
+      <Unknown index="18"/>
+      <Unknown index="19"/>
+      <Unknown index="20"/>
+      <Unknown index="21"/>
+      <Unknown index="22"/>
+      <Unknown index="23"/>
+      <Unknown index="24"/>
+      <Unknown index="25"/>
+      <Unknown index="26"/>
+      <Unknown index="27"/>
+      <Unknown index="28"/>
+      <Unknown index="29"/>
+      <Unknown index="30"/>
+      <Unknown index="31"/>
+      <Unknown index="32"/>
+    </InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>
