@@ -1,5 +1,5 @@
 """Closed loop of both FMUs driven by FMPy's low-level API (FMU2Slave) at 5 ms reproduces the
-library-level closed-loop 180 deg flip (`cargo run --example closed_loop`) to 1e-9: same fire
+library-level closed-loop 180 deg flip (`cargo run -p harpoon-controller --example library_flip`) to 1e-9: same fire
 time, same error at firing, same pitch trajectory."""
 
 import json
@@ -18,7 +18,7 @@ CMD = ["omega_cmd_x", "omega_cmd_y", "omega_cmd_z"]
 def library_flip(stop_time):
     out = subprocess.run(
         ["cargo", "run", "--release", "--quiet", "-p", "harpoon-controller",
-         "--example", "closed_loop", "--", str(stop_time)],
+         "--example", "library_flip", "--", str(stop_time)],
         cwd=ROOT, check=True, capture_output=True, text=True,
     ).stdout
     return json.loads(out)

@@ -2,7 +2,7 @@
 //! plant, attitude measured only), printed as JSON: the reference the FMU closed loop in
 //! `tests/python/test_closed_loop.py` must reproduce.
 //!
-//! `cargo run --release -p harpoon-controller --example closed_loop [-- STOP_TIME]`
+//! `cargo run --release -p harpoon-controller --example library_flip [-- STOP_TIME]`
 //!
 //! Per sample `k`: `out = controller.step(R(t_k))`; if `out.fire`, fire the plant's gear at
 //! `t_k`; the plant holds `out.omega_cmd` over `[t_k, t_k + h]`.
