@@ -143,6 +143,11 @@ impl So3 {
         So3(self.0.transpose())
     }
 
+    /// The true matrix inverse: `R^T` up to the round-off that has moved `R` off SO(3).
+    pub fn inverse_matrix(&self) -> Matrix3<f64> {
+        self.0.try_inverse().unwrap_or_else(|| self.0.transpose())
+    }
+
     /// Accepts `m` if `||m^T m - I||_F <= tol` and `det m > 0`.
     pub fn from_matrix(m: &Matrix3<f64>, tol: f64) -> Result<Self, RotationError> {
         if m.iter().any(|x| !x.is_finite()) {

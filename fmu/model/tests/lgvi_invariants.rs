@@ -51,19 +51,27 @@ fn revolute_zero_momentum_release_keeps_momentum_and_orthogonality_over_1e6_step
     assert!(ob <= 1e-12 && oa <= 1e-12, "orthogonality {ob:e} / {oa:e}");
 }
 
-/// The spherical joint's world momentum `R_b P_b + R_a P_a` is a sum of two large, opposite
-/// body and appendage momenta (the bob spins at up to 30 rad/s here), so its round-off floor is
-/// higher than the revolute joint's rotated body-frame momentum: measured 0.7-1.7e-15 N m s after
-/// 1e6 steps, i.e. ~1e-10 of the individual momenta. This bound (1e-14) guards against
-/// regressions; it is not the acceptance number, which the revolute tests above meet.
 #[test]
-fn spherical_zero_momentum_release_keeps_orthogonality_and_momentum_at_round_off() {
+fn spherical_zero_momentum_release_keeps_momentum_and_orthogonality_over_1e6_steps() {
     let (_, dl, ob, oa) = run_with_servo(JointKind::Spherical, [0.0; 3]);
     println!(
         "spherical, zero-momentum release, servo on a changing command, 1e6 steps of 1 ms: \
          max |L - L0| = {dl:.2e} N m s, max ||R^T R - I|| body {ob:.2e}, appendage {oa:.2e}"
     );
-    assert!(dl <= 1e-14, "momentum drift {dl:e} N m s");
+    assert!(dl <= 1e-15, "momentum drift {dl:e} N m s");
+    assert!(ob <= 1e-12 && oa <= 1e-12, "orthogonality {ob:e} / {oa:e}");
+}
+
+#[test]
+fn spherical_tumbling_release_keeps_relative_momentum_over_1e6_steps() {
+    let (plant, dl, ob, oa) = run_with_servo(JointKind::Spherical, [1.5, 2.0, -1.0]);
+    let l0 = plant.initial_angular_momentum().norm();
+    println!(
+        "spherical, tumbling release (|L0| = {l0:.3e} N m s), servo on, 1e6 steps of 1 ms: \
+         relative momentum drift {:.2e}, max ||R^T R - I|| body {ob:.2e}, appendage {oa:.2e}",
+        dl / l0
+    );
+    assert!(dl / l0 <= 1e-12, "relative momentum drift {:e}", dl / l0);
     assert!(ob <= 1e-12 && oa <= 1e-12, "orthogonality {ob:e} / {oa:e}");
 }
 
