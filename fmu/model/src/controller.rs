@@ -59,8 +59,10 @@
 
 use crate::governor::{GovernorLimits, GovernorReport, Prediction, ReferenceGovernor};
 use crate::mechanics::Geometry;
+use crate::moser_veselov::{existence_brake_direction, existence_margin};
 use crate::params::{JointKind, ParamError, PlantParams};
 use crate::so3::{hat, vee, vee2, So3};
+use crate::sym3::min_eigenvalue_sym3;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -386,58 +388,6 @@ impl JointModel {
             eff_inertia: d - c.transpose() * ratio,
         }
     }
-}
-
-/// Smallest eigenvalue of a symmetric 3x3 matrix (closed form, trigonometric).
-pub fn min_eigenvalue_sym3(m: &Matrix3<f64>) -> f64 {
-    let p1 = m[(0, 1)].powi(2) + m[(0, 2)].powi(2) + m[(1, 2)].powi(2);
-    let q = m.trace() / 3.0;
-    if p1 <= 1e-30 * (m[(0, 0)].powi(2) + m[(1, 1)].powi(2) + m[(2, 2)].powi(2)) {
-        return m[(0, 0)].min(m[(1, 1)]).min(m[(2, 2)]);
-    }
-    let p2 = (m[(0, 0)] - q).powi(2) + (m[(1, 1)] - q).powi(2) + (m[(2, 2)] - q).powi(2) + 2.0 * p1;
-    let p = (p2 / 6.0).sqrt();
-    let b = (m - q * Matrix3::identity()) / p;
-    let r = (0.5 * b.determinant()).clamp(-1.0, 1.0);
-    let phi = r.acos() / 3.0;
-    q + 2.0 * p * (phi + 2.0 * std::f64::consts::PI / 3.0).cos()
-}
-
-/// A unit eigenvector of a symmetric 3x3 `m` for its eigenvalue `lambda`: the largest cross
-/// product of two rows of `m - lambda I` (zero if `lambda` is not simple).
-pub fn eigenvector_sym3(m: &Matrix3<f64>, lambda: f64) -> Vector3<f64> {
-    let a = m - lambda * Matrix3::identity();
-    let (r0, r1, r2) = (
-        a.row(0).transpose(),
-        a.row(1).transpose(),
-        a.row(2).transpose(),
-    );
-    [r0.cross(&r1), r0.cross(&r2), r1.cross(&r2)]
-        .into_iter()
-        .max_by(|x, y| x.norm_squared().total_cmp(&y.norm_squared()))
-        .and_then(|v| v.try_normalize(1e-300))
-        .unwrap_or_else(Vector3::zeros)
-}
-
-/// The body-rate direction along which eq. 4's margin falls fastest at the rate `w`
-/// (momentum `Pi = J w`): `J (Pi - (v.Pi) v)`, `v` the eigenvector of the smallest eigenvalue of
-/// `(h hat Pi)^2 + 4 J_d^2`. The governor's retreat brakes along it.
-pub fn existence_brake_direction(j: &Matrix3<f64>, h: f64, w: &Vector3<f64>) -> Vector3<f64> {
-    let pi = j * w;
-    let jd = 0.5 * j.trace() * Matrix3::identity() - j;
-    let k = hat(&(h * pi));
-    let m = k * k + 4.0 * jd * jd;
-    let m = 0.5 * (m + m.transpose());
-    let v = eigenvector_sym3(&m, min_eigenvalue_sym3(&m));
-    j * (pi - v.dot(&pi) * v)
-}
-
-/// Eq. 4 margin: smallest eigenvalue of `(h hat Pi)^2 + 4 J_d^2`, `J_d = tr(J)/2 I - J`.
-pub fn existence_margin(j: &Matrix3<f64>, h: f64, pi: &Vector3<f64>) -> f64 {
-    let jd = 0.5 * j.trace() * Matrix3::identity() - j;
-    let k = hat(&(h * pi));
-    let m = k * k + 4.0 * jd * jd;
-    min_eigenvalue_sym3(&(0.5 * (m + m.transpose())))
 }
 
 /// The controller: parameters, the nominal joint model, the governor and the state.
@@ -877,6 +827,7 @@ impl Controller {
 mod tests {
     use super::*;
     use crate::moser_veselov::MoserVeselov;
+    use crate::sym3::eigenvector_sym3;
 
     #[test]
     fn defaults_are_valid_and_validation_names_the_field() {

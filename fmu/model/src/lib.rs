@@ -14,6 +14,7 @@ pub mod params;
 pub mod plant;
 pub mod servo;
 pub mod so3;
+pub mod sym3;
 
 pub use continuous::{ContinuousModel, OracleState};
 pub use controller::{

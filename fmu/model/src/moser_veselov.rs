@@ -12,8 +12,34 @@
 //! return [`MvError::NoSolution`]; a solver never returns a non-orthogonal `F`.
 
 use crate::so3::{hat, sinc_and_versinc, vee2, So3};
+use crate::sym3::{eigenvector_sym3, min_eigenvalue_sym3};
 use nalgebra::{Matrix3, Matrix6, SMatrix, SymmetricEigen, Vector3};
+
 use serde::{Deserialize, Serialize};
+
+/// `(h hat Pi)^2 + 4 J_d^2`, the matrix of the existence condition (eq. 4), symmetrised.
+fn existence_matrix(j_d: &Matrix3<f64>, h: f64, pi: &Vector3<f64>) -> Matrix3<f64> {
+    let k = hat(&(h * pi));
+    let m = k * k + 4.0 * j_d * j_d;
+    0.5 * (m + m.transpose())
+}
+
+/// The body-rate direction along which eq. 4's margin falls fastest at the rate `w`
+/// (momentum `Pi = J w`): `J (Pi - (v.Pi) v)`, `v` the eigenvector of the smallest eigenvalue of
+/// `(h hat Pi)^2 + 4 J_d^2`. The governor's retreat brakes along it.
+pub fn existence_brake_direction(j: &Matrix3<f64>, h: f64, w: &Vector3<f64>) -> Vector3<f64> {
+    let pi = j * w;
+    let jd = 0.5 * j.trace() * Matrix3::identity() - j;
+    let m = existence_matrix(&jd, h, &pi);
+    let v = eigenvector_sym3(&m, min_eigenvalue_sym3(&m));
+    j * (pi - v.dot(&pi) * v)
+}
+
+/// Eq. 4 margin: smallest eigenvalue of `(h hat Pi)^2 + 4 J_d^2`, `J_d = tr(J)/2 I - J`.
+pub fn existence_margin(j: &Matrix3<f64>, h: f64, pi: &Vector3<f64>) -> f64 {
+    let jd = 0.5 * j.trace() * Matrix3::identity() - j;
+    min_eigenvalue_sym3(&existence_matrix(&jd, h, pi))
+}
 
 /// Which Moser-Veselov solver to use. The integer codes are the FMU's `mv_solver` values.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -127,17 +153,16 @@ impl MoserVeselov {
 
     /// Smallest eigenvalue of `(h hat Pi)^2 + 4 J_d^2` (eq. 4 holds iff it is >= 0).
     pub fn existence_margin(&self, h: f64, pi: &Vector3<f64>) -> f64 {
-        let k = hat(&(h * pi));
-        let m = k * k + 4.0 * self.j_d * self.j_d;
-        SymmetricEigen::new(m).eigenvalues.min()
+        SymmetricEigen::new(existence_matrix(&self.j_d, h, pi))
+            .eigenvalues
+            .min()
     }
 
     /// Eq. 4 as a check: `Ok` inside, [`MvError::NoSolution`] outside. A Cholesky factorisation
     /// decides the common, strictly inside case; the eigenvalue is computed only near or past
     /// the boundary.
     pub fn check_existence(&self, h: f64, pi: &Vector3<f64>) -> Result<(), MvError> {
-        let k = hat(&(h * pi));
-        let m = k * k + 4.0 * self.j_d * self.j_d;
+        let m = existence_matrix(&self.j_d, h, pi);
         if m.cholesky().is_some() {
             return Ok(());
         }

@@ -5,7 +5,7 @@
 //!
 //! `cargo test --release -p harpoon-model --test closed_loop -- --nocapture` prints the numbers.
 
-use harpoon_model::controller::existence_margin;
+use harpoon_model::moser_veselov::existence_margin;
 use harpoon_model::{
     Controller, ControllerOutput, ControllerParams, JointKind, Measurement, MoserVeselov, Plant,
     PlantParams, So3,
