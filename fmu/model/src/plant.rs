@@ -230,6 +230,8 @@ pub struct Plant {
     /// Total angular momentum at release (world).
     pi0: Vector3<f64>,
     state: PlantState,
+    /// Newton stopping tolerance (rad), [`NEWTON_TOL`] unless changed for accuracy studies.
+    newton_tol: f64,
 }
 
 /// `vee(F hat(x) Jd - (F hat(x) Jd)^T)` as a matrix in `x`: the derivative of `mv(F, Jd)`
@@ -242,9 +244,9 @@ fn dmv(f: &Matrix3<f64>, jd: &Matrix3<f64>) -> Matrix3<f64> {
 }
 
 const NEWTON_MAX_ITER: usize = 30;
-/// Newton stops once the update is below this (rad). The chord iteration contracts by ~1e-5 per
-/// step, so the error left is ~1e-18 rad: momentum residuals stay at round-off.
-const NEWTON_TOL: f64 = 1e-13;
+/// Newton stops once the error left is below this (rad): the last update, or the error it leaves
+/// under the chord iteration's observed contraction (`last^2 / prev`, typically 1e-16).
+pub const NEWTON_TOL: f64 = 1e-13;
 
 impl Plant {
     /// Builds the plant at its release state. Validates the parameters.
@@ -302,6 +304,7 @@ impl Plant {
             geo,
             servo,
             mv_lock,
+            newton_tol: NEWTON_TOL,
             state: PlantState {
                 t: 0.0,
                 r_b,
@@ -323,6 +326,12 @@ impl Plant {
         let rates = plant.rates();
         plant.state.tau = plant.servo_torque(&Vector3::zeros(), &rates);
         Ok(plant)
+    }
+
+    /// Sets the Newton stopping tolerance (rad; default [`NEWTON_TOL`]). For accuracy studies
+    /// and tests: a tighter value must not change the trajectory beyond round-off.
+    pub fn set_newton_tolerance(&mut self, tol: f64) {
+        self.newton_tol = tol;
     }
 
     /// The parameters.
@@ -669,8 +678,10 @@ impl Plant {
         let g = &self.geo;
         let n = g.n;
         let mu_h = g.mu / h;
+        let tol = self.newton_tol;
         let theta0 = self.state.theta;
-        let e0 = *g.joint_rotation(theta0).matrix();
+        let e0_rot = g.joint_rotation(theta0);
+        let e0 = *e0_rot.matrix();
         let e0t = e0.transpose();
         let tau0 = n.dot(&self.state.tau);
         let (mut x_b, mut dtheta) = match self.state.guess {
@@ -743,7 +754,9 @@ impl Plant {
             if !last.is_finite() {
                 break;
             }
-            if last <= NEWTON_TOL {
+            // Converged when the update, or the error it leaves (last^2 / prev under the
+            // observed linear contraction), is below the tolerance.
+            if last <= tol || (prev.is_finite() && last * last <= tol * prev) {
                 converged = true;
                 break;
             }
@@ -763,10 +776,11 @@ impl Plant {
         let x_b = exp_minus_identity(&f_b);
         // Forward Legendre transform at the converged point.
         let theta1 = theta0 + dtheta;
-        let (_, x_a) = joint_step(&x_b, dtheta);
-        // E1 from the exponential of the new angle, not the product, so that round-off does
-        // not accumulate in the joint rotation over many steps.
-        let e1 = g.joint_rotation(theta1);
+        // E1 = E0 exp(dtheta hat n) as a product: E0 itself is re-derived from theta every step,
+        // so round-off does not accumulate in the joint rotation.
+        let x_d = exp_minus_identity(&(dtheta * n));
+        let e1 = e0_rot.compose_increment(&x_d);
+        let x_a = e0t * x_b * e1.matrix() + x_d;
         let dz = e0 * x_a * g.d_a - x_b * g.d_b;
         let dz_a = e0t * dz;
         let pap = vee2(&(g.jd_a * x_a)) / h - mu_h * (dz_a + x_a.transpose() * dz_a).cross(&g.d_a);
@@ -796,7 +810,7 @@ impl Plant {
             p_theta: q1 + 0.5 * h * tau1,
         };
         s.tau = tau1 * n;
-        s.guess = Some(Guess::after(s.guess, h, f_b, increment_log(&x_a), dtheta));
+        s.guess = Some(Guess::after(s.guess, h, f_b, Vector3::zeros(), dtheta));
         Ok(())
     }
 
@@ -812,6 +826,7 @@ impl Plant {
     ) -> Result<(), PlantError> {
         let g = &self.geo;
         let mu_h = g.mu / h;
+        let tol = self.newton_tol;
         let q0 = self.state.r_b.transpose() * self.state.r_a;
         let q0m = *q0.matrix();
         let q0t = q0m.transpose();
@@ -869,7 +884,9 @@ impl Plant {
             if !last.is_finite() {
                 break;
             }
-            if last <= NEWTON_TOL {
+            // Converged when the update, or the error it leaves (last^2 / prev under the
+            // observed linear contraction), is below the tolerance.
+            if last <= tol || (prev.is_finite() && last * last <= tol * prev) {
                 converged = true;
                 break;
             }

@@ -97,3 +97,26 @@ fn the_gear_fired_upright_goes_down_and_never_hits() {
     assert!((o.gear_hit_angle - std::f64::consts::PI).abs() < 1e-9);
     assert!(o.gear_p[2] < o.p[2], "gear below the body");
 }
+
+/// The Newton iteration stops at round-off: solving every step to a 1000x tighter tolerance
+/// does not move the trajectory (a premature stop shows up here as ~1e-7 differences).
+#[test]
+fn newton_stops_only_at_round_off() {
+    for joint in [JointKind::Revolute, JointKind::Spherical] {
+        let mut p = PlantParams::harpoon_v2();
+        p.joint_type = joint;
+        p.omega_b0 = [0.5, 2.0, -0.3];
+        let mut a = Plant::new(p.clone()).unwrap();
+        let mut b = Plant::new(p).unwrap();
+        b.set_newton_tolerance(1e-16);
+        let cmd = |t: f64| Vector3::new(3.0 * (7.0 * t).sin(), 40.0 * (10.0 * t).sin(), 0.0);
+        for _ in 0..100 {
+            a.advance(5e-3, cmd).unwrap();
+            b.advance(5e-3, cmd).unwrap();
+        }
+        let d = (a.r_body().matrix() - b.r_body().matrix()).norm()
+            + (a.r_app().matrix() - b.r_app().matrix()).norm();
+        println!("{joint:?}: default vs 1e-16 Newton tolerance after 500 steps: {d:.2e}");
+        assert!(d < 1e-10, "{joint:?}: {d:e}");
+    }
+}
