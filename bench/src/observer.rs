@@ -1,0 +1,565 @@
+//! Observers: they sample the units during a run and write results. The master never writes
+//! files itself.
+//! - [`TimeSeriesRecorder`]: samples chosen variables into columns, writes `results.csv`.
+//! - [`FlipSummary`]: the perching-flip summary (`summary.json`).
+//! - [`write_plots`]: PNG line plots of recorded columns.
+
+use std::io::Write;
+use std::path::Path;
+
+use crate::error::{Error, Result};
+use crate::fmi2::model_description::{Causality, VariableType};
+use crate::master::Observer;
+use crate::system::resolve_variable;
+use crate::unit::SimulationUnit;
+
+/// One recorded column.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ColumnData {
+    /// Real, Integer or Boolean values (Booleans as 0/1).
+    Numeric(Vec<f64>),
+    /// String values.
+    Text(Vec<String>),
+}
+
+/// A recorded variable.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Column {
+    /// Header name (`unit.variable` or `variable`).
+    pub name: String,
+    /// Unit index.
+    pub unit: usize,
+    /// Value reference.
+    pub vr: u32,
+    /// Variable name.
+    pub variable: String,
+    /// Type.
+    pub kind: VariableType,
+    /// Samples.
+    pub data: ColumnData,
+}
+
+/// Samples variables at every communication point.
+#[derive(Debug, Clone, Default)]
+pub struct TimeSeriesRecorder {
+    /// Sample times.
+    pub time: Vec<f64>,
+    /// Columns.
+    pub columns: Vec<Column>,
+    /// Real columns read in one `get_real` per unit: (unit, vrs, column indices, buffer).
+    real_groups: Vec<RealGroup>,
+}
+
+/// Real columns of one unit: (unit, value references, column indices, read buffer).
+type RealGroup = (usize, Vec<u32>, Vec<usize>, Vec<f64>);
+
+impl TimeSeriesRecorder {
+    /// Records `specs` (`unit.variable` or `unit.*` for all its outputs); empty: all outputs of
+    /// all units. With `qualify` false the headers omit the unit name (single-FMU runs).
+    pub fn new(
+        units: &[Box<dyn SimulationUnit>],
+        specs: &[String],
+        qualify: bool,
+    ) -> Result<TimeSeriesRecorder> {
+        let mut picks: Vec<(usize, usize)> = Vec::new();
+        let all_outputs = |u: usize, picks: &mut Vec<(usize, usize)>| {
+            for (i, v) in units[u].variables().iter().enumerate() {
+                if v.causality == Causality::Output {
+                    picks.push((u, i));
+                }
+            }
+        };
+        if specs.is_empty() {
+            for u in 0..units.len() {
+                all_outputs(u, &mut picks);
+            }
+        }
+        for s in specs {
+            let (unit, var) = crate::system::split_qualified(s).ok_or_else(|| {
+                Error::Usage(format!("recorded variable '{s}' is not 'unit.variable'"))
+            })?;
+            if var == "*" {
+                let (u, _) = match units.iter().position(|x| x.name() == unit) {
+                    Some(u) => (u, ()),
+                    None => return Err(resolve_variable(units, &unit, "*").unwrap_err()),
+                };
+                all_outputs(u, &mut picks);
+            } else {
+                picks.push(resolve_variable(units, &unit, &var)?);
+            }
+        }
+        let mut seen = std::collections::HashSet::new();
+        picks.retain(|p| seen.insert(*p));
+        let columns: Vec<Column> = picks
+            .into_iter()
+            .map(|(u, i)| {
+                let v = &units[u].variables()[i];
+                Column {
+                    name: if qualify {
+                        format!("{}.{}", units[u].name(), v.name)
+                    } else {
+                        v.name.clone()
+                    },
+                    unit: u,
+                    vr: v.vr,
+                    variable: v.name.clone(),
+                    kind: v.kind.access_type(),
+                    data: if v.kind == VariableType::String {
+                        ColumnData::Text(Vec::new())
+                    } else {
+                        ColumnData::Numeric(Vec::new())
+                    },
+                }
+            })
+            .collect();
+        let mut real_groups: Vec<RealGroup> = Vec::new();
+        for (i, c) in columns.iter().enumerate() {
+            if c.kind != VariableType::Real {
+                continue;
+            }
+            match real_groups.iter_mut().find(|g| g.0 == c.unit) {
+                Some(g) => {
+                    g.1.push(c.vr);
+                    g.2.push(i);
+                    g.3.push(0.0);
+                }
+                None => real_groups.push((c.unit, vec![c.vr], vec![i], vec![0.0])),
+            }
+        }
+        Ok(TimeSeriesRecorder {
+            time: Vec::new(),
+            columns,
+            real_groups,
+        })
+    }
+
+    /// The numeric samples of a column by header name.
+    pub fn numeric(&self, name: &str) -> Option<&[f64]> {
+        self.columns
+            .iter()
+            .find(|c| c.name == name)
+            .and_then(|c| match &c.data {
+                ColumnData::Numeric(v) => Some(v.as_slice()),
+                ColumnData::Text(_) => None,
+            })
+    }
+
+    /// Writes the CSV (first column `time`, Booleans 0/1, reals in shortest round-trip form).
+    pub fn write_csv(&self, path: &Path) -> Result<()> {
+        let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
+        let mut w = std::io::BufWriter::new(file);
+        let io = |e| Error::io(path, e);
+        let mut header = String::from("time");
+        for c in &self.columns {
+            header.push(',');
+            header.push_str(&csv_field(&c.name));
+        }
+        writeln!(w, "{header}").map_err(io)?;
+        let mut line = String::new();
+        for (k, t) in self.time.iter().enumerate() {
+            line.clear();
+            line.push_str(&format_real(*t));
+            for c in &self.columns {
+                line.push(',');
+                match &c.data {
+                    ColumnData::Numeric(v) => match c.kind {
+                        VariableType::Real => line.push_str(&format_real(v[k])),
+                        _ => line.push_str(&format!("{}", v[k] as i64)),
+                    },
+                    ColumnData::Text(v) => line.push_str(&csv_field(&v[k])),
+                }
+            }
+            writeln!(w, "{line}").map_err(io)?;
+        }
+        w.flush().map_err(io)
+    }
+}
+
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+impl Observer for TimeSeriesRecorder {
+    fn observe(&mut self, t: f64, units: &mut [Box<dyn SimulationUnit>]) -> Result<()> {
+        self.time.push(t);
+        for (u, vrs, cols, buf) in &mut self.real_groups {
+            let unit = &mut units[*u];
+            unit.get_real(vrs, buf)?;
+            for (&x, &ci) in buf.iter().zip(cols.iter()) {
+                let c = &mut self.columns[ci];
+                if !x.is_finite() {
+                    return Err(Error::NonFinite {
+                        unit: unit.name().into(),
+                        variable: c.variable.clone(),
+                        value: x,
+                        time: t,
+                    });
+                }
+                if let ColumnData::Numeric(v) = &mut c.data {
+                    v.push(x);
+                }
+            }
+        }
+        for c in &mut self.columns {
+            let unit = &mut units[c.unit];
+            match (&mut c.data, c.kind) {
+                (ColumnData::Numeric(_), VariableType::Real) => {}
+                (ColumnData::Numeric(v), VariableType::Integer) => {
+                    let mut x = [0];
+                    unit.get_integer(&[c.vr], &mut x)?;
+                    v.push(x[0] as f64);
+                }
+                (ColumnData::Numeric(v), VariableType::Boolean) => {
+                    let mut x = [false];
+                    unit.get_boolean(&[c.vr], &mut x)?;
+                    v.push(x[0] as i32 as f64);
+                }
+                (ColumnData::Text(v), _) => {
+                    v.push(unit.get_string(&[c.vr])?.pop().unwrap_or_default())
+                }
+                (ColumnData::Numeric(_), _) => {}
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The perching-flip summary: fire time and error, gear hit, command peak, momentum drift.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct FlipSummary {
+    /// Whether the controller fired the gear.
+    pub fired: bool,
+    /// First communication point with `controller.fire` true (s).
+    pub t_fire: Option<f64>,
+    /// `controller.theta_err` at that point (rad).
+    pub theta_err_at_fire: Option<f64>,
+    /// `plant.gear_hit` at the end.
+    pub gear_hit: bool,
+    /// `plant.gear_hit_angle` at the end (rad), if hit.
+    pub gear_hit_angle: Option<f64>,
+    /// `plant.t_hit` at the end (s), if hit.
+    pub t_hit: Option<f64>,
+    /// Max over the run of |controller.omega_cmd_{x,y,z}| (rad/s).
+    pub max_abs_omega_cmd: f64,
+    /// Max over the run of |L(t) - L(0)| of plant.L_{x,y,z} (kg m^2/s).
+    pub momentum_drift: f64,
+    /// Macro steps.
+    pub steps: u64,
+    /// Wall-clock time of the stepping loop (s).
+    pub wall_s: f64,
+    /// Macro steps per wall-clock second.
+    pub steps_per_s: f64,
+    /// Simulated seconds per wall-clock second.
+    pub real_time_factor: f64,
+    /// End time reached (s).
+    pub end_time: f64,
+    /// Why the run ended early, if it did.
+    pub ended_early: Option<String>,
+}
+
+/// Samples the flip's variables (units `plant` and `controller` by default).
+#[derive(Debug, Clone)]
+pub struct FlipSummaryObserver {
+    plant: usize,
+    controller: usize,
+    fire: u32,
+    theta_err: u32,
+    cmd: [u32; 3],
+    momentum: [u32; 3],
+    gear: (u32, u32, u32),
+    l0: Option<[f64; 3]>,
+    /// The summary so far.
+    pub summary: FlipSummary,
+}
+
+impl FlipSummaryObserver {
+    /// Resolves the variables on the units named `plant` and `controller`.
+    pub fn new(
+        units: &[Box<dyn SimulationUnit>],
+        plant: &str,
+        controller: &str,
+    ) -> Result<FlipSummaryObserver> {
+        let vr = |u: &str, v: &str| -> Result<(usize, u32)> {
+            let (ui, vi) = resolve_variable(units, u, v)?;
+            Ok((ui, units[ui].variables()[vi].vr))
+        };
+        let (p, _) = vr(plant, "gear_hit")?;
+        let (c, fire) = vr(controller, "fire")?;
+        Ok(FlipSummaryObserver {
+            plant: p,
+            controller: c,
+            fire,
+            theta_err: vr(controller, "theta_err")?.1,
+            cmd: [
+                vr(controller, "omega_cmd_x")?.1,
+                vr(controller, "omega_cmd_y")?.1,
+                vr(controller, "omega_cmd_z")?.1,
+            ],
+            momentum: [
+                vr(plant, "L_x")?.1,
+                vr(plant, "L_y")?.1,
+                vr(plant, "L_z")?.1,
+            ],
+            gear: (
+                vr(plant, "gear_hit")?.1,
+                vr(plant, "gear_hit_angle")?.1,
+                vr(plant, "t_hit")?.1,
+            ),
+            l0: None,
+            summary: FlipSummary::default(),
+        })
+    }
+
+    /// Reads the end-of-run values (gear) and fills in run statistics.
+    pub fn finish(
+        &mut self,
+        units: &mut [Box<dyn SimulationUnit>],
+        report: &crate::master::RunReport,
+        wall_s: f64,
+        simulated_s: f64,
+    ) -> Result<()> {
+        let p = &mut units[self.plant];
+        let mut hit = [false];
+        p.get_boolean(&[self.gear.0], &mut hit)?;
+        let mut x = [0.0; 2];
+        p.get_real(&[self.gear.1, self.gear.2], &mut x)?;
+        let s = &mut self.summary;
+        s.gear_hit = hit[0];
+        if hit[0] {
+            s.gear_hit_angle = Some(x[0]);
+            s.t_hit = Some(x[1]);
+        }
+        s.steps = report.steps;
+        s.wall_s = wall_s;
+        s.steps_per_s = if wall_s > 0.0 {
+            report.steps as f64 / wall_s
+        } else {
+            0.0
+        };
+        s.real_time_factor = if wall_s > 0.0 {
+            simulated_s / wall_s
+        } else {
+            0.0
+        };
+        s.end_time = report.end_time;
+        s.ended_early = report.ended_early.clone();
+        Ok(())
+    }
+}
+
+impl Observer for FlipSummaryObserver {
+    fn observe(&mut self, t: f64, units: &mut [Box<dyn SimulationUnit>]) -> Result<()> {
+        let c = &mut units[self.controller];
+        let mut cmd = [0.0; 3];
+        c.get_real(&self.cmd, &mut cmd)?;
+        for x in cmd {
+            self.summary.max_abs_omega_cmd = self.summary.max_abs_omega_cmd.max(x.abs());
+        }
+        if !self.summary.fired {
+            let mut fire = [false];
+            c.get_boolean(&[self.fire], &mut fire)?;
+            if fire[0] {
+                let mut e = [0.0];
+                c.get_real(&[self.theta_err], &mut e)?;
+                self.summary.fired = true;
+                self.summary.t_fire = Some(t);
+                self.summary.theta_err_at_fire = Some(e[0]);
+            }
+        }
+        let p = &mut units[self.plant];
+        let mut l = [0.0; 3];
+        p.get_real(&self.momentum, &mut l)?;
+        let l0 = *self.l0.get_or_insert(l);
+        let d = ((l[0] - l0[0]).powi(2) + (l[1] - l0[1]).powi(2) + (l[2] - l0[2]).powi(2)).sqrt();
+        self.summary.momentum_drift = self.summary.momentum_drift.max(d);
+        Ok(())
+    }
+}
+
+static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+
+fn register_font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let _ =
+            plotters::style::register_font("sans-serif", plotters::style::FontStyle::Normal, FONT);
+    });
+}
+
+/// Removes the 2 pi jumps of a wrapped angle (each step's change taken in `(-pi, pi]`).
+fn unwrap_angle(v: &[f64]) -> Vec<f64> {
+    use std::f64::consts::{PI, TAU};
+    let mut out = Vec::with_capacity(v.len());
+    let mut offset = 0.0;
+    for (i, &x) in v.iter().enumerate() {
+        if i > 0 {
+            let d = x - v[i - 1];
+            if d > PI {
+                offset -= TAU;
+            } else if d < -PI {
+                offset += TAU;
+            }
+        }
+        out.push(x + offset);
+    }
+    out
+}
+
+/// Draws one PNG line plot of the given columns (optionally in degrees, optionally unwrapped
+/// as angles) against time.
+pub fn write_plot(
+    rec: &TimeSeriesRecorder,
+    names: &[String],
+    degrees: bool,
+    unwrap: bool,
+    title: &str,
+    path: &Path,
+) -> Result<()> {
+    use plotters::prelude::*;
+    register_font();
+    let series: Vec<(&str, Vec<(f64, f64)>)> = names
+        .iter()
+        .filter_map(|n| {
+            rec.numeric(n).map(|v| {
+                let unwrapped;
+                let v: &[f64] = if unwrap {
+                    unwrapped = unwrap_angle(v);
+                    &unwrapped
+                } else {
+                    v
+                };
+                let k = if degrees {
+                    180.0 / std::f64::consts::PI
+                } else {
+                    1.0
+                };
+                (
+                    n.as_str(),
+                    rec.time.iter().zip(v).map(|(t, x)| (*t, x * k)).collect(),
+                )
+            })
+        })
+        .collect();
+    if series.is_empty() || rec.time.is_empty() {
+        return Ok(());
+    }
+    let (t0, t1) = (rec.time[0], *rec.time.last().unwrap_or(&1.0));
+    let t1 = if t1 > t0 { t1 } else { t0 + 1.0 };
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for (_, s) in &series {
+        for &(_, y) in s {
+            lo = lo.min(y);
+            hi = hi.max(y);
+        }
+    }
+    if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
+        lo -= 1.0;
+        hi += 1.0;
+    }
+    let pad = 0.05 * (hi - lo);
+    let plot_err = |e: String| Error::io(path, std::io::Error::other(e));
+    let root = BitMapBackend::new(path, (900, 500)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| plot_err(e.to_string()))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(t0..t1, (lo - pad)..(hi + pad))
+        .map_err(|e| plot_err(e.to_string()))?;
+    chart
+        .configure_mesh()
+        .x_desc("time (s)")
+        .y_desc(if degrees { "deg" } else { "" })
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(|e| plot_err(e.to_string()))?;
+    for (i, (name, s)) in series.into_iter().enumerate() {
+        let colour = Palette99::pick(i).to_rgba();
+        chart
+            .draw_series(LineSeries::new(s, colour.stroke_width(2)))
+            .map_err(|e| plot_err(e.to_string()))?
+            .label(name)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+            });
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(|e| plot_err(e.to_string()))?;
+    root.present().map_err(|e| plot_err(e.to_string()))?;
+    Ok(())
+}
+
+/// Draws a histogram PNG of `values` (20 bins) with `label` on the x axis.
+pub fn write_histogram(values: &[f64], label: &str, path: &Path) -> Result<()> {
+    use plotters::prelude::*;
+    register_font();
+    let plot_err = |e: String| Error::io(path, std::io::Error::other(e));
+    let root = BitMapBackend::new(path, (800, 450)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| plot_err(e.to_string()))?;
+    let (mut lo, mut hi) = values
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        });
+    if values.is_empty() {
+        lo = 0.0;
+        hi = 1.0;
+    }
+    if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
+        lo -= 0.5;
+        hi += 0.5;
+    }
+    const BINS: usize = 20;
+    let w = (hi - lo) / BINS as f64;
+    let mut counts = [0u32; BINS];
+    for &x in values {
+        counts[(((x - lo) / w) as usize).min(BINS - 1)] += 1;
+    }
+    let top = counts.iter().copied().max().unwrap_or(1).max(1);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!("{label}: {} samples", values.len()),
+            ("sans-serif", 20),
+        )
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(lo..hi, 0u32..top + top / 10 + 1)
+        .map_err(|e| plot_err(e.to_string()))?;
+    chart
+        .configure_mesh()
+        .x_desc(label)
+        .y_desc("samples")
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(|e| plot_err(e.to_string()))?;
+    chart
+        .draw_series(counts.iter().enumerate().map(|(i, &c)| {
+            let x0 = lo + i as f64 * w;
+            Rectangle::new([(x0, 0), (x0 + w, c)], BLUE.mix(0.6).filled())
+        }))
+        .map_err(|e| plot_err(e.to_string()))?;
+    root.present().map_err(|e| plot_err(e.to_string()))?;
+    Ok(())
+}
+
+/// Formats a real for CSV: shortest round-trip text, in scientific notation for very small or
+/// very large magnitudes (so `1e-20` is not written as 22 zeros).
+pub fn format_real(x: f64) -> String {
+    let a = x.abs();
+    if a != 0.0 && a.is_finite() && !(1e-5..1e16).contains(&a) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
+}

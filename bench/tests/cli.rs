@@ -1,0 +1,326 @@
+//! The CLI on good and bad input: clear errors, exit codes, no crash, no temp files left.
+
+mod common;
+
+use common::{run_cli, scratch, test_fmu, test_fmu_with, write_zip, Md};
+
+fn assert_fails(args: &[&str], code: i32, needles: &[&str]) {
+    let (rc, _out, err, left) = run_cli(args);
+    assert_eq!(rc, code, "exit code for {args:?}; stderr: {err}");
+    for n in needles {
+        assert!(err.contains(n), "stderr for {args:?} lacks '{n}': {err}");
+    }
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(left.is_empty(), "temp files left by {args:?}: {left:?}");
+}
+
+fn md_bytes(md: &Md) -> Vec<u8> {
+    common::model_description(md).into_bytes()
+}
+
+fn lib_bytes() -> Vec<u8> {
+    std::fs::read(common::build_library(&[])).unwrap()
+}
+
+#[test]
+fn info_prints_the_model_description() {
+    let fmu = test_fmu();
+    let (rc, out, err, left) = run_cli(&["info", fmu.to_str().unwrap()]);
+    assert_eq!(rc, 0, "{err}");
+    assert!(
+        out.contains("test_fmu") && out.contains("counter") && out.contains("Integer"),
+        "{out}"
+    );
+    assert!(left.is_empty());
+}
+
+#[test]
+fn bad_fmu_files_fail_cleanly() {
+    let missing = scratch().join("does-not-exist.fmu");
+    assert_fails(
+        &["info", missing.to_str().unwrap()],
+        3,
+        &["does-not-exist.fmu", "No such file"],
+    );
+
+    let text = scratch().join("not-a-zip.fmu");
+    std::fs::write(&text, "hello, I am not a zip").unwrap();
+    assert_fails(
+        &["info", text.to_str().unwrap()],
+        3,
+        &["not a valid FMU archive"],
+    );
+
+    let bytes = std::fs::read(test_fmu()).unwrap();
+    let truncated = scratch().join("truncated.fmu");
+    std::fs::write(&truncated, &bytes[..bytes.len() / 2]).unwrap();
+    assert_fails(
+        &["info", truncated.to_str().unwrap()],
+        3,
+        &["not a valid FMU archive"],
+    );
+
+    let slip = write_zip(
+        "slip.fmu",
+        &[
+            ("modelDescription.xml", md_bytes(&Md::default())),
+            ("../../evil.txt", b"x".to_vec()),
+        ],
+    );
+    assert_fails(
+        &["info", slip.to_str().unwrap()],
+        3,
+        &["unsafe entry '../../evil.txt'"],
+    );
+    assert!(!scratch().join("../evil.txt").exists());
+    let abs = write_zip("abs.fmu", &[("/tmp/harpoon-evil.txt", b"x".to_vec())]);
+    assert_fails(
+        &["info", abs.to_str().unwrap()],
+        3,
+        &["unsafe entry '/tmp/harpoon-evil.txt'"],
+    );
+
+    let no_md = write_zip(
+        "no-md.fmu",
+        &[("binaries/linux64/test_fmu.so", lib_bytes())],
+    );
+    assert_fails(
+        &["info", no_md.to_str().unwrap()],
+        3,
+        &["no modelDescription.xml"],
+    );
+
+    let bad_md = write_zip(
+        "bad-md.fmu",
+        &[(
+            "modelDescription.xml",
+            b"<fmiModelDescription fmiVersion=\"2.0\"".to_vec(),
+        )],
+    );
+    assert_fails(&["info", bad_md.to_str().unwrap()], 3, &["malformed XML"]);
+
+    for (v, hint) in [("1.0", "FMI 1.0"), ("3.0", "FMI 3.0")] {
+        let md = Md {
+            fmi_version: v.into(),
+            ..Md::default()
+        };
+        let p = write_zip(
+            &format!("fmi{v}.fmu"),
+            &[
+                ("modelDescription.xml", md_bytes(&md)),
+                ("binaries/linux64/test_fmu.so", lib_bytes()),
+            ],
+        );
+        assert_fails(
+            &["info", p.to_str().unwrap()],
+            3,
+            &[&format!("fmiVersion=\"{v}\""), hint],
+        );
+    }
+
+    let no_bin = write_zip(
+        "no-bin.fmu",
+        &[("modelDescription.xml", md_bytes(&Md::default()))],
+    );
+    assert_fails(
+        &["info", no_bin.to_str().unwrap()],
+        3,
+        &["no binaries/linux64/test_fmu.so"],
+    );
+
+    let me = Md {
+        co_simulation: false,
+        ..Md::default()
+    };
+    let me_only = write_zip("me-only.fmu", &[("modelDescription.xml", md_bytes(&me))]);
+    assert_fails(
+        &["info", me_only.to_str().unwrap()],
+        3,
+        &["no <CoSimulation>"],
+    );
+
+    let no_sym = test_fmu_with("no-symbol.fmu", &Md::default(), &["OMIT_CANCEL_STEP"]);
+    assert_fails(
+        &["info", no_sym.to_str().unwrap()],
+        3,
+        &["missing FMI 2.0 function 'fmi2CancelStep'"],
+    );
+
+    let garbage_so = write_zip(
+        "garbage-so.fmu",
+        &[
+            ("modelDescription.xml", md_bytes(&Md::default())),
+            ("binaries/linux64/test_fmu.so", b"\x7fELF nope".to_vec()),
+        ],
+    );
+    assert_fails(&["info", garbage_so.to_str().unwrap()], 3, &["cannot load"]);
+}
+
+#[test]
+fn guid_mismatch_fails_at_instantiation() {
+    let md = Md {
+        guid: "{00000000-0000-0000-0000-000000000000}".into(),
+        ..Md::default()
+    };
+    let p = test_fmu_with("guid.fmu", &md, &[]);
+    let out = scratch().join("guid.csv");
+    assert_fails(
+        &[
+            "simulate",
+            p.to_str().unwrap(),
+            "--stop-time",
+            "1",
+            "--output",
+            out.to_str().unwrap(),
+        ],
+        5,
+        &["GUID mismatch", "fmi2Instantiate"],
+    );
+}
+
+#[test]
+fn simulate_writes_fmusim_style_csv_and_stops_at_discard() {
+    let out = scratch().join("sim.csv");
+    let fmu = test_fmu();
+    let input = scratch().join("in.csv");
+    std::fs::write(&input, "time,u,n_in,b_in\n0,1,0,0\n0.5,2,1,1\n").unwrap();
+    let (rc, _o, err, left) = run_cli(&[
+        "simulate",
+        fmu.to_str().unwrap(),
+        "--stop-time",
+        "1",
+        "--step-size",
+        "0.1",
+        "--output",
+        out.to_str().unwrap(),
+        "--start",
+        "k=2",
+        "--start",
+        "label=abc",
+        "--start",
+        "discard_at=0.8",
+        "--input",
+        input.to_str().unwrap(),
+    ]);
+    assert_eq!(rc, 0, "{err}");
+    assert!(left.is_empty());
+    assert!(
+        err.contains("fmi2Discard") && err.contains("ended early"),
+        "{err}"
+    );
+    let csv = std::fs::read_to_string(&out).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines[0], "time,x,y,counter,flag,b_out,s_out");
+    // Sampled at 0, 0.1, ..., 0.8 (the step 0.8 -> 0.9 is discarded).
+    assert_eq!(lines.len(), 1 + 9, "{csv}");
+    let last: Vec<&str> = lines.last().unwrap().split(',').collect();
+    assert_eq!(last[0], "0.8");
+    // x = sum k*u*h: 5 steps at u=1 then 3 at u=2 -> 2*(0.5 + 0.6) = 2.2
+    assert!(
+        (last[1].parse::<f64>().unwrap() - 2.2).abs() < 1e-12,
+        "{last:?}"
+    );
+    assert_eq!(last[2], "4"); // y = k*u
+    assert_eq!(last[3], "11"); // 5 + 3*2 steps
+    assert_eq!(last[5], "1");
+    assert_eq!(last[6], "abc:11");
+}
+
+fn system(name: &str, body: &str) -> std::path::PathBuf {
+    let p = scratch().join(format!("{name}.toml"));
+    let fmu = test_fmu();
+    let text = format!(
+        "stop_time = 1.0\nstep_size = 0.1\n{body}\n[[unit]]\nname = \"a\"\nfmu = \"{f}\"\n[[unit]]\nname = \"b\"\nfmu = \"{f}\"\n",
+        f = fmu.display()
+    );
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn system_file_errors_are_reported() {
+    let out = scratch().join("sys-out");
+    let o = out.to_str().unwrap();
+    let p = system("unknown-var", "connections = [\"a.x -> b.nope\"]");
+    assert_fails(
+        &["run", p.to_str().unwrap(), "--out", o],
+        4,
+        &["unit 'b': no variable named 'nope'"],
+    );
+    let p = system("type-mismatch", "connections = [\"a.counter -> b.u\"]");
+    assert_fails(
+        &["run", p.to_str().unwrap(), "--out", o],
+        4,
+        &["a.counter -> b.u", "type mismatch", "Integer", "Real"],
+    );
+    let p = system(
+        "loop",
+        "order = [\"b\", \"a\"]\nconnections = [\"a.y -> b.u\", \"b.y -> a.u\"]",
+    );
+    assert_fails(
+        &["run", p.to_str().unwrap(), "--out", o],
+        6,
+        &["algebraic loop", "b.y -> a.u -> a.y -> b.u -> b.y"],
+    );
+    let p = system("nan", "connections = [\"a.y -> b.u\"]\n");
+    let (rc, _, err, _) = run_cli(&[
+        "run",
+        p.to_str().unwrap(),
+        "--out",
+        o,
+        "--set",
+        "a.nan_at=0.3",
+    ]);
+    assert_eq!(rc, 6, "{err}");
+    assert!(
+        err.contains("non-finite output a.y = NaN at t = 0.3"),
+        "{err}"
+    );
+    let p = system("bad-toml", "connections = [\"a.y b.u\"]");
+    assert_fails(
+        &["run", p.to_str().unwrap(), "--out", o],
+        4,
+        &["not of the form"],
+    );
+    let p = scratch().join("hil.toml");
+    std::fs::write(
+        &p,
+        "stop_time = 1\nstep_size = 0.1\n[[unit]]\nname = \"plant\"\nkind = \"hil\"\n",
+    )
+    .unwrap();
+    assert_fails(
+        &["run", p.to_str().unwrap(), "--out", o],
+        4,
+        &["hardware-in-the-loop"],
+    );
+    let missing = scratch().join("no-such-system.toml");
+    assert_fails(
+        &["run", missing.to_str().unwrap(), "--out", o],
+        3,
+        &["no-such-system.toml"],
+    );
+}
+
+#[test]
+fn run_writes_results_summary_and_plots() {
+    let out = scratch().join("run-ok");
+    let p = system(
+        "ok",
+        "algorithm = \"gauss-seidel\"\norder = [\"a\", \"b\"]\nconnections = [\"a.x -> b.u\", \"a.flag -> b.b_in\"]\nrecord = [\"a.x\", \"b.x\", \"b.b_out\", \"a.s_out\"]\n\
+         [[plot]]\nname = \"x\"\nvariables = [\"a.x\", \"b.x\"]",
+    );
+    let (rc, stdout, err, left) = run_cli(&[
+        "run",
+        p.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "a.u=1",
+    ]);
+    assert_eq!(rc, 0, "{err}");
+    assert!(left.is_empty());
+    assert!(stdout.contains("\"steps\": 10"), "{stdout}");
+    let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    assert!(csv.starts_with("time,a.x,b.x,b.b_out,a.s_out\n"), "{csv}");
+    assert!(out.join("summary.json").is_file() && out.join("x.png").is_file());
+}

@@ -1,0 +1,112 @@
+//! The master's algorithms, discard handling and rollback on the C test FMU.
+
+mod common;
+
+use bench::run::run_system;
+
+fn system(name: &str, body: &str) -> std::path::PathBuf {
+    let p = common::scratch().join(format!("{name}.toml"));
+    let text = format!(
+        "stop_time = 1.0\nstep_size = 0.1\n{body}\n[[unit]]\nname = \"a\"\nfmu = \"{f}\"\n[unit.start]\nu = 1.0\n[[unit]]\nname = \"b\"\nfmu = \"{f}\"\n",
+        f = common::test_fmu().display()
+    );
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn last(outcome: &bench::run::SystemOutcome, name: &str) -> f64 {
+    *outcome.recorder.numeric(name).unwrap().last().unwrap()
+}
+
+#[test]
+fn jacobi_uses_values_at_t_and_gauss_seidel_the_fresh_ones() {
+    let body = "connections = [\"a.x -> b.u\"]\nrecord = [\"a.x\", \"b.x\"]";
+    let j = run_system(
+        &system("jacobi", &format!("algorithm = \"jacobi\"\n{body}")),
+        None,
+        &[],
+        false,
+    )
+    .unwrap();
+    let gs = run_system(
+        &system(
+            "gs",
+            &format!("algorithm = \"gauss-seidel\"\norder = [\"a\", \"b\"]\n{body}"),
+        ),
+        None,
+        &[],
+        false,
+    )
+    .unwrap();
+    let gs_rev = run_system(
+        &system(
+            "gs-rev",
+            &format!("algorithm = \"gauss-seidel\"\norder = [\"b\", \"a\"]\n{body}"),
+        ),
+        None,
+        &[],
+        false,
+    )
+    .unwrap();
+    // a.x(t_k) = 0.1 k; b.x += h * (a.x at t_k) for Jacobi, at t_{k+1} for Gauss-Seidel a-then-b.
+    let jacobi: f64 = (0..10).map(|k| 0.1 * 0.1 * k as f64).sum();
+    let seidel: f64 = (1..=10).map(|k| 0.1 * 0.1 * k as f64).sum();
+    assert!((last(&j, "b.x") - jacobi).abs() < 1e-12);
+    assert!((last(&gs, "b.x") - seidel).abs() < 1e-12);
+    assert!((last(&gs_rev, "b.x") - jacobi).abs() < 1e-12);
+    assert_eq!(j.report.steps, 10);
+    assert_eq!(j.recorder.time.len(), 11);
+}
+
+#[test]
+fn discard_with_terminate_ends_the_run_early() {
+    let out = run_system(
+        &system("term", "record = [\"a.x\"]"),
+        None,
+        &[("a".into(), "discard_at".into(), toml::Value::Float(0.45))],
+        false,
+    )
+    .unwrap();
+    assert_eq!(out.report.steps, 4);
+    assert!((out.report.end_time - 0.4).abs() < 1e-12);
+    assert!(out
+        .report
+        .ended_early
+        .as_deref()
+        .unwrap()
+        .contains("a returned fmi2Discard"));
+    assert!((last(&out, "a.x") - 0.4).abs() < 1e-12);
+}
+
+#[test]
+fn rollback_retries_discarded_steps_in_halves() {
+    let set = [(
+        "a".to_string(),
+        "max_step".to_string(),
+        toml::Value::Float(0.03),
+    )];
+    let out = run_system(
+        &system(
+            "rollback",
+            "rollback = true\nrecord = [\"a.x\", \"a.counter\"]",
+        ),
+        None,
+        &set,
+        false,
+    )
+    .unwrap();
+    assert!(out.report.ended_early.is_none());
+    assert_eq!(out.report.steps, 10);
+    assert!(out.report.rollbacks >= 20, "{:?}", out.report);
+    assert!((last(&out, "a.x") - 1.0).abs() < 1e-12);
+    assert_eq!(last(&out, "a.counter"), 40.0); // each 0.1 step done as four 0.025 steps
+    let no_rb = run_system(
+        &system("no-rollback", "record = [\"a.x\"]"),
+        None,
+        &set,
+        false,
+    )
+    .unwrap();
+    assert_eq!(no_rb.report.steps, 0);
+    assert!(no_rb.report.ended_early.unwrap().contains("no rollback"));
+}
