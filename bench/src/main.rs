@@ -188,7 +188,10 @@ fn execute(cli: Cli) -> Result<(), Error> {
                 eprintln!("harpoon-bench: note: {reason}");
             }
             eprintln!("{}", flip_headline(&outcome.summary_json));
-            eprintln!("harpoon-bench: results.csv, summary.json and plots in {}", out.display());
+            eprintln!(
+                "harpoon-bench: results.csv, summary.json and plots in {}",
+                out.display()
+            );
             Ok(())
         }
         Command::Simulate {
@@ -340,7 +343,10 @@ fn flip_headline(summary: &serde_json::Value) -> String {
     let num = |k: &str| summary.get(k).and_then(serde_json::Value::as_f64);
     let deg = |k: &str| num(k).map(f64::to_degrees);
     let mut line = String::from("harpoon-bench: ");
-    match (summary.get("fired").and_then(serde_json::Value::as_bool), num("t_fire")) {
+    match (
+        summary.get("fired").and_then(serde_json::Value::as_bool),
+        num("t_fire"),
+    ) {
         (Some(true), Some(t)) => line.push_str(&format!(
             "fired at {t:.3} s with {:.2} deg error; ",
             deg("theta_err_at_fire").unwrap_or(f64::NAN)
@@ -348,7 +354,10 @@ fn flip_headline(summary: &serde_json::Value) -> String {
         (Some(false), _) => line.push_str("never fired; "),
         _ => {}
     }
-    match (summary.get("gear_hit").and_then(serde_json::Value::as_bool), num("t_hit")) {
+    match (
+        summary.get("gear_hit").and_then(serde_json::Value::as_bool),
+        num("t_hit"),
+    ) {
         (Some(true), Some(t)) => line.push_str(&format!(
             "gear hit the ceiling at {t:.3} s, {:.1} deg from vertical; ",
             deg("gear_hit_angle").unwrap_or(f64::NAN)

@@ -107,7 +107,14 @@ fn write_system_plots(file: &SystemFile, rec: &TimeSeriesRecorder, dir: &Path) -
             .take(6)
             .map(|c| c.name.clone())
             .collect();
-        return write_plot(rec, &names, false, false, "results", &dir.join("results.png"));
+        return write_plot(
+            rec,
+            &names,
+            false,
+            false,
+            "results",
+            &dir.join("results.png"),
+        );
     }
     for p in &file.plots {
         for v in &p.variables {

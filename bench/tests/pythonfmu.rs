@@ -14,7 +14,10 @@ fn pythonfmu_fmu_runs_all_four_types_and_ends_by_discard() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let tool = root.join(".venv/bin/pythonfmu");
     if !tool.is_file() {
-        common::skip(&format!("{} not installed (run scripts/venv)", tool.display()));
+        common::skip(&format!(
+            "{} not installed (run scripts/venv)",
+            tool.display()
+        ));
         return;
     }
     let dir = common::scratch().join("pythonfmu");

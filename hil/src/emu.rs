@@ -1,0 +1,861 @@
+//! The Harpoon emulator: the plant model in real time behind the two HIL protocols.
+//!
+//! It is a NatNet server (command port: `NAT_CONNECT` answered by `NAT_SERVERINFO`; frames of
+//! data at the mocap rate from its data socket, unicast to every connected client and optionally
+//! to a multicast group) and the robot's UDP endpoint (link frames in, status frames out). The
+//! robot is held by the releaser until `Release`; `Fire` shoots the gear; a robot-side watchdog
+//! stops the motor when neither commands nor heartbeats arrive for [`EmulatorConfig::watchdog`].
+//!
+//! Real time: the plant advances in fixed steps of `h_max` (1 ms by default) up to the wall
+//! clock whenever something happens (a frame is due, a command arrives). All loops are bounded:
+//! the emulator stops on [`EmulatorHandle::stop`], on drop of the handle, or after
+//! [`EmulatorConfig::max_runtime`].
+
+use crate::faults::{FaultChannel, FaultCounts, Faults};
+use crate::link::{
+    status_flags, LinkFrame, Message, ReceiveFilter, RobotState, RobotStatus, StopReason, MAX_FRAME,
+};
+use crate::natnet::{
+    self, FrameContent, FrameSuffix, NatNetVersion, RigidBody, ServerInfo, UpAxis,
+};
+use harpoon_model::{Plant, PlantOutputs, PlantParams};
+use nalgebra::Vector3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::net::{Ipv4Addr, SocketAddr, SocketAddrV4, UdpSocket};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+use thiserror::Error;
+
+/// Largest number of unicast NatNet clients served at once.
+pub const MAX_CLIENTS: usize = 8;
+
+/// Emulator settings.
+#[derive(Debug, Clone)]
+pub struct EmulatorConfig {
+    /// Address every socket binds: a loopback address (127.0.0.1); others are refused.
+    pub bind: Ipv4Addr,
+    /// NatNet command port (0: ephemeral).
+    pub command_port: u16,
+    /// NatNet data port, the source of frames (0: ephemeral).
+    pub data_port: u16,
+    /// Robot link port (0: ephemeral).
+    pub robot_port: u16,
+    /// Motion capture frames per second.
+    pub mocap_rate_hz: f64,
+    /// Stream version served unless a client asks for another supported one.
+    pub natnet_version: NatNetVersion,
+    /// Up axis of the streamed data.
+    pub up_axis: UpAxis,
+    /// Streaming id of the robot's rigid body.
+    pub rigid_body_id: i32,
+    /// Also send every frame to this multicast group and port.
+    pub multicast: Option<SocketAddrV4>,
+    /// Robot-side watchdog: motor stop when no command or heartbeat for this long (armed or
+    /// flying).
+    pub watchdog: Duration,
+    /// Period of unsolicited status frames.
+    pub status_period: Duration,
+    /// The plant (its `h_max` is the real-time step).
+    pub plant: PlantParams,
+    /// Faults on outgoing mocap frames (corruption truncates the frame: NatNet has no CRC).
+    pub mocap_faults: Faults,
+    /// Faults on incoming robot-link frames (before the robot's filter).
+    pub command_faults: Faults,
+    /// Faults on outgoing status frames.
+    pub status_faults: Faults,
+    /// Mocap dropout windows `[start, end)` in seconds after release: no frames sent.
+    pub dropouts: Vec<(f64, f64)>,
+    /// Hard bound on the emulator's run time.
+    pub max_runtime: Duration,
+    /// Seed of the fault generators.
+    pub seed: u64,
+}
+
+impl Default for EmulatorConfig {
+    fn default() -> Self {
+        Self {
+            bind: Ipv4Addr::LOCALHOST,
+            command_port: 0,
+            data_port: 0,
+            robot_port: 0,
+            mocap_rate_hz: 200.0,
+            natnet_version: NatNetVersion::V3_1,
+            up_axis: UpAxis::Y,
+            rigid_body_id: 1,
+            multicast: None,
+            watchdog: Duration::from_millis(50),
+            status_period: Duration::from_millis(10),
+            plant: PlantParams::harpoon_v2(),
+            mocap_faults: Faults::NONE,
+            command_faults: Faults::NONE,
+            status_faults: Faults::NONE,
+            dropouts: Vec::new(),
+            max_runtime: Duration::from_secs(30),
+            seed: 1,
+        }
+    }
+}
+
+/// Why the emulator could not start.
+#[derive(Debug, Error)]
+pub enum EmuError {
+    /// A socket could not be bound.
+    #[error("emulator cannot bind {what} on {addr}: {source}; pick another port or 0 for an ephemeral one")]
+    Bind {
+        /// Which socket.
+        what: &'static str,
+        /// The address.
+        addr: SocketAddr,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// Another socket operation failed.
+    #[error("emulator socket setup failed: {0}")]
+    Io(#[from] std::io::Error),
+    /// The plant parameters are invalid.
+    #[error("emulator plant: {0}")]
+    Plant(String),
+    /// A bad setting.
+    #[error("emulator configuration: {0}")]
+    Config(String),
+}
+
+/// Everything the emulator counted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct EmulatorCounts {
+    /// NatNet command datagrams received.
+    pub natnet_commands_received: u64,
+    /// `NAT_CONNECT` requests answered.
+    pub natnet_connects: u64,
+    /// Mocap frames produced (one per period, dropouts included).
+    pub mocap_frames_generated: u64,
+    /// Mocap frames not sent because of a dropout window.
+    pub mocap_frames_dropout: u64,
+    /// Mocap datagrams actually sent (all destinations, after faults).
+    pub mocap_datagrams_sent: u64,
+    /// Mocap frames that could not be produced on time (the loop fell behind).
+    pub mocap_overruns: u64,
+    /// Robot-link datagrams received from the network.
+    pub link_datagrams_received: u64,
+    /// Robot-link frames accepted by the filter.
+    pub link_accepted: u64,
+    /// Dropped: bad CRC.
+    pub link_bad_crc: u64,
+    /// Dropped: otherwise malformed.
+    pub link_malformed: u64,
+    /// Dropped: duplicate.
+    pub link_duplicate: u64,
+    /// Dropped: out of order.
+    pub link_out_of_order: u64,
+    /// Accepted frames ignored in the current robot state (e.g. fire while held).
+    pub link_ignored: u64,
+    /// Rate commands applied.
+    pub commands_applied: u64,
+    /// Status frames sent (after faults).
+    pub status_sent: u64,
+    /// Watchdog trips.
+    pub watchdog_trips: u64,
+    /// Send errors of any socket.
+    pub send_errors: u64,
+}
+
+/// Timed events of a run (instants on the emulator's clock).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct EmulatorEvents {
+    /// When the releaser let go.
+    pub released_at: Option<Instant>,
+    /// Plant time (s after release) of the gear firing.
+    pub fired_sim_time: Option<f64>,
+    /// When the first stop frame was accepted.
+    pub stop_received_at: Option<Instant>,
+    /// Its reason.
+    pub stop_reason: Option<StopReason>,
+    /// When the watchdog tripped.
+    pub watchdog_tripped_at: Option<Instant>,
+    /// When the last mocap frame was sent.
+    pub last_mocap_sent_at: Option<Instant>,
+    /// When the first dropout window began (first frame withheld).
+    pub dropout_started_at: Option<Instant>,
+}
+
+/// A consistent snapshot of the emulator.
+#[derive(Debug, Clone)]
+pub struct EmulatorSnapshot {
+    /// Counters.
+    pub counts: EmulatorCounts,
+    /// Robot state.
+    pub state: RobotState,
+    /// Plant outputs at the last step.
+    pub outputs: PlantOutputs,
+    /// Timed events.
+    pub events: EmulatorEvents,
+    /// The fault channels' own counts: mocap (summed over clients), command, status.
+    pub fault_counts: [FaultCounts; 3],
+    /// Set if the plant failed (solver error); it stops integrating.
+    pub plant_error: Option<String>,
+}
+
+/// A running emulator; stops it on drop.
+pub struct EmulatorHandle {
+    stop: Arc<AtomicBool>,
+    shared: Arc<Mutex<EmulatorSnapshot>>,
+    threads: Vec<JoinHandle<()>>,
+    command_addr: SocketAddr,
+    data_addr: SocketAddr,
+    robot_addr: SocketAddr,
+}
+
+impl EmulatorHandle {
+    /// The NatNet command address (send `NAT_CONNECT` here).
+    pub fn natnet_command_addr(&self) -> SocketAddr {
+        self.command_addr
+    }
+    /// The address frames are sent from.
+    pub fn natnet_data_addr(&self) -> SocketAddr {
+        self.data_addr
+    }
+    /// The robot link address.
+    pub fn robot_addr(&self) -> SocketAddr {
+        self.robot_addr
+    }
+    /// A snapshot of counters, state and events.
+    pub fn snapshot(&self) -> EmulatorSnapshot {
+        self.shared
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone()
+    }
+    /// Whether the emulator is still running.
+    pub fn is_running(&self) -> bool {
+        !self.stop.load(Ordering::Relaxed) && self.threads.iter().all(|t| !t.is_finished())
+    }
+    /// Stops the emulator abruptly (as if killed: nothing more is sent) and returns the final
+    /// snapshot.
+    pub fn stop(mut self) -> EmulatorSnapshot {
+        self.shutdown();
+        self.snapshot()
+    }
+
+    fn shutdown(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for EmulatorHandle {
+    fn drop(&mut self) {
+        self.shutdown();
+    }
+}
+
+enum Event {
+    NatNet(Vec<u8>, SocketAddr),
+    Link(Vec<u8>, SocketAddr),
+}
+
+fn bind(addr: Ipv4Addr, port: u16, what: &'static str) -> Result<UdpSocket, EmuError> {
+    let a = SocketAddr::V4(SocketAddrV4::new(addr, port));
+    UdpSocket::bind(a).map_err(|source| EmuError::Bind {
+        what,
+        addr: a,
+        source,
+    })
+}
+
+fn spawn_receiver(
+    socket: UdpSocket,
+    stop: Arc<AtomicBool>,
+    tx: Sender<Event>,
+    make: fn(Vec<u8>, SocketAddr) -> Event,
+) -> JoinHandle<()> {
+    std::thread::spawn(move || {
+        let mut buf = vec![0u8; natnet::MAX_PACKET_SIZE];
+        while !stop.load(Ordering::Relaxed) {
+            match socket.recv_from(&mut buf) {
+                Ok((n, from)) => {
+                    if tx.send(make(buf[..n].to_vec(), from)).is_err() {
+                        return;
+                    }
+                }
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                    ) => {}
+                Err(_) => std::thread::sleep(Duration::from_millis(1)),
+            }
+        }
+    })
+}
+
+/// Starts the emulator on its own threads.
+pub fn start(config: EmulatorConfig) -> Result<EmulatorHandle, EmuError> {
+    if !config.bind.is_loopback() {
+        return Err(EmuError::Config(format!(
+            "the emulator binds loopback addresses only (127.0.0.0/8), got {}",
+            config.bind
+        )));
+    }
+    if !(config.mocap_rate_hz.is_finite()
+        && config.mocap_rate_hz > 0.0
+        && config.mocap_rate_hz <= 10_000.0)
+    {
+        return Err(EmuError::Config(format!(
+            "mocap rate must be in (0, 10000] Hz, got {}",
+            config.mocap_rate_hz
+        )));
+    }
+    let plant = Plant::new(config.plant.clone()).map_err(|e| EmuError::Plant(e.to_string()))?;
+    let command = bind(config.bind, config.command_port, "NatNet command port")?;
+    let data = bind(config.bind, config.data_port, "NatNet data port")?;
+    let robot = bind(config.bind, config.robot_port, "robot link port")?;
+    let poll = Some(Duration::from_millis(10));
+    command.set_read_timeout(poll)?;
+    robot.set_read_timeout(poll)?;
+    let command_addr = command.local_addr()?;
+    let data_addr = data.local_addr()?;
+    let robot_addr = robot.local_addr()?;
+
+    let stop = Arc::new(AtomicBool::new(false));
+    let shared = Arc::new(Mutex::new(EmulatorSnapshot {
+        counts: EmulatorCounts::default(),
+        state: RobotState::Idle,
+        outputs: plant.outputs(),
+        events: EmulatorEvents::default(),
+        fault_counts: [FaultCounts::default(); 3],
+        plant_error: None,
+    }));
+    let (tx, rx) = mpsc::channel();
+    let mut threads = vec![
+        spawn_receiver(
+            command.try_clone()?,
+            stop.clone(),
+            tx.clone(),
+            Event::NatNet,
+        ),
+        spawn_receiver(robot.try_clone()?, stop.clone(), tx, Event::Link),
+    ];
+    let mut core = Core::new(config, plant, command, data, robot, shared.clone());
+    let stop2 = stop.clone();
+    threads.push(std::thread::spawn(move || {
+        core.run(&rx, &stop2);
+        stop2.store(true, Ordering::Relaxed);
+    }));
+    Ok(EmulatorHandle {
+        stop,
+        shared,
+        threads,
+        command_addr,
+        data_addr,
+        robot_addr,
+    })
+}
+
+struct Client {
+    addr: SocketAddr,
+    channel: FaultChannel,
+}
+
+/// The emulator's main loop state.
+struct Core {
+    cfg: EmulatorConfig,
+    plant: Plant,
+    plant_error: Option<String>,
+    steps_done: u64,
+    command: UdpSocket,
+    data: UdpSocket,
+    robot: UdpSocket,
+    shared: Arc<Mutex<EmulatorSnapshot>>,
+    version: NatNetVersion,
+    clients: Vec<Client>,
+    multicast: Option<(SocketAddr, FaultChannel)>,
+    link_in: FaultChannel,
+    link_in_from: Option<SocketAddr>,
+    status_out: FaultChannel,
+    filter: ReceiveFilter,
+    host: Option<SocketAddr>,
+    state: RobotState,
+    flags: u8,
+    last_feed: Instant,
+    status_seq: u32,
+    counts: EmulatorCounts,
+    events: EmulatorEvents,
+    start: Instant,
+    frame_number: i32,
+    mocap_rng: ChaCha8Rng,
+    mocap_corrupted: u64,
+}
+
+impl Core {
+    fn new(
+        cfg: EmulatorConfig,
+        plant: Plant,
+        command: UdpSocket,
+        data: UdpSocket,
+        robot: UdpSocket,
+        shared: Arc<Mutex<EmulatorSnapshot>>,
+    ) -> Self {
+        let seed = cfg.seed;
+        let mocap_faults = Faults {
+            corrupt: 0.0,
+            ..cfg.mocap_faults
+        };
+        let multicast = cfg.multicast.map(|a| {
+            (
+                SocketAddr::V4(a),
+                FaultChannel::new(mocap_faults, seed ^ 0x55),
+            )
+        });
+        let now = Instant::now();
+        Self {
+            version: cfg.natnet_version,
+            link_in: FaultChannel::new(cfg.command_faults, seed.wrapping_mul(3) ^ 0xc0),
+            status_out: FaultChannel::new(cfg.status_faults, seed.wrapping_mul(5) ^ 0x5a),
+            cfg,
+            plant,
+            plant_error: None,
+            steps_done: 0,
+            command,
+            data,
+            robot,
+            shared,
+            clients: Vec::new(),
+            multicast,
+            link_in_from: None,
+            filter: ReceiveFilter::new(),
+            host: None,
+            state: RobotState::Idle,
+            flags: 0,
+            last_feed: now,
+            status_seq: 0,
+            counts: EmulatorCounts::default(),
+            events: EmulatorEvents::default(),
+            start: now,
+            frame_number: 0,
+            mocap_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x3c3c),
+            mocap_corrupted: 0,
+        }
+    }
+
+    fn run(&mut self, rx: &Receiver<Event>, stop: &AtomicBool) {
+        self.start = Instant::now();
+        let period = Duration::from_secs_f64(1.0 / self.cfg.mocap_rate_hz);
+        let mut next_frame = self.start + period;
+        let mut next_status = self.start + self.cfg.status_period;
+        let mut buf = vec![0u8; natnet::MAX_PACKET_SIZE];
+        while !stop.load(Ordering::Relaxed) && self.start.elapsed() < self.cfg.max_runtime {
+            let now = Instant::now();
+            if now >= next_frame {
+                self.advance_to(next_frame);
+                self.publish_frame(next_frame, &mut buf);
+                next_frame += period;
+                if now >= next_frame {
+                    // Fell behind by a whole period: skip ahead rather than bursting.
+                    while now >= next_frame {
+                        next_frame += period;
+                        self.counts.mocap_overruns += 1;
+                    }
+                }
+            }
+            self.check_watchdog(now);
+            if now >= next_status {
+                self.send_status(now);
+                next_status += self.cfg.status_period;
+                if now >= next_status {
+                    next_status = now + self.cfg.status_period;
+                }
+            }
+            self.flush(now);
+            self.publish_snapshot();
+
+            let mut wake = next_frame.min(next_status);
+            for d in [
+                self.link_in.next_due(),
+                self.status_out.next_due(),
+                self.multicast.as_ref().and_then(|m| m.1.next_due()),
+            ]
+            .into_iter()
+            .flatten()
+            .chain(self.clients.iter().filter_map(|c| c.channel.next_due()))
+            {
+                wake = wake.min(d);
+            }
+            if matches!(self.state, RobotState::Armed | RobotState::Flying) {
+                wake = wake.min(self.last_feed + self.cfg.watchdog);
+            }
+            let now = Instant::now();
+            if wake > now {
+                match rx.recv_timeout(wake - now) {
+                    Ok(ev) => self.handle(ev),
+                    Err(RecvTimeoutError::Timeout) => {}
+                    Err(RecvTimeoutError::Disconnected) => break,
+                }
+            }
+            while let Ok(ev) = rx.try_recv() {
+                self.handle(ev);
+            }
+        }
+        self.publish_snapshot();
+    }
+
+    fn handle(&mut self, ev: Event) {
+        match ev {
+            Event::NatNet(d, from) => self.handle_natnet(&d, from),
+            Event::Link(d, from) => {
+                self.counts.link_datagrams_received += 1;
+                self.link_in_from = Some(from);
+                self.link_in.push(&d, Instant::now());
+                self.flush(Instant::now());
+            }
+        }
+    }
+
+    fn sim_time(&self) -> f64 {
+        self.steps_done as f64 * self.cfg.plant.h_max
+    }
+
+    /// Advances the plant in `h_max` steps up to wall-clock `t` (only while released).
+    fn advance_to(&mut self, t: Instant) {
+        let Some(released) = self.events.released_at else {
+            return;
+        };
+        if self.plant_error.is_some() || t <= released {
+            return;
+        }
+        let h = self.cfg.plant.h_max;
+        let target = ((t - released).as_secs_f64() / h).floor() as u64;
+        if target > self.steps_done {
+            let n = target - self.steps_done;
+            match self.plant.do_step(n as f64 * h) {
+                Ok(()) => self.steps_done = target,
+                Err(e) => self.plant_error = Some(e.to_string()),
+            }
+        }
+    }
+
+    fn in_dropout(&self, t: Instant) -> bool {
+        let Some(released) = self.events.released_at else {
+            return false;
+        };
+        if t < released {
+            return false;
+        }
+        let s = (t - released).as_secs_f64();
+        self.cfg.dropouts.iter().any(|&(a, b)| s >= a && s < b)
+    }
+
+    fn publish_frame(&mut self, t: Instant, buf: &mut [u8]) {
+        self.frame_number = self.frame_number.wrapping_add(1);
+        self.counts.mocap_frames_generated += 1;
+        if self.in_dropout(t) {
+            self.counts.mocap_frames_dropout += 1;
+            if self.events.dropout_started_at.is_none() {
+                self.events.dropout_started_at = Some(Instant::now());
+            }
+            return;
+        }
+        let out = self.plant.outputs();
+        let (position, orientation_xyzw) = self.cfg.up_axis.from_world(out.p, out.q);
+        let body = RigidBody {
+            id: self.cfg.rigid_body_id,
+            position,
+            orientation_xyzw,
+            mean_error: 2e-4,
+            params: if self.plant_error.is_none() { 1 } else { 0 },
+        };
+        let now = Instant::now();
+        let ticks = (now - self.start).as_micros() as u64;
+        let frame = FrameContent {
+            frame_number: self.frame_number,
+            rigid_bodies: std::slice::from_ref(&body),
+            suffix: FrameSuffix {
+                timestamp: (t - self.start).as_secs_f64(),
+                stamp_camera_mid_exposure: (t - self.start).as_micros() as u64,
+                stamp_data_received: ticks,
+                stamp_transmit: ticks,
+                ..FrameSuffix::default()
+            },
+            ..FrameContent::default()
+        };
+        let Ok(n) = natnet::write_frame_of_data(buf, self.version, &frame) else {
+            return;
+        };
+        // NatNet has no CRC: a corrupted frame is modelled as a truncated datagram (its header
+        // then disagrees with its length), which a client must reject.
+        let corrupt = self.cfg.mocap_faults.corrupt;
+        let n = if corrupt > 0.0 && self.mocap_rng.gen_bool(corrupt.clamp(0.0, 1.0)) {
+            self.mocap_corrupted += 1;
+            n / 2
+        } else {
+            n
+        };
+        let d = &buf[..n];
+        for c in &mut self.clients {
+            c.channel.push(d, now);
+        }
+        if let Some((_, ch)) = &mut self.multicast {
+            ch.push(d, now);
+        }
+        self.flush(now);
+    }
+
+    fn flush(&mut self, now: Instant) {
+        for c in &mut self.clients {
+            while let Some(d) = c.channel.pop_due(now) {
+                match self.data.send_to(&d, c.addr) {
+                    Ok(_) => {
+                        self.counts.mocap_datagrams_sent += 1;
+                        self.events.last_mocap_sent_at = Some(now);
+                    }
+                    Err(_) => self.counts.send_errors += 1,
+                }
+            }
+        }
+        if let Some((addr, ch)) = &mut self.multicast {
+            while let Some(d) = ch.pop_due(now) {
+                match self.data.send_to(&d, *addr) {
+                    Ok(_) => self.counts.mocap_datagrams_sent += 1,
+                    Err(_) => self.counts.send_errors += 1,
+                }
+            }
+        }
+        while let Some(d) = self.status_out.pop_due(now) {
+            if let Some(host) = self.host {
+                match self.robot.send_to(&d, host) {
+                    Ok(_) => self.counts.status_sent += 1,
+                    Err(_) => self.counts.send_errors += 1,
+                }
+            }
+        }
+        while let Some(d) = self.link_in.pop_due(now) {
+            self.handle_link(&d, now);
+        }
+    }
+
+    fn handle_natnet(&mut self, d: &[u8], from: SocketAddr) {
+        self.counts.natnet_commands_received += 1;
+        let Ok((id, payload)) = natnet::parse_header(d) else {
+            return;
+        };
+        match id {
+            natnet::NAT_CONNECT => {
+                let req = natnet::ConnectRequest::parse_payload(payload);
+                if let Some(v) = req.requested_version {
+                    if v.is_supported() {
+                        self.version = v;
+                    }
+                }
+                self.subscribe(from);
+                self.counts.natnet_connects += 1;
+                let info = ServerInfo {
+                    app_name: "harpoon-emu",
+                    app_version: [0, 1, 0, 0],
+                    natnet_version: self.version,
+                    high_res_clock_frequency: 1_000_000,
+                    data_port: self.data.local_addr().map(|a| a.port()).unwrap_or(0),
+                    multicast: self.multicast.is_some(),
+                    multicast_group: self
+                        .cfg
+                        .multicast
+                        .map(|a| a.ip().octets())
+                        .unwrap_or(natnet::DEFAULT_MULTICAST_GROUP),
+                };
+                let mut buf = [0u8; 512];
+                if let Ok(n) = natnet::write_server_info(&mut buf, &info) {
+                    if self.command.send_to(&buf[..n], from).is_err() {
+                        self.counts.send_errors += 1;
+                    }
+                }
+            }
+            natnet::NAT_KEEPALIVE => self.subscribe(from),
+            natnet::NAT_DISCONNECT => self.clients.retain(|c| c.addr != from),
+            _ => {
+                let mut buf = [0u8; 8];
+                if let Ok(n) = natnet::write_empty(&mut buf, natnet::NAT_UNRECOGNIZED_REQUEST) {
+                    let _ = self.command.send_to(&buf[..n], from);
+                }
+            }
+        }
+    }
+
+    fn subscribe(&mut self, addr: SocketAddr) {
+        if self.clients.iter().any(|c| c.addr == addr) {
+            return;
+        }
+        if self.clients.len() >= MAX_CLIENTS {
+            self.clients.remove(0);
+        }
+        let seed = self.cfg.seed ^ (self.counts.natnet_connects + 1).wrapping_mul(0x9e37_79b9);
+        self.clients.push(Client {
+            addr,
+            channel: FaultChannel::new(
+                Faults {
+                    corrupt: 0.0,
+                    ..self.cfg.mocap_faults
+                },
+                seed,
+            ),
+        });
+    }
+
+    fn handle_link(&mut self, d: &[u8], now: Instant) {
+        let frame = match self.filter.accept(d) {
+            Ok(f) => f,
+            Err(_) => {
+                let c = self.filter.counts();
+                self.counts.link_bad_crc = c.bad_crc;
+                self.counts.link_malformed = c.malformed;
+                self.counts.link_duplicate = c.duplicate;
+                self.counts.link_out_of_order = c.out_of_order;
+                return;
+            }
+        };
+        self.counts.link_accepted = self.filter.counts().accepted;
+        self.host = self.link_in_from;
+        // Bring the plant to now before the command takes effect.
+        self.advance_to(now);
+        let before = (self.state, self.flags);
+        match frame.message {
+            Message::Arm => match self.state {
+                RobotState::Idle => self.state = RobotState::Armed,
+                RobotState::Stopped => {
+                    self.state = if self.flags & status_flags::RELEASED != 0 {
+                        RobotState::Flying
+                    } else {
+                        RobotState::Armed
+                    };
+                    self.flags &= !(status_flags::MOTOR_STOPPED | status_flags::WATCHDOG_TRIPPED);
+                }
+                _ => {}
+            },
+            Message::Release => {
+                if self.state == RobotState::Armed {
+                    self.state = RobotState::Flying;
+                    self.flags |= status_flags::RELEASED;
+                    self.events.released_at = Some(now);
+                    self.steps_done = 0;
+                } else {
+                    self.counts.link_ignored += 1;
+                }
+            }
+            Message::Command { omega_cmd } => {
+                if self.state == RobotState::Flying {
+                    self.plant.set_command(Vector3::new(
+                        omega_cmd[0] as f64,
+                        omega_cmd[1] as f64,
+                        omega_cmd[2] as f64,
+                    ));
+                    self.counts.commands_applied += 1;
+                } else if self.state != RobotState::Armed {
+                    self.counts.link_ignored += 1;
+                }
+            }
+            Message::Fire => {
+                if self.state == RobotState::Flying && self.flags & status_flags::GEAR_FIRED == 0 {
+                    self.plant.fire();
+                    self.flags |= status_flags::GEAR_FIRED;
+                    self.events.fired_sim_time = Some(self.sim_time());
+                } else {
+                    self.counts.link_ignored += 1;
+                }
+            }
+            Message::Stop { reason } => {
+                self.motor_stop();
+                if self.events.stop_received_at.is_none() {
+                    self.events.stop_received_at = Some(now);
+                    self.events.stop_reason = Some(reason);
+                }
+            }
+            Message::Heartbeat => {}
+            Message::Status(_) => self.counts.link_ignored += 1,
+        }
+        self.last_feed = now;
+        if (self.state, self.flags) != before {
+            self.send_status(now);
+        }
+    }
+
+    fn motor_stop(&mut self) {
+        self.plant.set_command(Vector3::zeros());
+        self.state = RobotState::Stopped;
+        self.flags |= status_flags::MOTOR_STOPPED;
+    }
+
+    fn check_watchdog(&mut self, now: Instant) {
+        if matches!(self.state, RobotState::Armed | RobotState::Flying)
+            && now.duration_since(self.last_feed) > self.cfg.watchdog
+        {
+            self.advance_to(now);
+            self.motor_stop();
+            self.flags |= status_flags::WATCHDOG_TRIPPED;
+            self.counts.watchdog_trips += 1;
+            self.events.watchdog_tripped_at = Some(now);
+            self.send_status(now);
+        }
+    }
+
+    fn send_status(&mut self, now: Instant) {
+        if self.host.is_none() {
+            return;
+        }
+        let rates = self.plant.rates();
+        let tau = self.plant.state().tau;
+        let c = self.filter.counts();
+        let status = RobotStatus {
+            state: self.state,
+            flags: self.flags,
+            last_accepted_seq: self.filter.last_accepted().unwrap_or(0),
+            theta: self.plant.theta() as f32,
+            theta_dot: rates.theta_dot as f32,
+            tau: tau.y as f32,
+            rx_accepted: c.accepted as u32,
+            rx_rejected: c.rejected() as u32,
+        };
+        self.status_seq = self.status_seq.wrapping_add(1);
+        let frame = LinkFrame {
+            seq: self.status_seq,
+            timestamp_us: (now - self.start).as_micros() as u64,
+            message: Message::Status(status),
+        };
+        let mut buf = [0u8; MAX_FRAME];
+        if let Ok(n) = frame.encode(&mut buf) {
+            self.status_out.push(&buf[..n], now);
+            while let Some(d) = self.status_out.pop_due(now) {
+                if let Some(host) = self.host {
+                    match self.robot.send_to(&d, host) {
+                        Ok(_) => self.counts.status_sent += 1,
+                        Err(_) => self.counts.send_errors += 1,
+                    }
+                }
+            }
+        }
+    }
+
+    fn publish_snapshot(&mut self) {
+        let mut fc = [FaultCounts::default(); 3];
+        for c in &self.clients {
+            let k = c.channel.counts();
+            fc[0].offered += k.offered;
+            fc[0].lost += k.lost;
+            fc[0].corrupted += k.corrupted;
+            fc[0].duplicated += k.duplicated;
+            fc[0].reordered += k.reordered;
+        }
+        fc[0].corrupted = self.mocap_corrupted;
+        fc[1] = self.link_in.counts();
+        fc[2] = self.status_out.counts();
+        let mut s = self.shared.lock().unwrap_or_else(|e| e.into_inner());
+        s.counts = self.counts;
+        s.state = self.state;
+        s.outputs = self.plant.outputs();
+        s.events = self.events;
+        s.fault_counts = fc;
+        s.plant_error.clone_from(&self.plant_error);
+    }
+}

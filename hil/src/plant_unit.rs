@@ -1,0 +1,176 @@
+//! [`HilPlant`]: the HIL session behind the plant FMU's variable names (DESIGN section 7), so
+//! the bench's unit adapter only maps value references to these names.
+//!
+//! Inputs: `omega_cmd_x/y/z` (rad/s), `fire` (Boolean as 0/1). Outputs from the motion capture:
+//! `q_w q_x q_y q_z`, `R_11 ... R_33` (row-major), `roll pitch yaw pitch_planar` (ZYX), body rates
+//! `omega_b_x/y/z` (finite difference of successive attitudes over the mocap timestamps:
+//! `vee(log(R[k-1]^T R[k])) / dt`, as the controller's default estimator), `p_x/y/z`; from the
+//! robot's status: `theta theta_dot tau_y gear_fired`; and `mocap_age` (s since the pose
+//! arrived, at the end of the step) and `frame_number`.
+
+use crate::link::status_flags;
+use crate::session::{HilSession, MocapPose, SessionConfig, SessionError, SessionReport};
+use harpoon_model::So3;
+use nalgebra::{Matrix3, Vector3};
+use std::time::{Duration, Instant};
+
+/// Input names, in value-reference order.
+pub const INPUTS: [&str; 4] = ["omega_cmd_x", "omega_cmd_y", "omega_cmd_z", "fire"];
+
+/// Output names, in value-reference order.
+pub const OUTPUTS: [&str; 29] = [
+    "q_w",
+    "q_x",
+    "q_y",
+    "q_z",
+    "R_11",
+    "R_12",
+    "R_13",
+    "R_21",
+    "R_22",
+    "R_23",
+    "R_31",
+    "R_32",
+    "R_33",
+    "roll",
+    "pitch",
+    "yaw",
+    "pitch_planar",
+    "omega_b_x",
+    "omega_b_y",
+    "omega_b_z",
+    "p_x",
+    "p_y",
+    "p_z",
+    "theta",
+    "theta_dot",
+    "tau_y",
+    "gear_fired",
+    "mocap_age",
+    "frame_number",
+];
+
+/// The HIL session as a plant unit.
+pub struct HilPlant {
+    session: HilSession,
+    omega_cmd: [f64; 3],
+    fire: bool,
+    fire_sent: bool,
+    values: [f64; OUTPUTS.len()],
+    last: MocapPose,
+    last_r: Matrix3<f64>,
+    nominal_dt: f64,
+}
+
+fn attitude(q: [f64; 4]) -> Matrix3<f64> {
+    So3::from_quaternion(q)
+        .map(|r| *r.matrix())
+        .unwrap_or_else(|_| Matrix3::identity())
+}
+
+impl HilPlant {
+    /// Connects, waits for a tracked pose, arms and releases: the plant is then at its start
+    /// time with the first pose after the release as outputs.
+    pub fn start(cfg: SessionConfig) -> Result<Self, SessionError> {
+        let nominal_dt = 1.0 / cfg.mocap_rate_hz;
+        let mut session = HilSession::connect(cfg)?;
+        session.wait_pose()?;
+        session.arm()?;
+        let pose = session.release()?;
+        let r = attitude(pose.q);
+        let mut p = Self {
+            session,
+            omega_cmd: [0.0; 3],
+            fire: false,
+            fire_sent: false,
+            values: [0.0; OUTPUTS.len()],
+            last: pose,
+            last_r: r,
+            nominal_dt,
+        };
+        p.update(pose, Vector3::zeros());
+        Ok(p)
+    }
+
+    /// Sets an input by name; false if there is no such input.
+    pub fn set_input(&mut self, name: &str, value: f64) -> bool {
+        match name {
+            "omega_cmd_x" => self.omega_cmd[0] = value,
+            "omega_cmd_y" => self.omega_cmd[1] = value,
+            "omega_cmd_z" => self.omega_cmd[2] = value,
+            "fire" => self.fire = value != 0.0,
+            _ => return false,
+        }
+        true
+    }
+
+    /// An output by name.
+    pub fn output(&self, name: &str) -> Option<f64> {
+        let age = Instant::now().saturating_duration_since(self.last.received_at);
+        if name == "mocap_age" {
+            return Some(age.as_secs_f64());
+        }
+        OUTPUTS
+            .iter()
+            .position(|n| *n == name)
+            .map(|i| self.values[i])
+    }
+
+    /// One communication step: fires if `fire` became true (on fresh data only), sends the
+    /// command and waits for the next pose. `dt` is the bench's step; the pace is the mocap's.
+    pub fn do_step(&mut self, _dt: f64) -> Result<(), SessionError> {
+        if self.fire && !self.fire_sent {
+            self.session.fire()?;
+            self.fire_sent = true;
+        }
+        let pose = self.session.step(self.omega_cmd)?;
+        let r = attitude(pose.q);
+        let dt = pose.mocap_timestamp - self.last.mocap_timestamp;
+        let dt = if dt.is_finite() && dt > 0.0 {
+            dt
+        } else {
+            self.nominal_dt
+        };
+        let w = So3::from_matrix(&(self.last_r.transpose() * r), 1e-6)
+            .map(|d| d.log() / dt)
+            .unwrap_or_else(|_| Vector3::zeros());
+        self.last_r = r;
+        self.update(pose, w);
+        Ok(())
+    }
+
+    fn update(&mut self, pose: MocapPose, w: Vector3<f64>) {
+        let r = attitude(pose.q);
+        let status = self.session.robot_status().unwrap_or_default();
+        let v = &mut self.values;
+        v[..4].copy_from_slice(&pose.q);
+        for i in 0..3 {
+            for j in 0..3 {
+                v[4 + 3 * i + j] = r[(i, j)];
+            }
+        }
+        v[13] = r[(2, 1)].atan2(r[(2, 2)]);
+        v[14] = (-r[(2, 0)]).clamp(-1.0, 1.0).asin();
+        v[15] = r[(1, 0)].atan2(r[(0, 0)]);
+        v[16] = r[(0, 2)].atan2(r[(2, 2)]);
+        v[17..20].copy_from_slice(w.as_slice());
+        v[20..23].copy_from_slice(&pose.position);
+        v[23] = status.theta as f64;
+        v[24] = status.theta_dot as f64;
+        v[25] = status.tau as f64;
+        v[26] = f64::from(u8::from(status.flags & status_flags::GEAR_FIRED != 0));
+        v[27] = 0.0;
+        v[28] = pose.frame_number as f64;
+        self.last = pose;
+    }
+
+    /// The session (timing, counters, abort).
+    pub fn session(&mut self) -> &mut HilSession {
+        &mut self.session
+    }
+
+    /// Ends the run (motor stop) and reports.
+    pub fn finish(self) -> Result<SessionReport, SessionError> {
+        self.session.close(Duration::from_millis(20))
+    }
+}

@@ -1,0 +1,1104 @@
+//! The host side of a HIL session: a NatNet client and the robot-link sender, driven by a
+//! state machine with a safety watchdog, measuring its own timing and logging every datagram.
+//!
+//! States: `Connected` (after the NatNet handshake) -> `Armed` -> `Control` (after the release)
+//! -> `Fired` -> `Done`; any state -> `Aborted`. The loop is paced by mocap frames: each
+//! [`HilSession::step`] sends the command computed from the previous pose, then waits for the
+//! next fresh pose with a wall-clock deadline of `last fresh pose + mocap_timeout` (50 ms).
+//!
+//! Safety: a stale or missing pose (no fresh, tracked frame of the rigid body within the
+//! timeout), a lost robot link, a robot that reports its motor stopped, or an operator stop
+//! abort the session: motor stop is commanded at once (sent several times with new sequence
+//! numbers), and the gear is never fired on stale data ([`HilSession::fire`] checks the age of
+//! the pose first).
+//!
+//! The session log is CSV, one line per datagram in or out, written as it goes and flushed every
+//! step: `t_s,dir,channel,kind,number,bytes,result,v0,...,v6` (see `hil/PROTOCOL.md`).
+
+use crate::link::{
+    status_flags, FilterCounts, LinkFrame, Message, ReceiveFilter, RobotState, RobotStatus,
+    StopReason, MAX_FRAME,
+};
+use crate::natnet::{self, FrameOfData, NatNetError, NatNetVersion, ServerInfo, UpAxis};
+use crate::stats::{Series, Summary};
+use std::fmt;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::net::{Ipv4Addr, SocketAddr, SocketAddrV4, UdpSocket};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use thiserror::Error;
+
+/// Session settings.
+#[derive(Debug, Clone)]
+pub struct SessionConfig {
+    /// The NatNet server's command address (Motive: port 1510).
+    pub natnet_server: SocketAddr,
+    /// The robot's link address.
+    pub robot: SocketAddr,
+    /// Local address to bind (127.0.0.1 on loopback).
+    pub local: Ipv4Addr,
+    /// Streaming id of the robot's rigid body.
+    pub rigid_body_id: i32,
+    /// Up axis of the stream.
+    pub up_axis: UpAxis,
+    /// Stream version asked for in `NAT_CONNECT` (the server's answer decides).
+    pub requested_version: NatNetVersion,
+    /// Nominal mocap rate (for the jitter statistics).
+    pub mocap_rate_hz: f64,
+    /// A pose older than this aborts the session (stale or missing mocap).
+    pub mocap_timeout: Duration,
+    /// No status from the robot for this long (once armed) aborts the session.
+    pub status_timeout: Duration,
+    /// Time allowed for the handshake and for each of arm and release to be acknowledged.
+    pub connect_timeout: Duration,
+    /// A step whose frame-to-command latency exceeds this counts as an overrun.
+    pub overrun_budget: Duration,
+    /// How many stop frames an abort or finish sends (each with its own sequence number).
+    pub stop_repeats: u32,
+    /// CSV session log path (none: no log).
+    pub log_path: Option<PathBuf>,
+}
+
+impl SessionConfig {
+    /// Defaults for a server and robot at these addresses.
+    pub fn new(natnet_server: SocketAddr, robot: SocketAddr) -> Self {
+        Self {
+            natnet_server,
+            robot,
+            local: Ipv4Addr::LOCALHOST,
+            rigid_body_id: 1,
+            up_axis: UpAxis::Y,
+            requested_version: NatNetVersion::V4_1,
+            mocap_rate_hz: 200.0,
+            mocap_timeout: Duration::from_millis(50),
+            status_timeout: Duration::from_millis(250),
+            connect_timeout: Duration::from_secs(1),
+            overrun_budget: Duration::from_millis(1),
+            stop_repeats: 3,
+            log_path: None,
+        }
+    }
+}
+
+/// Where the session is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SessionState {
+    /// Handshake done, streaming.
+    Connected,
+    /// The robot acknowledged arming.
+    Armed,
+    /// Released; the control loop runs.
+    Control,
+    /// The gear was fired (the loop may go on).
+    Fired,
+    /// Ended normally (motor stop sent).
+    Done,
+    /// Ended by an abort (motor stop sent).
+    Aborted,
+}
+
+/// Why a session aborted.
+#[derive(Debug, Clone, PartialEq)]
+pub enum AbortReason {
+    /// No fresh tracked pose of the rigid body for longer than the timeout.
+    MocapStale {
+        /// Age of the last fresh pose when the abort was decided.
+        age: Duration,
+    },
+    /// No status from the robot for longer than the status timeout.
+    LinkLost {
+        /// Age of the last status.
+        age: Duration,
+    },
+    /// The robot reports its motor stopped (its watchdog or a stop) while flying.
+    RobotStopped {
+        /// The status flags it sent.
+        flags: u8,
+    },
+    /// The operator asked to stop.
+    Operator,
+    /// A socket failed.
+    Io(String),
+}
+
+impl AbortReason {
+    /// The stop reason sent to the robot.
+    pub fn stop_reason(&self) -> StopReason {
+        match self {
+            Self::MocapStale { .. } => StopReason::MocapStale,
+            Self::LinkLost { .. } => StopReason::LinkLost,
+            Self::Operator => StopReason::Operator,
+            _ => StopReason::Abort,
+        }
+    }
+}
+
+impl fmt::Display for AbortReason {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::MocapStale { age } => write!(
+                f,
+                "motion capture stale: no fresh tracked pose for {:.1} ms",
+                age.as_secs_f64() * 1e3
+            ),
+            Self::LinkLost { age } => write!(
+                f,
+                "robot link lost: no status for {:.1} ms",
+                age.as_secs_f64() * 1e3
+            ),
+            Self::RobotStopped { flags } => {
+                write!(f, "robot reports its motor stopped (flags {flags:#04x})")
+            }
+            Self::Operator => write!(f, "operator stop"),
+            Self::Io(e) => write!(f, "socket error: {e}"),
+        }
+    }
+}
+
+/// What went wrong in a session call.
+#[derive(Debug, Error)]
+pub enum SessionError {
+    /// The session aborted (motor stop was sent).
+    #[error("HIL session aborted: {0}; motor stop commanded")]
+    Aborted(AbortReason),
+    /// A socket operation failed.
+    #[error("HIL session socket error: {0}")]
+    Io(#[from] std::io::Error),
+    /// The server or the robot did not answer in time.
+    #[error("HIL session: no {what} within {timeout:?}; check that the server/robot runs at the configured address")]
+    Timeout {
+        /// What was awaited.
+        what: &'static str,
+        /// How long.
+        timeout: Duration,
+    },
+    /// A NatNet packet of the handshake was bad.
+    #[error("HIL session: bad NatNet server answer: {0}")]
+    NatNet(#[from] NatNetError),
+    /// The server streams a version this client does not read.
+    #[error("HIL session: server streams NatNet {0}, only 3.x and 4.x are supported; change Motive's streaming version")]
+    UnsupportedVersion(NatNetVersion),
+    /// A call in the wrong state.
+    #[error("HIL session: cannot {op} in state {state:?}")]
+    WrongState {
+        /// The call.
+        op: &'static str,
+        /// The current state.
+        state: SessionState,
+    },
+    /// The log could not be written.
+    #[error("HIL session log {path}: {source}")]
+    Log {
+        /// The log path.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+}
+
+impl SessionReport {
+    /// The report as JSON for a run's `summary.json`: state, abort reason, stop latency after
+    /// the last fresh pose (ms), timing (µs), counters and the robot's last status.
+    pub fn to_json(&self) -> serde_json::Value {
+        let stop_after_last_pose_ms = match (self.stop_sent_at, self.last_fresh_pose_at) {
+            (Some(s), Some(p)) => Some(s.saturating_duration_since(p).as_secs_f64() * 1e3),
+            _ => None,
+        };
+        serde_json::json!({
+            "state": format!("{:?}", self.state),
+            "abort_reason": self.abort_reason.as_ref().map(|r| r.to_string()),
+            "stop_after_last_pose_ms": stop_after_last_pose_ms,
+            "natnet_version": self.natnet_version.to_string(),
+            "timing": self.timing,
+            "counts": self.counts,
+            "status_filter": self.status_filter,
+            "robot_flags": self.robot.map(|r| r.flags),
+            "log_lines": self.log_lines,
+        })
+    }
+}
+
+/// A pose of the robot's rigid body, in the project's Z-up world.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MocapPose {
+    /// Motive's frame number.
+    pub frame_number: i32,
+    /// Body position (m, world).
+    pub position: [f64; 3],
+    /// Attitude `(w, x, y, z)` (body to world).
+    pub q: [f64; 4],
+    /// Mean marker error (m).
+    pub mean_error: f32,
+    /// Motive's frame timestamp (s).
+    pub mocap_timestamp: f64,
+    /// When the frame arrived here.
+    pub received_at: Instant,
+}
+
+/// Datagram counters of a session (they equal the session log's line counts).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub struct SessionCounts {
+    /// NatNet datagrams sent (connect, keepalive).
+    pub natnet_sent: u64,
+    /// NatNet datagrams received that were not frames (server info, ...).
+    pub natnet_other_received: u64,
+    /// Frame datagrams received.
+    pub mocap_received: u64,
+    /// Frames rejected by the parser (short, inconsistent).
+    pub mocap_rejected: u64,
+    /// Frames without a fresh tracked pose (body missing, not tracked, old frame number).
+    pub mocap_not_fresh: u64,
+    /// Fresh frames superseded by a newer one already queued.
+    pub mocap_superseded: u64,
+    /// Fresh poses delivered to the caller.
+    pub poses: u64,
+    /// Link frames sent to the robot.
+    pub link_sent: u64,
+    /// Rate commands among them.
+    pub commands_sent: u64,
+    /// Status datagrams received.
+    pub status_received: u64,
+}
+
+/// Timing of the control loop.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct TimingReport {
+    /// Period between successive commands (µs).
+    pub period: Summary,
+    /// `|period - nominal|` (µs).
+    pub jitter: Summary,
+    /// Frame arrival to command sent (µs).
+    pub latency: Summary,
+    /// Steps whose latency exceeded the budget.
+    pub overruns: u64,
+}
+
+/// What a finished session reports.
+#[derive(Debug, Clone)]
+pub struct SessionReport {
+    /// Final state.
+    pub state: SessionState,
+    /// Why it aborted, if it did.
+    pub abort_reason: Option<AbortReason>,
+    /// When the (first) motor stop was sent.
+    pub stop_sent_at: Option<Instant>,
+    /// When the last fresh pose arrived.
+    pub last_fresh_pose_at: Option<Instant>,
+    /// Loop timing.
+    pub timing: TimingReport,
+    /// Datagram counters.
+    pub counts: SessionCounts,
+    /// The status filter's counters (CRC, duplicates, order).
+    pub status_filter: FilterCounts,
+    /// The robot's last status.
+    pub robot: Option<RobotStatus>,
+    /// The stream version in use.
+    pub natnet_version: NatNetVersion,
+    /// Lines written to the log.
+    pub log_lines: u64,
+}
+
+struct Log {
+    out: Option<BufWriter<File>>,
+    path: PathBuf,
+    lines: u64,
+    start: Instant,
+}
+
+impl Log {
+    /// One CSV line; the arguments are the columns.
+    #[allow(clippy::too_many_arguments)]
+    fn line(
+        &mut self,
+        dir: &str,
+        channel: &str,
+        kind: &str,
+        number: i64,
+        bytes: usize,
+        result: &str,
+        v: &[f64],
+    ) {
+        let Some(out) = &mut self.out else {
+            self.lines += 1;
+            return;
+        };
+        let t = self.start.elapsed().as_secs_f64();
+        let _ = write!(
+            out,
+            "{t:.6},{dir},{channel},{kind},{number},{bytes},{result}"
+        );
+        for i in 0..7 {
+            match v.get(i) {
+                Some(x) => {
+                    let _ = write!(out, ",{x}");
+                }
+                None => {
+                    let _ = write!(out, ",");
+                }
+            }
+        }
+        let _ = writeln!(out);
+        self.lines += 1;
+    }
+
+    fn flush(&mut self) {
+        if let Some(out) = &mut self.out {
+            let _ = out.flush();
+        }
+    }
+}
+
+/// A host-side HIL session. See the module documentation.
+pub struct HilSession {
+    cfg: SessionConfig,
+    data: UdpSocket,
+    data_blocking: bool,
+    robot: UdpSocket,
+    state: SessionState,
+    version: NatNetVersion,
+    start: Instant,
+    seq: u32,
+    buf: Vec<u8>,
+    log: Log,
+    counts: SessionCounts,
+    filter: ReceiveFilter,
+    robot_status: Option<RobotStatus>,
+    last_status_at: Option<Instant>,
+    last_frame_number: Option<i32>,
+    last_pose: Option<MocapPose>,
+    last_command_at: Option<Instant>,
+    fire_pending: bool,
+    abort_reason: Option<AbortReason>,
+    stop_sent_at: Option<Instant>,
+    operator_stop: Arc<AtomicBool>,
+    period: Series,
+    jitter: Series,
+    latency: Series,
+    overruns: u64,
+}
+
+fn remaining(deadline: Instant) -> Option<Duration> {
+    let now = Instant::now();
+    (deadline > now).then(|| (deadline - now).max(Duration::from_micros(50)))
+}
+
+impl HilSession {
+    /// Binds the sockets, opens the log, and does the NatNet handshake (`NAT_CONNECT`, then
+    /// `NAT_SERVERINFO` within the connect timeout; retried every 100 ms).
+    pub fn connect(cfg: SessionConfig) -> Result<Self, SessionError> {
+        let local = SocketAddr::V4(SocketAddrV4::new(cfg.local, 0));
+        let data = UdpSocket::bind(local)?;
+        let robot = UdpSocket::bind(local)?;
+        robot.set_nonblocking(true)?;
+        let start = Instant::now();
+        let out = match &cfg.log_path {
+            Some(p) => {
+                let f = File::create(p).map_err(|source| SessionError::Log {
+                    path: p.clone(),
+                    source,
+                })?;
+                let mut w = BufWriter::new(f);
+                writeln!(
+                    w,
+                    "t_s,dir,channel,kind,number,bytes,result,v0,v1,v2,v3,v4,v5,v6"
+                )
+                .map_err(|source| SessionError::Log {
+                    path: p.clone(),
+                    source,
+                })?;
+                Some(w)
+            }
+            None => None,
+        };
+        let log = Log {
+            out,
+            path: cfg.log_path.clone().unwrap_or_default(),
+            lines: 0,
+            start,
+        };
+        let mut s = Self {
+            version: cfg.requested_version,
+            cfg,
+            data,
+            data_blocking: true,
+            robot,
+            state: SessionState::Connected,
+            start,
+            seq: 0,
+            buf: vec![0u8; natnet::MAX_PACKET_SIZE],
+            log,
+            counts: SessionCounts::default(),
+            filter: ReceiveFilter::new(),
+            robot_status: None,
+            last_status_at: None,
+            last_frame_number: None,
+            last_pose: None,
+            last_command_at: None,
+            fire_pending: false,
+            abort_reason: None,
+            stop_sent_at: None,
+            operator_stop: Arc::new(AtomicBool::new(false)),
+            period: Series::with_capacity(1 << 16),
+            jitter: Series::with_capacity(1 << 16),
+            latency: Series::with_capacity(1 << 16),
+            overruns: 0,
+        };
+        s.handshake()?;
+        Ok(s)
+    }
+
+    fn handshake(&mut self) -> Result<(), SessionError> {
+        let deadline = Instant::now() + self.cfg.connect_timeout;
+        let mut next_try = Instant::now();
+        loop {
+            let now = Instant::now();
+            if now >= deadline {
+                return Err(SessionError::Timeout {
+                    what: "NAT_SERVERINFO answer",
+                    timeout: self.cfg.connect_timeout,
+                });
+            }
+            if now >= next_try {
+                let mut b = [0u8; 512];
+                let n = natnet::write_connect(&mut b, self.cfg.requested_version)?;
+                self.data.send_to(&b[..n], self.cfg.natnet_server)?;
+                self.counts.natnet_sent += 1;
+                self.log.line("out", "natnet", "connect", 0, n, "sent", &[]);
+                next_try = now + Duration::from_millis(100);
+            }
+            let wait = (deadline.min(next_try) - Instant::now().min(next_try))
+                .max(Duration::from_micros(50));
+            self.data.set_read_timeout(Some(wait))?;
+            match self.data.recv_from(&mut self.buf) {
+                Ok((n, _)) => {
+                    if let Some(v) = self.take_datagram(n)? {
+                        self.version = v;
+                        self.log.flush();
+                        return Ok(());
+                    }
+                }
+                Err(e) if is_timeout(&e) => {}
+                Err(e) => return Err(e.into()),
+            }
+        }
+    }
+
+    /// Handles one datagram of the data socket (in `self.buf[..n]`): logs it, and returns the
+    /// server's version if it was a server info. Frames update `last_pose` when fresh.
+    fn take_datagram(&mut self, n: usize) -> Result<Option<NatNetVersion>, SessionError> {
+        let now = Instant::now();
+        let d = &self.buf[..n];
+        let (id, payload) = match natnet::parse_header(d) {
+            Ok(x) => x,
+            Err(_) => {
+                self.counts.mocap_received += 1;
+                self.counts.mocap_rejected += 1;
+                self.log
+                    .line("in", "mocap", "frame", -1, n, "rejected", &[]);
+                return Ok(None);
+            }
+        };
+        if id == natnet::NAT_SERVERINFO {
+            self.counts.natnet_other_received += 1;
+            let info = ServerInfo::parse_payload(payload)?;
+            let v = info.natnet_version;
+            self.log.line(
+                "in",
+                "natnet",
+                "serverinfo",
+                0,
+                n,
+                "ok",
+                &[v.major as f64, v.minor as f64],
+            );
+            if !v.is_supported() {
+                return Err(SessionError::UnsupportedVersion(v));
+            }
+            return Ok(Some(v));
+        }
+        if id != natnet::NAT_FRAMEOFDATA {
+            self.counts.natnet_other_received += 1;
+            self.log
+                .line("in", "natnet", "other", id as i64, n, "ignored", &[]);
+            return Ok(None);
+        }
+        self.counts.mocap_received += 1;
+        let frame = match FrameOfData::parse_payload(payload, self.version) {
+            Ok(f) => f,
+            Err(_) => {
+                self.counts.mocap_rejected += 1;
+                self.log
+                    .line("in", "mocap", "frame", -1, n, "rejected", &[]);
+                return Ok(None);
+            }
+        };
+        let body = frame.rigid_body(self.cfg.rigid_body_id);
+        let newer = self
+            .last_frame_number
+            .is_none_or(|last| frame.frame_number.wrapping_sub(last) > 0);
+        let ended = matches!(self.state, SessionState::Done | SessionState::Aborted);
+        match body {
+            Some(_) if ended => {
+                self.log.line(
+                    "in",
+                    "mocap",
+                    "frame",
+                    frame.frame_number as i64,
+                    n,
+                    "after_end",
+                    &[],
+                );
+            }
+            Some(b) if b.tracking_valid() && newer => {
+                let (p, q) = self.cfg.up_axis.to_world(b.position, b.orientation_xyzw);
+                let in_loop = matches!(self.state, SessionState::Control | SessionState::Fired);
+                if in_loop
+                    && self
+                        .last_command_at
+                        .is_some_and(|c| self.last_pose.is_some_and(|lp| lp.received_at > c))
+                {
+                    // A fresh pose the caller has not consumed yet is replaced by this one.
+                    self.counts.mocap_superseded += 1;
+                }
+                self.last_frame_number = Some(frame.frame_number);
+                self.last_pose = Some(MocapPose {
+                    frame_number: frame.frame_number,
+                    position: p,
+                    q,
+                    mean_error: b.mean_error,
+                    mocap_timestamp: frame.suffix.timestamp,
+                    received_at: now,
+                });
+                self.log.line(
+                    "in",
+                    "mocap",
+                    "frame",
+                    frame.frame_number as i64,
+                    n,
+                    "fresh",
+                    &[p[0], p[1], p[2], q[0], q[1], q[2], q[3]],
+                );
+            }
+            _ => {
+                if ended {
+                    self.log.line(
+                        "in",
+                        "mocap",
+                        "frame",
+                        frame.frame_number as i64,
+                        n,
+                        "after_end",
+                        &[],
+                    );
+                    return Ok(None);
+                }
+                self.counts.mocap_not_fresh += 1;
+                let why = match body {
+                    None => "no_body",
+                    Some(b) if !b.tracking_valid() => "untracked",
+                    _ => "old",
+                };
+                self.log.line(
+                    "in",
+                    "mocap",
+                    "frame",
+                    frame.frame_number as i64,
+                    n,
+                    why,
+                    &[],
+                );
+            }
+        }
+        Ok(None)
+    }
+
+    /// Drains the status socket (non-blocking).
+    fn drain_status(&mut self) {
+        let mut b = [0u8; 256];
+        loop {
+            match self.robot.recv_from(&mut b) {
+                Ok((n, _)) => {
+                    self.counts.status_received += 1;
+                    match self.filter.accept(&b[..n]) {
+                        Ok(LinkFrame {
+                            seq,
+                            message: Message::Status(s),
+                            ..
+                        }) => {
+                            self.robot_status = Some(s);
+                            self.last_status_at = Some(Instant::now());
+                            self.log.line(
+                                "in",
+                                "link",
+                                "status",
+                                seq as i64,
+                                n,
+                                "ok",
+                                &[
+                                    s.state as u8 as f64,
+                                    s.flags as f64,
+                                    s.theta as f64,
+                                    s.theta_dot as f64,
+                                    s.tau as f64,
+                                ],
+                            );
+                        }
+                        Ok(f) => self.log.line(
+                            "in",
+                            "link",
+                            f.message.name(),
+                            f.seq as i64,
+                            n,
+                            "unexpected",
+                            &[],
+                        ),
+                        Err(e) => {
+                            let why = match e {
+                                crate::link::Rejection::Malformed(
+                                    crate::link::LinkError::BadCrc { .. },
+                                ) => "bad_crc",
+                                crate::link::Rejection::Malformed(_) => "malformed",
+                                crate::link::Rejection::Duplicate { .. } => "duplicate",
+                                crate::link::Rejection::OutOfOrder { .. } => "out_of_order",
+                            };
+                            self.log.line("in", "link", "status", -1, n, why, &[]);
+                        }
+                    }
+                }
+                Err(_) => return,
+            }
+        }
+    }
+
+    fn send(&mut self, message: Message) -> Result<Instant, SessionError> {
+        self.seq = self.seq.wrapping_add(1);
+        let now = Instant::now();
+        let frame = LinkFrame {
+            seq: self.seq,
+            timestamp_us: (now - self.start).as_micros() as u64,
+            message,
+        };
+        let mut b = [0u8; MAX_FRAME];
+        let n = frame
+            .encode(&mut b)
+            .map_err(|e| std::io::Error::other(e.to_string()))?;
+        self.robot.send_to(&b[..n], self.cfg.robot)?;
+        let sent = Instant::now();
+        self.counts.link_sent += 1;
+        let v: &[f64] = match message {
+            Message::Command { omega_cmd } => &[
+                omega_cmd[0] as f64,
+                omega_cmd[1] as f64,
+                omega_cmd[2] as f64,
+            ],
+            Message::Stop { reason } => &[reason as u8 as f64],
+            _ => &[],
+        };
+        self.log
+            .line("out", "link", message.name(), self.seq as i64, n, "sent", v);
+        Ok(sent)
+    }
+
+    /// Receives data-socket datagrams until `deadline` or until `until` holds; drains status.
+    fn pump(
+        &mut self,
+        deadline: Instant,
+        until: impl Fn(&Self) -> bool,
+    ) -> Result<bool, SessionError> {
+        loop {
+            self.drain_status();
+            if until(self) {
+                return Ok(true);
+            }
+            let Some(left) = remaining(deadline) else {
+                return Ok(false);
+            };
+            // Socket timeouts are rounded up to the kernel tick (several ms): block only while
+            // the deadline is far, then poll so the deadline is kept to a fraction of a ms.
+            let r = if left > Duration::from_millis(12) {
+                self.set_data_blocking(true)?;
+                self.data.set_read_timeout(Some(
+                    (left - Duration::from_millis(11)).min(Duration::from_millis(20)),
+                ))?;
+                self.data.recv_from(&mut self.buf)
+            } else {
+                self.set_data_blocking(false)?;
+                self.data.recv_from(&mut self.buf)
+            };
+            match r {
+                Ok((n, _)) => {
+                    self.take_datagram(n)?;
+                }
+                Err(e) if is_timeout(&e) => {
+                    if !self.data_blocking {
+                        std::thread::sleep(left.min(Duration::from_micros(200)));
+                    }
+                }
+                Err(e) => return Err(e.into()),
+            }
+        }
+    }
+
+    fn set_data_blocking(&mut self, blocking: bool) -> Result<(), SessionError> {
+        if self.data_blocking != blocking {
+            self.data.set_nonblocking(!blocking)?;
+            self.data_blocking = blocking;
+        }
+        Ok(())
+    }
+
+    /// Sends `message` every 20 ms until the robot's status satisfies `ok` (or the connect
+    /// timeout passes).
+    fn request(
+        &mut self,
+        message: Message,
+        what: &'static str,
+        ok: fn(&RobotStatus) -> bool,
+    ) -> Result<(), SessionError> {
+        let deadline = Instant::now() + self.cfg.connect_timeout;
+        while Instant::now() < deadline {
+            self.check_operator()?;
+            self.send(message)?;
+            let retry = (Instant::now() + Duration::from_millis(20)).min(deadline);
+            if self.pump(retry, |s| s.robot_status.as_ref().is_some_and(ok))? {
+                self.log.flush();
+                return Ok(());
+            }
+        }
+        self.log.flush();
+        Err(SessionError::Timeout {
+            what,
+            timeout: self.cfg.connect_timeout,
+        })
+    }
+
+    fn check_operator(&mut self) -> Result<(), SessionError> {
+        if self.operator_stop.load(Ordering::Relaxed) {
+            return Err(self.abort(AbortReason::Operator));
+        }
+        Ok(())
+    }
+
+    /// The flag an operator stop (e.g. a Ctrl-C handler) sets; the next call aborts.
+    pub fn operator_stop_flag(&self) -> Arc<AtomicBool> {
+        self.operator_stop.clone()
+    }
+
+    /// The current state.
+    pub fn state(&self) -> SessionState {
+        self.state
+    }
+
+    /// The stream version in use (the server's answer).
+    pub fn natnet_version(&self) -> NatNetVersion {
+        self.version
+    }
+
+    /// The last fresh pose.
+    pub fn last_pose(&self) -> Option<MocapPose> {
+        self.last_pose
+    }
+
+    /// The robot's last status.
+    pub fn robot_status(&self) -> Option<RobotStatus> {
+        self.robot_status
+    }
+
+    /// Datagram counters so far.
+    pub fn counts(&self) -> SessionCounts {
+        self.counts
+    }
+
+    /// Waits for the first fresh pose (within the connect timeout).
+    pub fn wait_pose(&mut self) -> Result<MocapPose, SessionError> {
+        let deadline = Instant::now() + self.cfg.connect_timeout;
+        let since = Instant::now();
+        if self.pump(deadline, |s| {
+            s.last_pose.is_some_and(|p| p.received_at >= since)
+        })? {
+            self.log.flush();
+            self.counts.poses += 1;
+            return Ok(self.last_pose.expect("checked above"));
+        }
+        Err(SessionError::Timeout {
+            what: "mocap frame with a tracked rigid body",
+            timeout: self.cfg.connect_timeout,
+        })
+    }
+
+    /// Arms the robot (motor enabled, still held); waits for its acknowledgement.
+    pub fn arm(&mut self) -> Result<(), SessionError> {
+        if self.state != SessionState::Connected {
+            return Err(SessionError::WrongState {
+                op: "arm",
+                state: self.state,
+            });
+        }
+        self.request(Message::Arm, "arm acknowledgement", |s| {
+            s.state == RobotState::Armed
+        })?;
+        self.state = SessionState::Armed;
+        Ok(())
+    }
+
+    /// Keeps the session alive for `duration` without control (e.g. armed, before the release):
+    /// a heartbeat every 20 ms feeds the robot's watchdog, frames and status are received and
+    /// logged. Returns early with an abort on an operator stop.
+    pub fn idle(&mut self, duration: Duration) -> Result<(), SessionError> {
+        if matches!(self.state, SessionState::Done | SessionState::Aborted) {
+            return Err(SessionError::WrongState {
+                op: "idle",
+                state: self.state,
+            });
+        }
+        let end = Instant::now() + duration;
+        while Instant::now() < end {
+            self.check_operator()?;
+            if self.state != SessionState::Connected {
+                self.send(Message::Heartbeat)?;
+            }
+            let next = (Instant::now() + Duration::from_millis(20)).min(end);
+            self.pump(next, |_| false)?;
+            self.log.flush();
+        }
+        Ok(())
+    }
+
+    /// Releases the robot; waits for the acknowledgement and the next fresh pose, which it
+    /// returns. The control loop starts: call [`HilSession::step`] once per pose.
+    pub fn release(&mut self) -> Result<MocapPose, SessionError> {
+        if self.state != SessionState::Armed {
+            return Err(SessionError::WrongState {
+                op: "release",
+                state: self.state,
+            });
+        }
+        self.request(Message::Release, "release acknowledgement", |s| {
+            s.flags & status_flags::RELEASED != 0
+        })?;
+        self.state = SessionState::Control;
+        let since = Instant::now();
+        let deadline = since + self.cfg.mocap_timeout;
+        if !self.pump(deadline, |s| {
+            s.last_pose.is_some_and(|p| p.received_at >= since)
+        })? {
+            let age = self.pose_age(Instant::now());
+            return Err(self.abort(AbortReason::MocapStale { age }));
+        }
+        self.last_command_at = None;
+        self.counts.poses += 1;
+        Ok(self.last_pose.expect("checked above"))
+    }
+
+    fn pose_age(&self, now: Instant) -> Duration {
+        self.last_pose
+            .map(|p| now.saturating_duration_since(p.received_at))
+            .unwrap_or_else(|| now - self.start)
+    }
+
+    /// One control step: sends `omega_cmd` (computed from the last pose), then waits for the
+    /// next fresh pose until `last fresh pose + mocap_timeout`. Aborts (motor stop sent) on stale
+    /// mocap, a lost link, a stopped robot or an operator stop.
+    pub fn step(&mut self, omega_cmd: [f64; 3]) -> Result<MocapPose, SessionError> {
+        if !matches!(self.state, SessionState::Control | SessionState::Fired) {
+            return Err(SessionError::WrongState {
+                op: "step",
+                state: self.state,
+            });
+        }
+        self.check_operator()?;
+        let now = Instant::now();
+        let age = self.pose_age(now);
+        if age > self.cfg.mocap_timeout {
+            return Err(self.abort(AbortReason::MocapStale { age }));
+        }
+        let cmd = omega_cmd.map(|v| if v.is_finite() { v as f32 } else { 0.0 });
+        let sent = match self.send(Message::Command { omega_cmd: cmd }) {
+            Ok(t) => t,
+            Err(e) => return Err(self.abort(AbortReason::Io(e.to_string()))),
+        };
+        self.counts.commands_sent += 1;
+        if let Some(p) = self.last_pose {
+            let lat = sent.saturating_duration_since(p.received_at);
+            self.latency.push(lat);
+            if lat > self.cfg.overrun_budget {
+                self.overruns += 1;
+            }
+        }
+        if let Some(prev) = self.last_command_at {
+            let period = sent - prev;
+            self.period.push(period);
+            let nominal = 1e6 / self.cfg.mocap_rate_hz;
+            self.jitter
+                .push_us((period.as_secs_f64() * 1e6 - nominal).abs());
+        }
+        self.last_command_at = Some(sent);
+        if self.fire_pending {
+            if self
+                .robot_status
+                .is_some_and(|s| s.flags & status_flags::GEAR_FIRED != 0)
+            {
+                self.fire_pending = false;
+            } else if let Err(e) = self.send(Message::Fire) {
+                return Err(self.abort(AbortReason::Io(e.to_string())));
+            }
+        }
+        self.log.flush();
+
+        let deadline =
+            self.last_pose.map(|p| p.received_at).unwrap_or(now) + self.cfg.mocap_timeout;
+        let got = self.pump(deadline, |s| {
+            s.last_pose.is_some_and(|p| p.received_at > sent)
+        });
+        let got = match got {
+            Ok(g) => g,
+            Err(e) => return Err(self.abort(AbortReason::Io(e.to_string()))),
+        };
+        if !got {
+            let age = self.pose_age(Instant::now());
+            return Err(self.abort(AbortReason::MocapStale { age }));
+        }
+        let now = Instant::now();
+        if let Some(s) = self.robot_status {
+            if s.state == RobotState::Stopped {
+                return Err(self.abort(AbortReason::RobotStopped { flags: s.flags }));
+            }
+        }
+        let status_age = self
+            .last_status_at
+            .map(|t| now - t)
+            .unwrap_or_else(|| now - self.start);
+        if status_age > self.cfg.status_timeout {
+            return Err(self.abort(AbortReason::LinkLost { age: status_age }));
+        }
+        self.counts.poses += 1;
+        Ok(self.last_pose.expect("checked above"))
+    }
+
+    /// Fires the landing gear, only on a fresh pose (age within the mocap timeout; otherwise the
+    /// session aborts and nothing is fired). The fire frame is repeated with each step until the
+    /// robot reports the gear fired.
+    pub fn fire(&mut self) -> Result<(), SessionError> {
+        if self.state != SessionState::Control {
+            return Err(SessionError::WrongState {
+                op: "fire",
+                state: self.state,
+            });
+        }
+        let age = self.pose_age(Instant::now());
+        if age > self.cfg.mocap_timeout {
+            return Err(self.abort(AbortReason::MocapStale { age }));
+        }
+        if let Err(e) = self.send(Message::Fire) {
+            return Err(self.abort(AbortReason::Io(e.to_string())));
+        }
+        self.log.flush();
+        self.fire_pending = true;
+        self.state = SessionState::Fired;
+        Ok(())
+    }
+
+    fn send_stop(&mut self, reason: StopReason) {
+        for _ in 0..self.cfg.stop_repeats.max(1) {
+            if let Ok(t) = self.send(Message::Stop { reason }) {
+                self.stop_sent_at.get_or_insert(t);
+            }
+        }
+        self.log.flush();
+    }
+
+    /// Aborts: motor stop is sent at once; returns the error to hand to the caller.
+    pub fn abort(&mut self, reason: AbortReason) -> SessionError {
+        if !matches!(self.state, SessionState::Done | SessionState::Aborted) {
+            self.send_stop(reason.stop_reason());
+            self.state = SessionState::Aborted;
+            self.abort_reason = Some(reason.clone());
+            self.log.line(
+                "event",
+                "session",
+                "abort",
+                0,
+                0,
+                &reason.to_string().replace(',', ";"),
+                &[],
+            );
+            self.log.flush();
+        }
+        SessionError::Aborted(self.abort_reason.clone().unwrap_or(reason))
+    }
+
+    /// Ends the session normally: motor stop is sent.
+    pub fn finish(&mut self) {
+        if !matches!(self.state, SessionState::Done | SessionState::Aborted) {
+            self.send_stop(StopReason::Done);
+            self.state = SessionState::Done;
+        }
+    }
+
+    /// Closes the session: stops it if still running, receives what is still in flight until
+    /// nothing arrived for `quiet` (at most `quiet` + 100 ms: a server that keeps streaming is
+    /// not waited for), flushes the log and reports.
+    pub fn close(mut self, quiet: Duration) -> Result<SessionReport, SessionError> {
+        self.finish();
+        let bound = Instant::now() + quiet + Duration::from_millis(100);
+        let mut last = Instant::now();
+        while Instant::now() < bound && last.elapsed() < quiet {
+            let before = self.counts.mocap_received
+                + self.counts.status_received
+                + self.counts.natnet_other_received;
+            let until = (Instant::now() + Duration::from_millis(2)).min(bound);
+            self.pump(until, |_| false)?;
+            let after = self.counts.mocap_received
+                + self.counts.status_received
+                + self.counts.natnet_other_received;
+            if after != before {
+                last = Instant::now();
+            }
+        }
+        self.log.flush();
+        if let Some(out) = self.log.out.take() {
+            out.into_inner()
+                .map_err(|e| SessionError::Log {
+                    path: self.log.path.clone(),
+                    source: e.into_error(),
+                })?
+                .sync_all()
+                .map_err(|source| SessionError::Log {
+                    path: self.log.path.clone(),
+                    source,
+                })?;
+        }
+        Ok(SessionReport {
+            state: self.state,
+            abort_reason: self.abort_reason.clone(),
+            stop_sent_at: self.stop_sent_at,
+            last_fresh_pose_at: self.last_pose.map(|p| p.received_at),
+            timing: self.timing(),
+            counts: self.counts,
+            status_filter: self.filter.counts(),
+            robot: self.robot_status,
+            natnet_version: self.version,
+            log_lines: self.log.lines,
+        })
+    }
+
+    /// Loop timing so far.
+    pub fn timing(&self) -> TimingReport {
+        TimingReport {
+            period: self.period.summary(),
+            jitter: self.jitter.summary(),
+            latency: self.latency.summary(),
+            overruns: self.overruns,
+        }
+    }
+}
+
+fn is_timeout(e: &std::io::Error) -> bool {
+    matches!(
+        e.kind(),
+        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+    )
+}
