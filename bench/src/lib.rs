@@ -1,11 +1,12 @@
 //! Harpoon bench: an FMI 2.0 Co-Simulation importer ([`fmi2`]), a unit interface ([`unit`]) that
-//! imported FMUs (and later the HIL adapter) implement, a fixed-step master ([`master`]), TOML
+//! imported FMUs and the hardware-in-the-loop unit ([`hil`]) implement, a fixed-step master ([`master`]), TOML
 //! system files ([`system`]), observers that record and summarise ([`observer`]), runs of
 //! systems and single FMUs ([`run`]) and parallel Monte Carlo sweeps ([`sweep`]).
 //! The CLI is `harpoon-bench` (`src/main.rs`); see `bench/README.md`.
 
 pub mod error;
 pub mod fmi2;
+pub mod hil;
 pub mod master;
 pub mod observer;
 pub mod run;

@@ -317,6 +317,13 @@ impl log::Log for StderrLogger {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // Ctrl-C: a running HIL session aborts cleanly (motor stop, log complete, summary written);
+    // without one, the process ends as usual.
+    let _ = ctrlc::set_handler(|| {
+        if !bench::hil::request_operator_stop() {
+            std::process::exit(130);
+        }
+    });
     let fmu_logging = matches!(cli.command, Command::Simulate { log: true, .. });
     let level = match std::env::var("HARPOON_BENCH_LOG").as_deref() {
         Ok("debug") => log::LevelFilter::Debug,

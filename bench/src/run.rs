@@ -39,7 +39,7 @@ pub fn run_system(
         mut master,
         file,
         fmus,
-    } = LoadedSystem::load(path, file, overrides)?;
+    } = LoadedSystem::load_with_hil(path, file, overrides, out.unwrap_or(Path::new(".")))?;
     let mut recorder = TimeSeriesRecorder::new(master.units(), &file.record, true)?;
     let mut flip = match file.summary.as_deref() {
         Some("flip") => Some(FlipSummaryObserver::new(
@@ -66,7 +66,7 @@ pub fn run_system(
         }
         None => None,
     };
-    let summary_json = match &flip {
+    let mut summary_json = match &flip {
         Some(s) => serde_json::to_value(s).unwrap_or_default(),
         None => serde_json::json!({
             "steps": report.steps,
@@ -77,6 +77,12 @@ pub fn run_system(
             "rollbacks": report.rollbacks,
         }),
     };
+    // Units' own reports (the HIL session's timing, counts and abort reason) by unit name.
+    for u in master.units() {
+        if let (Some(r), Some(obj)) = (u.run_report(), summary_json.as_object_mut()) {
+            obj.insert(u.name().to_string(), r);
+        }
+    }
     drop(master);
     drop(fmus);
     if let Some(dir) = out {

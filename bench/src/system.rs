@@ -110,9 +110,12 @@ pub struct UnitSpec {
     /// FMU path (relative to the system file; `${VAR}` and `${VAR:-default}` expanded).
     #[serde(default)]
     pub fmu: Option<String>,
-    /// `"hil"` for the hardware adapter (not in this build), `"fmu"` (default).
+    /// `"hil"` for the hardware-in-the-loop unit (configured by `[unit.hil]`), `"fmu"` (default).
     #[serde(default)]
     pub kind: Option<String>,
+    /// The HIL unit's configuration (`kind = "hil"`).
+    #[serde(default)]
+    pub hil: Option<crate::hil::HilSpec>,
     /// Start values by variable name.
     #[serde(default)]
     pub start: BTreeMap<String, toml::Value>,
@@ -246,7 +249,15 @@ impl SystemFile {
                 )));
             }
             match (u.kind.as_deref(), &u.fmu) {
-                (None | Some("fmu"), Some(_)) | (Some("hil"), _) => {}
+                (None | Some("fmu"), Some(_)) => {}
+                (Some("hil"), _) if u.hil.is_some() => {}
+                (Some("hil"), _) => {
+                    return Err(err(format!(
+                        "unit '{}' (kind = \"hil\") needs a [unit.hil] table: natnet_server, \
+                         robot and rigid_body_id, or emulate = true",
+                        u.name
+                    )))
+                }
                 (None | Some("fmu"), None) => {
                     return Err(err(format!(
                         "unit '{}' needs fmu = \"PATH\" (or kind = \"hil\")",
@@ -349,9 +360,9 @@ pub fn import_fmus(path: &Path, file: &SystemFile) -> Result<Vec<ImportedFmu>> {
         if spec.kind.as_deref() == Some("hil") {
             return Err(Error::UnitUnavailable {
                 unit: spec.name.clone(),
-                detail:
-                    "kind = \"hil\": the hardware-in-the-loop adapter is not part of this build yet"
-                        .into(),
+                detail: "kind = \"hil\": sweeps run systems of FMUs only (a HIL session is one \
+                         real flight); use `harpoon-bench run`"
+                    .into(),
             });
         }
         let raw = spec.fmu.as_deref().unwrap_or_default();
@@ -425,6 +436,41 @@ impl LoadedSystem {
         LoadedSystem::build(path, file, fmus, overrides)
     }
 
+    /// Like [`LoadedSystem::load`], also for systems with a HIL unit (`kind = "hil"`), whose
+    /// session log goes to `out_dir`.
+    pub fn load_with_hil(
+        path: &Path,
+        file: SystemFile,
+        overrides: &[(String, String, toml::Value)],
+        out_dir: &Path,
+    ) -> Result<LoadedSystem> {
+        let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        let mut units: Vec<Box<dyn SimulationUnit>> = Vec::new();
+        let mut fmus = Vec::new();
+        for spec in &file.units {
+            if spec.kind.as_deref() == Some("hil") {
+                let hil = spec.hil.clone().ok_or_else(|| Error::SystemFile {
+                    path: path.to_path_buf(),
+                    detail: format!("unit '{}' needs a [unit.hil] table", spec.name),
+                })?;
+                units.push(Box::new(crate::hil::HilUnit::new(
+                    &spec.name, hil, out_dir,
+                )?));
+                continue;
+            }
+            let raw = spec.fmu.as_deref().unwrap_or_default();
+            let expanded = expand_env(raw).map_err(|detail| Error::SystemFile {
+                path: path.to_path_buf(),
+                detail: format!("unit '{}': {detail}", spec.name),
+            })?;
+            let p = PathBuf::from(&expanded);
+            let fmu = ImportedFmu::open(&if p.is_absolute() { p } else { base.join(p) })?;
+            units.push(Box::new(FmuUnit::new(&fmu, &spec.name, spec.logging)?));
+            fmus.push(fmu);
+        }
+        LoadedSystem::assemble(path, file, units, fmus, overrides)
+    }
+
     /// Like [`LoadedSystem::load`] with FMUs already imported (one per unit, in file order):
     /// sweeps import once and instantiate per sample.
     pub fn build(
@@ -437,6 +483,17 @@ impl LoadedSystem {
         for (spec, fmu) in file.units.iter().zip(&fmus) {
             units.push(Box::new(FmuUnit::new(fmu, &spec.name, spec.logging)?));
         }
+        LoadedSystem::assemble(path, file, units, fmus, overrides)
+    }
+
+    /// Connects the units, sets start values and initializes.
+    fn assemble(
+        path: &Path,
+        file: SystemFile,
+        units: Vec<Box<dyn SimulationUnit>>,
+        fmus: Vec<ImportedFmu>,
+        overrides: &[(String, String, toml::Value)],
+    ) -> Result<LoadedSystem> {
         let order: Vec<usize> = if file.order.is_empty() {
             (0..units.len()).collect()
         } else {

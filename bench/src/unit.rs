@@ -123,6 +123,11 @@ pub trait SimulationUnit: Send {
     fn can_vary_step(&self) -> bool {
         false
     }
+    /// A report of the unit's own for `summary.json` after the run (the HIL session's timing
+    /// and counts); none by default.
+    fn run_report(&self) -> Option<serde_json::Value> {
+        None
+    }
 
     /// The index of a variable by name, with a hint on near names.
     fn variable_index(&self, name: &str) -> Result<usize> {

@@ -291,7 +291,19 @@ fn system_file_errors_are_reported() {
     assert_fails(
         &["run", p.to_str().unwrap(), "--out", o],
         4,
-        &["hardware-in-the-loop"],
+        &["needs a [unit.hil] table"],
+    );
+    // A real-robot HIL unit without addresses says which key is missing.
+    std::fs::write(
+        &p,
+        "stop_time = 1\nstep_size = 0.1\n[[unit]]\nname = \"plant\"\nkind = \"hil\"\n\
+         [unit.hil]\nrigid_body_id = 1\n",
+    )
+    .unwrap();
+    assert_fails(
+        &["run", p.to_str().unwrap(), "--out", o],
+        4,
+        &["natnet_server = \"HOST:PORT\""],
     );
     let missing = scratch().join("no-such-system.toml");
     assert_fails(

@@ -1096,9 +1096,13 @@ impl HilSession {
     }
 }
 
+/// Nothing arrived yet: a timeout, or a signal (Ctrl-C) interrupting the wait. Either way the
+/// caller loops, re-checking its deadline and the operator-stop flag.
 fn is_timeout(e: &std::io::Error) -> bool {
     matches!(
         e.kind(),
-        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+        std::io::ErrorKind::WouldBlock
+            | std::io::ErrorKind::TimedOut
+            | std::io::ErrorKind::Interrupted
     )
 }

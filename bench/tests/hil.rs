@@ -1,0 +1,138 @@
+//! The flip flown in the loop: `systems/hil-emulated.toml` (the controller FMU against the
+//! Harpoon emulator on loopback through NatNet and the robot link) against the simulated
+//! `systems/flip180.toml`; and an operator stop (SIGINT) mid-flight. Each run takes about a
+//! second of real time.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json written");
+    serde_json::from_str(&text).expect("summary.json is JSON")
+}
+
+fn run(system: &str, out: &Path, fmu_dir: &Path) -> serde_json::Value {
+    let output = Command::new(common::bench_bin())
+        .args(["run", root().join(system).to_str().unwrap(), "--out"])
+        .arg(out)
+        .arg("--no-plots")
+        .env("HARPOON_FMU_DIR", fmu_dir)
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{system}: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    summary(out)
+}
+
+#[test]
+fn the_emulated_flip_fires_and_hits_like_the_simulated_one() {
+    let Some(fmu_dir) = common::harpoon_fmu_dir() else {
+        common::skip("project FMUs not built (scripts/build-fmus)");
+        return;
+    };
+    let sim = run(
+        "systems/flip180.toml",
+        &common::scratch().join("sim"),
+        &fmu_dir,
+    );
+    let out = common::scratch().join("hil");
+    let hil = run("systems/hil-emulated.toml", &out, &fmu_dir);
+    let f = |s: &serde_json::Value, k: &str| s[k].as_f64().unwrap_or(f64::NAN);
+    println!(
+        "simulated: fired at {:.3} s, {:.2} deg; emulated HIL: fired at {:.3} s, {:.2} deg, gear \
+         hit {} at {:.1} deg; loop period p99 {:.0} us, latency p50/p99 {:.0}/{:.0} us",
+        f(&sim, "t_fire"),
+        f(&sim, "theta_err_at_fire").to_degrees(),
+        f(&hil, "t_fire"),
+        f(&hil, "theta_err_at_fire").to_degrees(),
+        hil["gear_hit"],
+        f(&hil, "gear_hit_angle").to_degrees(),
+        hil["plant"]["timing"]["period"]["p99_us"]
+            .as_f64()
+            .unwrap_or(f64::NAN),
+        hil["plant"]["timing"]["latency"]["p50_us"]
+            .as_f64()
+            .unwrap_or(f64::NAN),
+        hil["plant"]["timing"]["latency"]["p99_us"]
+            .as_f64()
+            .unwrap_or(f64::NAN),
+    );
+    assert_eq!(hil["fired"], true);
+    assert_eq!(hil["gear_hit"], true);
+    assert!((f(&hil, "t_fire") - f(&sim, "t_fire")).abs() <= 0.020);
+    assert!(
+        (f(&hil, "theta_err_at_fire") - f(&sim, "theta_err_at_fire")).abs() <= 1f64.to_radians()
+    );
+    assert!(hil["plant"]["timing"].is_object(), "{hil}");
+    // The session log holds every frame, flushed as it went.
+    let log = std::fs::read_to_string(out.join("session.csv")).unwrap();
+    assert!(log.lines().count() > 200, "{} lines", log.lines().count());
+}
+
+#[test]
+fn ctrl_c_mid_flight_aborts_cleanly_with_the_operator_reason() {
+    let Some(fmu_dir) = common::harpoon_fmu_dir() else {
+        common::skip("project FMUs not built (scripts/build-fmus)");
+        return;
+    };
+    let out = common::scratch().join("hil-ctrl-c");
+    let mut child = Command::new(common::bench_bin())
+        .args([
+            "run",
+            root().join("systems/hil-emulated.toml").to_str().unwrap(),
+            "--out",
+        ])
+        .arg(&out)
+        .arg("--no-plots")
+        .env("HARPOON_FMU_DIR", &fmu_dir)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until the robot flies (the session log grows), then interrupt as Ctrl-C does.
+    let started = Instant::now();
+    let log = out.join("session.csv");
+    while std::fs::read_to_string(&log)
+        .map(|t| t.lines().count())
+        .unwrap_or(0)
+        < 60
+    {
+        assert!(
+            started.elapsed() < Duration::from_secs(10),
+            "session never started"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let sigint = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sigint.success());
+    let t_int = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            t_int.elapsed() < Duration::from_secs(5),
+            "no exit after SIGINT"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    assert!(status.success(), "exit {status:?}");
+    let s = summary(&out);
+    let abort = s["plant"]["abort"].as_str().unwrap_or_default().to_string();
+    println!("Ctrl-C: exited {:?} after SIGINT; {abort}", t_int.elapsed());
+    assert!(abort.contains("Operator"), "{s}");
+    assert!(s["ended_early"].is_string(), "{s}");
+}
