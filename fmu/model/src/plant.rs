@@ -244,6 +244,32 @@ fn dmv(f: &Matrix3<f64>, jd: &Matrix3<f64>) -> Matrix3<f64> {
 }
 
 const NEWTON_MAX_ITER: usize = 30;
+/// What the chord-Newton loop does after an update of norm `last` (the one before: `prev`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum NewtonNext {
+    /// Converged: the update, or the error it leaves (`last^2 / prev` under the observed linear
+    /// contraction), is below the tolerance.
+    Done,
+    /// Contracting slowly: refresh the Jacobian (full Newton) and go on.
+    RefreshJacobian,
+    /// Go on with the same factorised Jacobian.
+    Continue,
+    /// The update is not finite: give up.
+    Fail,
+}
+
+fn newton_next(last: f64, prev: f64, tol: f64) -> NewtonNext {
+    if !last.is_finite() {
+        NewtonNext::Fail
+    } else if last <= tol || (prev.is_finite() && last * last <= tol * prev) {
+        NewtonNext::Done
+    } else if last > 1e-2 * prev {
+        NewtonNext::RefreshJacobian
+    } else {
+        NewtonNext::Continue
+    }
+}
+
 /// Newton stops once the error left is below this (rad): the last update, or the error it leaves
 /// under the chord iteration's observed contraction (`last^2 / prev`, typically 1e-16).
 pub const NEWTON_TOL: f64 = 1e-13;
@@ -751,17 +777,14 @@ impl Plant {
             dtheta += d[3];
             let prev = last;
             last = d.norm();
-            if !last.is_finite() {
-                break;
-            }
-            // Converged when the update, or the error it leaves (last^2 / prev under the
-            // observed linear contraction), is below the tolerance.
-            if last <= tol || (prev.is_finite() && last * last <= tol * prev) {
-                converged = true;
-                break;
-            }
-            if last > 1e-2 * prev {
-                lu = None; // contracting slowly: refresh the Jacobian (full Newton)
+            match newton_next(last, prev, tol) {
+                NewtonNext::Done => {
+                    converged = true;
+                    break;
+                }
+                NewtonNext::Fail => break,
+                NewtonNext::RefreshJacobian => lu = None,
+                NewtonNext::Continue => {}
             }
         }
         if !converged {
@@ -881,17 +904,14 @@ impl Plant {
             x_a = compose_increments(&x_a, &exp_minus_identity(&Vector3::new(d[3], d[4], d[5])));
             let prev = last;
             last = d.norm();
-            if !last.is_finite() {
-                break;
-            }
-            // Converged when the update, or the error it leaves (last^2 / prev under the
-            // observed linear contraction), is below the tolerance.
-            if last <= tol || (prev.is_finite() && last * last <= tol * prev) {
-                converged = true;
-                break;
-            }
-            if last > 1e-2 * prev {
-                lu = None;
+            match newton_next(last, prev, tol) {
+                NewtonNext::Done => {
+                    converged = true;
+                    break;
+                }
+                NewtonNext::Fail => break,
+                NewtonNext::RefreshJacobian => lu = None,
+                NewtonNext::Continue => {}
             }
         }
         if !converged {
