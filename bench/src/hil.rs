@@ -48,6 +48,10 @@ pub struct HilSpec {
     /// for a real session).
     #[serde(default)]
     pub local: Option<String>,
+    /// Receive the frames from this multicast group, `group:port` (Motive's default
+    /// transmission: `"239.255.42.99:1511"`); absent: Motive set to unicast.
+    #[serde(default)]
+    pub multicast: Option<String>,
     /// Streaming id of the robot's rigid body in Motive.
     #[serde(default = "default_rigid_body")]
     pub rigid_body_id: i32,
@@ -262,6 +266,14 @@ impl HilUnit {
                     format!("[unit.hil] local = \"{local}\" is not an IPv4 address ({e})"),
                 )
             })?;
+        }
+        if let Some(m) = &self.spec.multicast {
+            cfg.multicast = Some(m.parse::<std::net::SocketAddrV4>().map_err(|e| {
+                bad(
+                    &self.name,
+                    format!("[unit.hil] multicast = \"{m}\" is not GROUP:PORT ({e}); Motive: 239.255.42.99:1511"),
+                )
+            })?);
         }
         cfg.rigid_body_id = self.spec.rigid_body_id;
         cfg.up_axis = self.up_axis();

@@ -596,11 +596,14 @@ impl Core {
             n
         };
         let d = &buf[..n];
-        for c in &mut self.clients {
-            c.channel.push(d, now);
-        }
+        // As Motive: with multicast transmission frames go to the group only; unicast clients
+        // get them otherwise.
         if let Some((_, ch)) = &mut self.multicast {
             ch.push(d, now);
+        } else {
+            for c in &mut self.clients {
+                c.channel.push(d, now);
+            }
         }
         self.flush(now);
     }
@@ -620,7 +623,10 @@ impl Core {
         if let Some((addr, ch)) = &mut self.multicast {
             while let Some(d) = ch.pop_due(now) {
                 match self.data.send_to(&d, *addr) {
-                    Ok(_) => self.counts.mocap_datagrams_sent += 1,
+                    Ok(_) => {
+                        self.counts.mocap_datagrams_sent += 1;
+                        self.events.last_mocap_sent_at = Some(now);
+                    }
                     Err(_) => self.counts.send_errors += 1,
                 }
             }

@@ -60,6 +60,9 @@ pub struct SessionConfig {
     pub stop_repeats: u32,
     /// CSV session log path (none: no log).
     pub log_path: Option<PathBuf>,
+    /// Receive the frames from this multicast group and port (Motive's default transmission,
+    /// 239.255.42.99:1511), joined on the `local` interface; none: unicast to this client.
+    pub multicast: Option<SocketAddrV4>,
 }
 
 impl SessionConfig {
@@ -79,6 +82,7 @@ impl SessionConfig {
             overrun_budget: Duration::from_millis(1),
             stop_repeats: 3,
             log_path: None,
+            multicast: None,
         }
     }
 }
@@ -390,7 +394,20 @@ impl HilSession {
     /// `NAT_SERVERINFO` within the connect timeout; retried every 100 ms).
     pub fn connect(cfg: SessionConfig) -> Result<Self, SessionError> {
         let local = SocketAddr::V4(SocketAddrV4::new(cfg.local, 0));
-        let data = UdpSocket::bind(local)?;
+        let data = match cfg.multicast {
+            None => UdpSocket::bind(local)?,
+            Some(group) => {
+                if !group.ip().is_multicast() {
+                    return Err(SessionError::Io(std::io::Error::new(
+                        std::io::ErrorKind::InvalidInput,
+                        format!("{group} is not a multicast group (Motive: 239.255.42.99:1511)"),
+                    )));
+                }
+                let s = UdpSocket::bind(SocketAddrV4::new(Ipv4Addr::UNSPECIFIED, group.port()))?;
+                s.join_multicast_v4(group.ip(), &cfg.local)?;
+                s
+            }
+        };
         let robot = UdpSocket::bind(local)?;
         robot.set_nonblocking(true)?;
         let start = Instant::now();
