@@ -285,23 +285,24 @@ impl HilUnit {
         Ok(cfg)
     }
 
-    fn ground_truth(&self, name: &str) -> f64 {
+    /// The [`GROUND_TRUTH`] outputs, in that order, from one emulator snapshot.
+    fn ground_truth(&self) -> [f64; GROUND_TRUTH.len()] {
         let Some(e) = &self.emulator else {
-            return if name == "gear_hit" { 0.0 } else { f64::NAN };
+            return [0.0, f64::NAN, f64::NAN, f64::NAN, f64::NAN, f64::NAN];
         };
         let o = e.snapshot().outputs;
-        match name {
-            "gear_hit" => f64::from(u8::from(o.gear_hit)),
-            "gear_hit_angle" => o.gear_hit_angle,
-            "t_hit" => o.t_hit,
-            "L_x" => o.l[0],
-            "L_y" => o.l[1],
-            "L_z" => o.l[2],
-            _ => f64::NAN,
-        }
+        [
+            f64::from(u8::from(o.gear_hit)),
+            o.gear_hit_angle,
+            o.t_hit,
+            o.l[0],
+            o.l[1],
+            o.l[2],
+        ]
     }
 
-    fn value(&self, vr: u32) -> Result<f64> {
+    /// The value of `vr`; `truth` caches one emulator snapshot for the whole get call.
+    fn value(&self, vr: u32, truth: &mut Option<[f64; GROUND_TRUTH.len()]>) -> Result<f64> {
         let var = self
             .vars
             .get(vr as usize)
@@ -309,8 +310,8 @@ impl HilUnit {
         if let Some(i) = INPUTS.iter().position(|n| *n == var.name) {
             return Ok(self.inputs[i]);
         }
-        if GROUND_TRUTH.contains(&var.name.as_str()) {
-            return Ok(self.ground_truth(&var.name));
+        if let Some(i) = GROUND_TRUTH.iter().position(|n| *n == var.name) {
+            return Ok(truth.get_or_insert_with(|| self.ground_truth())[i]);
         }
         Ok(self
             .plant
@@ -424,8 +425,9 @@ impl SimulationUnit for HilUnit {
     }
 
     fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<()> {
+        let mut truth = None;
         for (vr, v) in vrs.iter().zip(values.iter_mut()) {
-            *v = self.value(*vr)?;
+            *v = self.value(*vr, &mut truth)?;
         }
         Ok(())
     }
@@ -452,8 +454,9 @@ impl SimulationUnit for HilUnit {
     }
 
     fn get_boolean(&mut self, vrs: &[u32], values: &mut [bool]) -> Result<()> {
+        let mut truth = None;
         for (vr, v) in vrs.iter().zip(values.iter_mut()) {
-            *v = self.value(*vr)? != 0.0;
+            *v = self.value(*vr, &mut truth)? != 0.0;
         }
         Ok(())
     }

@@ -160,7 +160,7 @@ impl ContinuousModel {
     /// Attitude kinetic energy `1/2 v^T M6 v`.
     pub fn energy(&self, y: &OracleState) -> f64 {
         let (q, w_b, w_a, _) = self.kinematics(y);
-        let m = self.mass_matrix(&q);
+        let m = self.geo.mass_matrix_of(&q);
         let v = Vector6::new(w_b.x, w_b.y, w_b.z, w_a.x, w_a.y, w_a.z);
         0.5 * v.dot(&(m * v))
     }
@@ -168,27 +168,10 @@ impl ContinuousModel {
     /// Total angular momentum about the COM, world: `R_b P_b + R_a P_a`.
     pub fn angular_momentum(&self, y: &OracleState) -> Vector3<f64> {
         let (q, w_b, w_a, _) = self.kinematics(y);
-        let m = self.mass_matrix(&q);
+        let m = self.geo.mass_matrix_of(&q);
         let p = m * Vector6::new(w_b.x, w_b.y, w_b.z, w_a.x, w_a.y, w_a.z);
         let r_b = mat_at(y, 0);
         r_b * Vector3::new(p[0], p[1], p[2]) + r_b * q * Vector3::new(p[3], p[4], p[5])
-    }
-
-    fn mass_matrix(&self, q: &Matrix3<f64>) -> SMatrix<f64, 6, 6> {
-        // `Geometry::mass_matrix` takes an So3; the oracle's Q is only orthogonal to the
-        // integration tolerance, so build M6 from the raw matrix here.
-        let hb = hat(&self.geo.d_b);
-        let ha = hat(&self.geo.d_a);
-        let mu = self.geo.mu;
-        let mba = mu * hb * q * ha;
-        let mut m = SMatrix::<f64, 6, 6>::zeros();
-        m.fixed_view_mut::<3, 3>(0, 0)
-            .copy_from(&(self.geo.j_b - mu * hb * hb));
-        m.fixed_view_mut::<3, 3>(0, 3).copy_from(&mba);
-        m.fixed_view_mut::<3, 3>(3, 0).copy_from(&mba.transpose());
-        m.fixed_view_mut::<3, 3>(3, 3)
-            .copy_from(&(self.geo.j_a - mu * ha * ha));
-        m
     }
 
     /// `dy/dt` at time `t` with joint-rate command `cmd(t)` (the time entry of `y` is not read).
@@ -208,7 +191,7 @@ impl ContinuousModel {
         let gb = -w_b.cross(&(g.j_b * w_b)) + mu * g.d_b.cross(&c_b);
         let ga = -w_a.cross(&(g.j_a * w_a)) - mu * g.d_a.cross(&c_a);
         let gv = Vector6::new(gb.x, gb.y, gb.z, ga.x, ga.y, ga.z);
-        let m6 = self.mass_matrix(&q);
+        let m6 = self.geo.mass_matrix_of(&q);
         let mut dy = OracleState::zeros();
         dy[24] = 1.0;
         put_mat(&mut dy, 0, &(r_b * hat(&w_b)));

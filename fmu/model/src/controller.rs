@@ -61,7 +61,7 @@ use crate::governor::{GovernorLimits, GovernorReport, Prediction, ReferenceGover
 use crate::mechanics::Geometry;
 use crate::moser_veselov::{existence_brake_direction, existence_margin};
 use crate::params::{JointKind, ParamError, PlantParams};
-use crate::so3::{hat, vee, vee2, So3};
+use crate::so3::{vee, vee2, So3};
 use crate::sym3::min_eigenvalue_sym3;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
@@ -371,12 +371,9 @@ impl JointModel {
     /// `A`, `A^-1 C` and `I_eff` at `Q`.
     pub fn blocks(&self, q: &So3) -> JointBlocks {
         let g = &self.geo;
-        let hb = hat(&g.d_b);
-        let ha = hat(&g.d_a);
-        let mbb = g.j_b - g.mu * hb * hb;
-        let maa = g.j_a - g.mu * ha * ha;
+        let (mbb, maa) = (&g.m_bb, &g.m_aa);
         let qm = q.matrix();
-        let mba = g.mu * hb * qm * ha;
+        let mba = g.coupling_block(qm);
         let d = qm * maa * qm.transpose();
         let c = mba * qm.transpose() + d;
         let a = mbb + mba * qm.transpose() + qm * mba.transpose() + d;

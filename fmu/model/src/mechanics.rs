@@ -34,6 +34,10 @@ pub struct Geometry {
     pub d_a: Vector3<f64>,
     /// Unit joint axis (body frame; also appendage frame, as `E n = n`).
     pub n: Vector3<f64>,
+    /// `M_bb = J_b - mu hat(d_b)^2`, the constant body block of `M6`.
+    pub m_bb: Matrix3<f64>,
+    /// `M_aa = J_a - mu hat(d_a)^2`, the constant appendage block of `M6`.
+    pub m_aa: Matrix3<f64>,
 }
 
 /// `J_d = tr(J)/2 I - J`.
@@ -47,11 +51,16 @@ impl Geometry {
         p.validate()?;
         let j_b = Matrix3::from_diagonal(&Vector3::from(p.j_body));
         let j_a = Matrix3::from_diagonal(&Vector3::from(p.j_app));
+        let mu = p.m_app * p.m_body / (p.m_app + p.m_body);
+        let hb = hat(&Vector3::from(p.d_body));
+        let ha = hat(&Vector3::from(p.d_app));
         Ok(Geometry {
+            m_bb: j_b - mu * hb * hb,
+            m_aa: j_a - mu * ha * ha,
             joint: p.joint_type,
             m_b: p.m_body,
             m_a: p.m_app,
-            mu: p.m_app * p.m_body / (p.m_app + p.m_body),
+            mu,
             jd_b: j_d(&j_b),
             jd_a: j_d(&j_a),
             j_b,
@@ -67,18 +76,25 @@ impl Geometry {
         So3::exp(&(theta * self.n))
     }
 
+    /// `M_ba = mu hat(d_b) Q hat(d_a)`, the coupling block of `M6` at `Q`.
+    pub fn coupling_block(&self, q: &Matrix3<f64>) -> Matrix3<f64> {
+        self.mu * hat(&self.d_b) * q * hat(&self.d_a)
+    }
+
     /// `M6(Q)`.
     pub fn mass_matrix(&self, q: &So3) -> Matrix6<f64> {
-        let hb = hat(&self.d_b);
-        let ha = hat(&self.d_a);
-        let mbb = self.j_b - self.mu * hb * hb;
-        let maa = self.j_a - self.mu * ha * ha;
-        let mba = self.mu * hb * q.matrix() * ha;
+        self.mass_matrix_of(q.matrix())
+    }
+
+    /// `M6(Q)` for any matrix `Q`: the continuous model's integrated `Q` is orthogonal only to
+    /// its tolerance, so it is not an [`So3`].
+    pub fn mass_matrix_of(&self, q: &Matrix3<f64>) -> Matrix6<f64> {
+        let mba = self.coupling_block(q);
         let mut m = Matrix6::zeros();
-        m.fixed_view_mut::<3, 3>(0, 0).copy_from(&mbb);
+        m.fixed_view_mut::<3, 3>(0, 0).copy_from(&self.m_bb);
         m.fixed_view_mut::<3, 3>(0, 3).copy_from(&mba);
         m.fixed_view_mut::<3, 3>(3, 0).copy_from(&mba.transpose());
-        m.fixed_view_mut::<3, 3>(3, 3).copy_from(&maa);
+        m.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.m_aa);
         m
     }
 
@@ -103,12 +119,9 @@ impl Geometry {
     pub fn revolute_mass_matrix_at(&self, e: &So3) -> Matrix4<f64> {
         // B^T M6 B with B = [[I, 0], [E^T, n]], by blocks:
         // [[Mbb + Mba E^T + E Mab + E Maa E^T, (Mba + E Maa) n], [n^T (Mab + Maa E^T), n^T Maa n]].
-        let hb = hat(&self.d_b);
-        let ha = hat(&self.d_a);
         let em = e.matrix();
-        let mbb = self.j_b - self.mu * hb * hb;
-        let maa = self.j_a - self.mu * ha * ha;
-        let mba = self.mu * hb * em * ha;
+        let (mbb, maa) = (&self.m_bb, &self.m_aa);
+        let mba = self.coupling_block(em);
         let mba_et = mba * em.transpose();
         let e_maa = em * maa;
         let top = mbb + mba_et + mba_et.transpose() + e_maa * em.transpose();

@@ -497,7 +497,11 @@ impl Plant {
 
     /// Attitude kinetic energy `1/2 v^T M6 v`.
     pub fn energy(&self) -> f64 {
-        let r = self.rates();
+        self.energy_at(&self.rates())
+    }
+
+    /// [`Plant::energy`] from already computed rates.
+    fn energy_at(&self, r: &Rates) -> f64 {
         let q = self.state.r_b.transpose() * self.state.r_a;
         let v = Vector6::new(r.w_b.x, r.w_b.y, r.w_b.z, r.w_a.x, r.w_a.y, r.w_a.z);
         self.geo.energy(&q, &v)
@@ -523,8 +527,12 @@ impl Plant {
 
     /// Body COM velocity `v_c + (m_a/M) z_dot`.
     pub fn body_velocity(&self) -> Vector3<f64> {
+        self.body_velocity_at(&self.rates())
+    }
+
+    /// [`Plant::body_velocity`] from already computed rates.
+    fn body_velocity_at(&self, r: &Rates) -> Vector3<f64> {
         let frac = self.geo.m_a / (self.geo.m_a + self.geo.m_b);
-        let r = self.rates();
         self.com_velocity()
             + frac
                 * self
@@ -562,9 +570,9 @@ impl Plant {
             theta_dot: rates.theta_dot,
             omega_rel: rates.omega_rel.into(),
             p: p.into(),
-            v: self.body_velocity().into(),
+            v: self.body_velocity_at(&rates).into(),
             l: self.angular_momentum().into(),
-            energy: self.energy(),
+            energy: self.energy_at(&rates),
             tau: s.tau.into(),
             gear_fired: gear.fired(),
             gear_hit: hit,
