@@ -1,5 +1,5 @@
-//! The unit interface: anything the master can step. An imported FMU ([`FmuUnit`]) implements it;
-//! the hardware-in-the-loop adapter will too.
+//! The unit interface: anything the master can step. An imported FMU ([`FmuUnit`]) and the
+//! hardware-in-the-loop unit ([`crate::hil::HilUnit`]) implement it.
 //!
 //! Call sequence (as libcosim's `slave`): [`SimulationUnit::setup`], start values via `set_*`,
 //! [`SimulationUnit::enter_initialization`], [`SimulationUnit::exit_initialization`], then any
