@@ -1,5 +1,7 @@
 //! Property-based fuzzing (bounded: a few dozen cases each) of the model description reader, the
 //! zip importer and the system-file parser: never a panic, only errors.
+//!
+//! A long run: `HARPOON_FUZZ_CASES=20000 cargo test --release -p bench --test fuzz`.
 
 mod common;
 
@@ -10,9 +12,14 @@ use bench::fmi2::ModelDescription;
 use bench::system::{parse_connection, SystemFile};
 use proptest::prelude::*;
 
+/// 48 cases per property, or `HARPOON_FUZZ_CASES` for a long run.
 fn config() -> ProptestConfig {
+    let cases = std::env::var("HARPOON_FUZZ_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(48);
     ProptestConfig {
-        cases: 48,
+        cases,
         failure_persistence: None,
         ..ProptestConfig::default()
     }
@@ -81,7 +88,9 @@ proptest! {
     #[test]
     fn zip_importer_never_panics(
         bytes in prop::collection::vec(any::<u8>(), 0..512),
-        names in prop::collection::vec("[a-z.]{1,4}(/[a-z.]{1,4}){0,3}", 1..4),
+        // Distinct names: a zip writer refuses a duplicate entry (the importer's handling of
+        // duplicates is covered by the mutations below, which can rename an entry).
+        names in prop::collection::btree_set("[a-z.]{1,4}(/[a-z.]{1,4}){0,3}", 1..4),
         cuts in prop::collection::vec((any::<usize>(), any::<u8>()), 0..4),
         truncate in 0usize..4000,
     ) {

@@ -1,6 +1,8 @@
 //! Property tests (bounded case counts): the NatNet parser never panics and round-trips what the
 //! writer writes; the link decoder rejects every corruption; the receive filter only passes
 //! strictly newer sequence numbers.
+//!
+//! A long run: `HARPOON_FUZZ_CASES=100000 cargo test --release -p harpoon-hil --test fuzz_protocols`.
 
 use harpoon_hil::link::{
     LinkFrame, Message, ReceiveFilter, RobotState, RobotStatus, StopReason, MAX_FRAME,
@@ -150,8 +152,20 @@ fn message() -> impl Strategy<Value = Message> {
     ]
 }
 
+/// 256 cases per property, or `HARPOON_FUZZ_CASES` for a long run.
+fn config() -> ProptestConfig {
+    let cases = std::env::var("HARPOON_FUZZ_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(256);
+    ProptestConfig {
+        cases,
+        ..ProptestConfig::default()
+    }
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+    #![proptest_config(config())]
 
     #[test]
     fn natnet_parser_never_panics_on_random_bytes(bytes in prop::collection::vec(any::<u8>(), 0..600), v in version()) {
