@@ -15,86 +15,12 @@ use super::model_description::ModelDescription;
 use super::Fmi2Status;
 use crate::error::{Error, Result};
 
-/// The FMI 2.0 Co-Simulation function table, resolved from the shared library.
-struct Fmi2Api {
-    get_types_platform: GetStringFn,
-    get_version: GetStringFn,
-    set_debug_logging: SetDebugLoggingFn,
-    instantiate: InstantiateFn,
-    free_instance: FreeInstanceFn,
-    setup_experiment: SetupExperimentFn,
-    enter_initialization_mode: ComponentFn,
-    exit_initialization_mode: ComponentFn,
-    terminate: ComponentFn,
-    reset: ComponentFn,
-    get_real: GetRealFn,
-    get_integer: GetIntFn,
-    get_boolean: GetIntFn,
-    get_string: GetStringsFn,
-    set_real: SetRealFn,
-    set_integer: SetIntFn,
-    set_boolean: SetIntFn,
-    set_string: SetStringsFn,
-    get_fmu_state: GetFmuStateFn,
-    set_fmu_state: SetFmuStateFn,
-    free_fmu_state: FreeFmuStateFn,
-    serialized_fmu_state_size: SerializedSizeFn,
-    serialize_fmu_state: SerializeFn,
-    deserialize_fmu_state: DeserializeFn,
-    do_step: DoStepFn,
-    cancel_step: ComponentFn,
-    get_real_status: GetRealStatusFn,
-    get_boolean_status: GetIntStatusFn,
-    // Resolved to prove the FMU exports them; the bench does not call them.
-    _get_directional_derivative: GetDirectionalDerivativeFn,
-    _set_real_input_derivatives: RealDerivativesFn,
-    _get_real_output_derivatives: RealDerivativesFn,
-    _get_status: GetStatusFn,
-    _get_integer_status: GetIntStatusFn,
-    _get_string_status: GetStringStatusFn,
-}
-
 /// The names of all functions an FMI 2.0 Co-Simulation FMU must export.
-pub const REQUIRED_FUNCTIONS: [&str; 34] = [
-    "fmi2GetTypesPlatform",
-    "fmi2GetVersion",
-    "fmi2SetDebugLogging",
-    "fmi2Instantiate",
-    "fmi2FreeInstance",
-    "fmi2SetupExperiment",
-    "fmi2EnterInitializationMode",
-    "fmi2ExitInitializationMode",
-    "fmi2Terminate",
-    "fmi2Reset",
-    "fmi2GetReal",
-    "fmi2GetInteger",
-    "fmi2GetBoolean",
-    "fmi2GetString",
-    "fmi2SetReal",
-    "fmi2SetInteger",
-    "fmi2SetBoolean",
-    "fmi2SetString",
-    "fmi2GetFMUstate",
-    "fmi2SetFMUstate",
-    "fmi2FreeFMUstate",
-    "fmi2SerializedFMUstateSize",
-    "fmi2SerializeFMUstate",
-    "fmi2DeSerializeFMUstate",
-    "fmi2DoStep",
-    "fmi2CancelStep",
-    "fmi2GetRealStatus",
-    "fmi2GetBooleanStatus",
-    "fmi2GetDirectionalDerivative",
-    "fmi2SetRealInputDerivatives",
-    "fmi2GetRealOutputDerivatives",
-    "fmi2GetStatus",
-    "fmi2GetIntegerStatus",
-    "fmi2GetStringStatus",
-];
+pub const REQUIRED_FUNCTIONS: [&str; 34] = FUNCTION_NAMES;
 
 /// The loaded library; fields drop in order (functions, library, then the directory).
 struct LoadedLibrary {
-    api: Fmi2Api,
+    api: Fmi2Functions,
     _library: libloading::Library,
     resource_uri: CString,
     extracted: ExtractedFmu,
@@ -247,9 +173,9 @@ impl ImportedFmu {
         let log = LogEnv::new(logging_on || log::log_enabled!(target: "fmu", log::Level::Info));
         let (allocate, free) = memory_callbacks();
         let callbacks = Box::new(Fmi2CallbackFunctions {
-            logger: Some(logger_trampoline()),
-            allocate_memory: Some(allocate),
-            free_memory: Some(free),
+            logger: logger_trampoline(),
+            allocate_memory: allocate,
+            free_memory: free,
             step_finished: None,
             component_environment: &*log as *const LogEnv as *mut std::ffi::c_void,
         });
@@ -258,7 +184,7 @@ impl ImportedFmu {
         let component = unsafe {
             (self.loaded.api.instantiate)(
                 c_name.as_ptr(),
-                FMI2_COSIMULATION,
+                FMI2_CO_SIMULATION,
                 c_guid.as_ptr(),
                 self.loaded.resource_uri.as_ptr(),
                 &*callbacks,
@@ -357,57 +283,62 @@ fn preload_libpython() -> std::result::Result<PathBuf, String> {
         .clone()
 }
 
-fn resolve(library: &libloading::Library, path: &Path) -> Result<Fmi2Api> {
-    fn sym<T: Copy>(library: &libloading::Library, path: &Path, name: &'static str) -> Result<T> {
-        let c = format!("{name}\0");
-        // SAFETY: T is the function-pointer type the FMI 2.0 headers declare for `name`; the
-        // pointer is only used while the library stays loaded (LoadedLibrary owns both).
-        unsafe { library.get::<T>(c.as_bytes()) }
-            .map(|s| *s)
-            .map_err(|_| Error::MissingSymbol {
-                library: path.to_path_buf(),
-                symbol: name,
-            })
-    }
-    for name in REQUIRED_FUNCTIONS {
+fn resolve(library: &libloading::Library, path: &Path) -> Result<Fmi2Functions> {
+    for name in FUNCTION_NAMES {
         sym::<unsafe extern "C" fn()>(library, path, name)?;
     }
-    Ok(Fmi2Api {
-        get_types_platform: sym(library, path, "fmi2GetTypesPlatform")?,
-        get_version: sym(library, path, "fmi2GetVersion")?,
-        set_debug_logging: sym(library, path, "fmi2SetDebugLogging")?,
-        instantiate: sym(library, path, "fmi2Instantiate")?,
-        free_instance: sym(library, path, "fmi2FreeInstance")?,
-        setup_experiment: sym(library, path, "fmi2SetupExperiment")?,
-        enter_initialization_mode: sym(library, path, "fmi2EnterInitializationMode")?,
-        exit_initialization_mode: sym(library, path, "fmi2ExitInitializationMode")?,
-        terminate: sym(library, path, "fmi2Terminate")?,
-        reset: sym(library, path, "fmi2Reset")?,
-        get_real: sym(library, path, "fmi2GetReal")?,
-        get_integer: sym(library, path, "fmi2GetInteger")?,
-        get_boolean: sym(library, path, "fmi2GetBoolean")?,
-        get_string: sym(library, path, "fmi2GetString")?,
-        set_real: sym(library, path, "fmi2SetReal")?,
-        set_integer: sym(library, path, "fmi2SetInteger")?,
-        set_boolean: sym(library, path, "fmi2SetBoolean")?,
-        set_string: sym(library, path, "fmi2SetString")?,
-        get_fmu_state: sym(library, path, "fmi2GetFMUstate")?,
-        set_fmu_state: sym(library, path, "fmi2SetFMUstate")?,
-        free_fmu_state: sym(library, path, "fmi2FreeFMUstate")?,
-        serialized_fmu_state_size: sym(library, path, "fmi2SerializedFMUstateSize")?,
-        serialize_fmu_state: sym(library, path, "fmi2SerializeFMUstate")?,
-        deserialize_fmu_state: sym(library, path, "fmi2DeSerializeFMUstate")?,
-        do_step: sym(library, path, "fmi2DoStep")?,
-        cancel_step: sym(library, path, "fmi2CancelStep")?,
-        get_real_status: sym(library, path, "fmi2GetRealStatus")?,
-        get_boolean_status: sym(library, path, "fmi2GetBooleanStatus")?,
-        _get_directional_derivative: sym(library, path, "fmi2GetDirectionalDerivative")?,
-        _set_real_input_derivatives: sym(library, path, "fmi2SetRealInputDerivatives")?,
-        _get_real_output_derivatives: sym(library, path, "fmi2GetRealOutputDerivatives")?,
-        _get_status: sym(library, path, "fmi2GetStatus")?,
-        _get_integer_status: sym(library, path, "fmi2GetIntegerStatus")?,
-        _get_string_status: sym(library, path, "fmi2GetStringStatus")?,
+    let [get_types_platform, get_version, set_debug_logging, instantiate, free_instance, setup_experiment, enter_initialization_mode, exit_initialization_mode, terminate, reset, get_real, get_integer, get_boolean, get_string, set_real, set_integer, set_boolean, set_string, get_fmu_state, set_fmu_state, free_fmu_state, serialized_fmu_state_size, serialize_fmu_state, de_serialize_fmu_state, get_directional_derivative, set_real_input_derivatives, get_real_output_derivatives, do_step, cancel_step, get_status, get_real_status, get_integer_status, get_boolean_status, get_string_status] =
+        FUNCTION_NAMES;
+    Ok(Fmi2Functions {
+        get_types_platform: sym(library, path, get_types_platform)?,
+        get_version: sym(library, path, get_version)?,
+        set_debug_logging: sym(library, path, set_debug_logging)?,
+        instantiate: sym(library, path, instantiate)?,
+        free_instance: sym(library, path, free_instance)?,
+        setup_experiment: sym(library, path, setup_experiment)?,
+        enter_initialization_mode: sym(library, path, enter_initialization_mode)?,
+        exit_initialization_mode: sym(library, path, exit_initialization_mode)?,
+        terminate: sym(library, path, terminate)?,
+        reset: sym(library, path, reset)?,
+        get_real: sym(library, path, get_real)?,
+        get_integer: sym(library, path, get_integer)?,
+        get_boolean: sym(library, path, get_boolean)?,
+        get_string: sym(library, path, get_string)?,
+        set_real: sym(library, path, set_real)?,
+        set_integer: sym(library, path, set_integer)?,
+        set_boolean: sym(library, path, set_boolean)?,
+        set_string: sym(library, path, set_string)?,
+        get_fmu_state: sym(library, path, get_fmu_state)?,
+        set_fmu_state: sym(library, path, set_fmu_state)?,
+        free_fmu_state: sym(library, path, free_fmu_state)?,
+        serialized_fmu_state_size: sym(library, path, serialized_fmu_state_size)?,
+        serialize_fmu_state: sym(library, path, serialize_fmu_state)?,
+        de_serialize_fmu_state: sym(library, path, de_serialize_fmu_state)?,
+        get_directional_derivative: sym(library, path, get_directional_derivative)?,
+        set_real_input_derivatives: sym(library, path, set_real_input_derivatives)?,
+        get_real_output_derivatives: sym(library, path, get_real_output_derivatives)?,
+        do_step: sym(library, path, do_step)?,
+        cancel_step: sym(library, path, cancel_step)?,
+        get_status: sym(library, path, get_status)?,
+        get_real_status: sym(library, path, get_real_status)?,
+        get_integer_status: sym(library, path, get_integer_status)?,
+        get_boolean_status: sym(library, path, get_boolean_status)?,
+        get_string_status: sym(library, path, get_string_status)?,
     })
+}
+
+/// One resolved function; `T` must be the header's function-pointer type for `name`.
+fn sym<T: Copy>(library: &libloading::Library, path: &Path, name: &'static str) -> Result<T> {
+    let c = format!("{name}\0");
+    // SAFETY: T is the function-pointer type the FMI 2.0 headers declare for `name` (the field of
+    // `Fmi2Functions` it is assigned to); the pointer is only used while the library stays loaded
+    // (LoadedLibrary owns both).
+    unsafe { library.get::<T>(c.as_bytes()) }
+        .map(|s| *s)
+        .map_err(|_| Error::MissingSymbol {
+            library: path.to_path_buf(),
+            symbol: name,
+        })
 }
 
 fn format_log(records: &[LogRecord]) -> Option<String> {
@@ -945,7 +876,7 @@ impl Instance {
         let mut state: Fmi2FmuState = std::ptr::null_mut();
         // SAFETY: the buffer holds bytes.len() bytes; out-pointer to a live local.
         let s = unsafe {
-            (self.loaded.api.deserialize_fmu_state)(
+            (self.loaded.api.de_serialize_fmu_state)(
                 self.component,
                 bytes.as_ptr().cast(),
                 bytes.len(),

@@ -25,12 +25,15 @@ extern "C" {
 
 /// The C logger trampoline, as the callback pointer handed to the FMU.
 pub(crate) fn logger_trampoline() -> Fmi2CallbackLogger {
-    harpoon_bench_fmi2_logger
+    Some(harpoon_bench_fmi2_logger)
 }
 
 /// calloc/free for the FMU's memory callbacks.
 pub(crate) fn memory_callbacks() -> (Fmi2CallbackAllocateMemory, Fmi2CallbackFreeMemory) {
-    (harpoon_bench_fmi2_calloc, harpoon_bench_fmi2_free)
+    (
+        Some(harpoon_bench_fmi2_calloc),
+        Some(harpoon_bench_fmi2_free),
+    )
 }
 
 /// One message an FMU instance logged.

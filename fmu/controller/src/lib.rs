@@ -156,12 +156,7 @@ impl Model for ControllerFmu {
         self.samples = 0;
         self.start_time = start_time;
         let controller = Controller::new(self.params.clone()).map_err(|p| {
-            ModelError(format!(
-                "invalid parameter {} = {}: {}",
-                fmu_names(&p.field),
-                p.value,
-                p.expected
-            ))
+            ModelError::invalid_parameter(&INFO, &["model_"], &p.field, &p.value, &p.expected)
         })?;
         events.push(format!(
             "controller built: target roll/pitch/yaw = {:?} rad, sampling h = {} s",
@@ -226,18 +221,6 @@ impl Model for ControllerFmu {
         self.pending = None;
         Ok(())
     }
-}
-
-/// The FMU variable names behind a `ControllerParams` field name (`model.*` fields are the
-/// nominal model's; only `model_joint_type` of them is an FMU parameter).
-pub fn fmu_names(field: &str) -> String {
-    let vars = INFO.variables;
-    for candidate in [field.to_string(), format!("model_{field}")] {
-        if vars.iter().any(|v| v.name == candidate) {
-            return candidate;
-        }
-    }
-    field.to_string()
 }
 
 /// Units of the controller's variables.

@@ -4,6 +4,10 @@
 //!
 //! Enumerations that arrive *from* the environment (`fmi2Type`, `fmi2StatusKind`) are taken as
 //! plain `c_int`: a Rust enum holding a value outside its variants would be undefined behaviour.
+//!
+//! The function-pointer types, the callback struct and the function table take the status type
+//! as a parameter `S`: an FMU returns [`Fmi2Status`] (the default), an importer reads statuses as
+//! [`Fmi2StatusRaw`] since a foreign FMU may return any integer. Both sides share this one file.
 
 use std::ffi::{c_char, c_int, c_uint, c_void};
 
@@ -69,6 +73,9 @@ impl Fmi2Status {
     }
 }
 
+/// `fmi2Status` as an importer receives it: a plain integer (any value may arrive).
+pub type Fmi2StatusRaw = c_int;
+
 /// `fmi2Type` value `fmi2ModelExchange`.
 pub const FMI2_MODEL_EXCHANGE: c_int = 0;
 /// `fmi2Type` value `fmi2CoSimulation`.
@@ -85,11 +92,11 @@ pub const FMI2_TERMINATED: c_int = 3;
 
 /// `fmi2CallbackLogger`: a C variadic function. We only ever call it with the format `"%s"` and
 /// one C string argument, which is sound; no variadic function is defined in Rust.
-pub type Fmi2CallbackLogger = Option<
+pub type Fmi2CallbackLogger<S = Fmi2Status> = Option<
     unsafe extern "C" fn(
         component_environment: Fmi2ComponentEnvironment,
         instance_name: Fmi2String,
-        status: Fmi2Status,
+        status: S,
         category: Fmi2String,
         message: Fmi2String,
         ...
@@ -101,22 +108,21 @@ pub type Fmi2CallbackAllocateMemory =
 /// `fmi2CallbackFreeMemory` (unused).
 pub type Fmi2CallbackFreeMemory = Option<unsafe extern "C" fn(obj: *mut c_void)>;
 /// `fmi2StepFinished` (unused: `fmi2DoStep` never returns `fmi2Pending`).
-pub type Fmi2StepFinished = Option<
-    unsafe extern "C" fn(component_environment: Fmi2ComponentEnvironment, status: Fmi2Status),
->;
+pub type Fmi2StepFinished<S = Fmi2Status> =
+    Option<unsafe extern "C" fn(component_environment: Fmi2ComponentEnvironment, status: S)>;
 
 /// `fmi2CallbackFunctions`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
-pub struct Fmi2CallbackFunctions {
+pub struct Fmi2CallbackFunctions<S = Fmi2Status> {
     /// `logger`.
-    pub logger: Fmi2CallbackLogger,
+    pub logger: Fmi2CallbackLogger<S>,
     /// `allocateMemory`.
     pub allocate_memory: Fmi2CallbackAllocateMemory,
     /// `freeMemory`.
     pub free_memory: Fmi2CallbackFreeMemory,
     /// `stepFinished`.
-    pub step_finished: Fmi2StepFinished,
+    pub step_finished: Fmi2StepFinished<S>,
     /// `componentEnvironment`.
     pub component_environment: Fmi2ComponentEnvironment,
 }
@@ -147,89 +153,75 @@ pub mod function_types {
     use super::*;
     pub type GetTypesPlatform = unsafe extern "C" fn() -> *const c_char;
     pub type GetVersion = unsafe extern "C" fn() -> *const c_char;
-    pub type SetDebugLogging =
-        unsafe extern "C" fn(Fmi2Component, Fmi2Boolean, usize, *const Fmi2String) -> Fmi2Status;
-    pub type Instantiate = unsafe extern "C" fn(
+    pub type SetDebugLogging<S = Fmi2Status> =
+        unsafe extern "C" fn(Fmi2Component, Fmi2Boolean, usize, *const Fmi2String) -> S;
+    pub type Instantiate<S = Fmi2Status> = unsafe extern "C" fn(
         Fmi2String,
         c_int,
         Fmi2String,
         Fmi2String,
-        *const Fmi2CallbackFunctions,
+        *const Fmi2CallbackFunctions<S>,
         Fmi2Boolean,
         Fmi2Boolean,
     ) -> Fmi2Component;
     pub type FreeInstance = unsafe extern "C" fn(Fmi2Component);
-    pub type SetupExperiment = unsafe extern "C" fn(
+    pub type SetupExperiment<S = Fmi2Status> = unsafe extern "C" fn(
         Fmi2Component,
         Fmi2Boolean,
         Fmi2Real,
         Fmi2Real,
         Fmi2Boolean,
         Fmi2Real,
-    ) -> Fmi2Status;
-    pub type ComponentOnly = unsafe extern "C" fn(Fmi2Component) -> Fmi2Status;
-    pub type GetReal = unsafe extern "C" fn(
-        Fmi2Component,
-        *const Fmi2ValueReference,
-        usize,
-        *mut Fmi2Real,
-    ) -> Fmi2Status;
-    pub type GetInteger = unsafe extern "C" fn(
+    ) -> S;
+    pub type ComponentOnly<S = Fmi2Status> = unsafe extern "C" fn(Fmi2Component) -> S;
+    pub type GetReal<S = Fmi2Status> =
+        unsafe extern "C" fn(Fmi2Component, *const Fmi2ValueReference, usize, *mut Fmi2Real) -> S;
+    pub type GetInteger<S = Fmi2Status> = unsafe extern "C" fn(
         Fmi2Component,
         *const Fmi2ValueReference,
         usize,
         *mut Fmi2Integer,
-    ) -> Fmi2Status;
-    pub type GetBoolean = unsafe extern "C" fn(
+    ) -> S;
+    pub type GetBoolean<S = Fmi2Status> = unsafe extern "C" fn(
         Fmi2Component,
         *const Fmi2ValueReference,
         usize,
         *mut Fmi2Boolean,
-    ) -> Fmi2Status;
-    pub type GetString = unsafe extern "C" fn(
-        Fmi2Component,
-        *const Fmi2ValueReference,
-        usize,
-        *mut Fmi2String,
-    ) -> Fmi2Status;
-    pub type SetReal = unsafe extern "C" fn(
-        Fmi2Component,
-        *const Fmi2ValueReference,
-        usize,
-        *const Fmi2Real,
-    ) -> Fmi2Status;
-    pub type SetInteger = unsafe extern "C" fn(
+    ) -> S;
+    pub type GetString<S = Fmi2Status> =
+        unsafe extern "C" fn(Fmi2Component, *const Fmi2ValueReference, usize, *mut Fmi2String) -> S;
+    pub type SetReal<S = Fmi2Status> =
+        unsafe extern "C" fn(Fmi2Component, *const Fmi2ValueReference, usize, *const Fmi2Real) -> S;
+    pub type SetInteger<S = Fmi2Status> = unsafe extern "C" fn(
         Fmi2Component,
         *const Fmi2ValueReference,
         usize,
         *const Fmi2Integer,
-    ) -> Fmi2Status;
-    pub type SetBoolean = unsafe extern "C" fn(
+    ) -> S;
+    pub type SetBoolean<S = Fmi2Status> = unsafe extern "C" fn(
         Fmi2Component,
         *const Fmi2ValueReference,
         usize,
         *const Fmi2Boolean,
-    ) -> Fmi2Status;
-    pub type SetString = unsafe extern "C" fn(
+    ) -> S;
+    pub type SetString<S = Fmi2Status> = unsafe extern "C" fn(
         Fmi2Component,
         *const Fmi2ValueReference,
         usize,
         *const Fmi2String,
-    ) -> Fmi2Status;
-    pub type GetFmuState = unsafe extern "C" fn(Fmi2Component, *mut Fmi2FmuState) -> Fmi2Status;
-    pub type SetFmuState = unsafe extern "C" fn(Fmi2Component, Fmi2FmuState) -> Fmi2Status;
-    pub type FreeFmuState = unsafe extern "C" fn(Fmi2Component, *mut Fmi2FmuState) -> Fmi2Status;
-    pub type SerializedFmuStateSize =
-        unsafe extern "C" fn(Fmi2Component, Fmi2FmuState, *mut usize) -> Fmi2Status;
-    pub type SerializeFmuState =
-        unsafe extern "C" fn(Fmi2Component, Fmi2FmuState, *mut Fmi2Byte, usize) -> Fmi2Status;
-    pub type DeSerializeFmuState = unsafe extern "C" fn(
-        Fmi2Component,
-        *const Fmi2Byte,
-        usize,
-        *mut Fmi2FmuState,
-    ) -> Fmi2Status;
-    pub type GetDirectionalDerivative = unsafe extern "C" fn(
+    ) -> S;
+    pub type GetFmuState<S = Fmi2Status> =
+        unsafe extern "C" fn(Fmi2Component, *mut Fmi2FmuState) -> S;
+    pub type SetFmuState<S = Fmi2Status> = unsafe extern "C" fn(Fmi2Component, Fmi2FmuState) -> S;
+    pub type FreeFmuState<S = Fmi2Status> =
+        unsafe extern "C" fn(Fmi2Component, *mut Fmi2FmuState) -> S;
+    pub type SerializedFmuStateSize<S = Fmi2Status> =
+        unsafe extern "C" fn(Fmi2Component, Fmi2FmuState, *mut usize) -> S;
+    pub type SerializeFmuState<S = Fmi2Status> =
+        unsafe extern "C" fn(Fmi2Component, Fmi2FmuState, *mut Fmi2Byte, usize) -> S;
+    pub type DeSerializeFmuState<S = Fmi2Status> =
+        unsafe extern "C" fn(Fmi2Component, *const Fmi2Byte, usize, *mut Fmi2FmuState) -> S;
+    pub type GetDirectionalDerivative<S = Fmi2Status> = unsafe extern "C" fn(
         Fmi2Component,
         *const Fmi2ValueReference,
         usize,
@@ -237,72 +229,111 @@ pub mod function_types {
         usize,
         *const Fmi2Real,
         *mut Fmi2Real,
-    ) -> Fmi2Status;
-    pub type SetRealInputDerivatives = unsafe extern "C" fn(
+    ) -> S;
+    pub type SetRealInputDerivatives<S = Fmi2Status> = unsafe extern "C" fn(
         Fmi2Component,
         *const Fmi2ValueReference,
         usize,
         *const Fmi2Integer,
         *const Fmi2Real,
-    ) -> Fmi2Status;
-    pub type GetRealOutputDerivatives = unsafe extern "C" fn(
+    ) -> S;
+    pub type GetRealOutputDerivatives<S = Fmi2Status> = unsafe extern "C" fn(
         Fmi2Component,
         *const Fmi2ValueReference,
         usize,
         *const Fmi2Integer,
         *mut Fmi2Real,
-    ) -> Fmi2Status;
-    pub type DoStep =
-        unsafe extern "C" fn(Fmi2Component, Fmi2Real, Fmi2Real, Fmi2Boolean) -> Fmi2Status;
-    pub type GetStatus = unsafe extern "C" fn(Fmi2Component, c_int, *mut Fmi2Status) -> Fmi2Status;
-    pub type GetRealStatus =
-        unsafe extern "C" fn(Fmi2Component, c_int, *mut Fmi2Real) -> Fmi2Status;
-    pub type GetIntegerStatus =
-        unsafe extern "C" fn(Fmi2Component, c_int, *mut Fmi2Integer) -> Fmi2Status;
-    pub type GetBooleanStatus =
-        unsafe extern "C" fn(Fmi2Component, c_int, *mut Fmi2Boolean) -> Fmi2Status;
-    pub type GetStringStatus =
-        unsafe extern "C" fn(Fmi2Component, c_int, *mut Fmi2String) -> Fmi2Status;
+    ) -> S;
+    pub type DoStep<S = Fmi2Status> =
+        unsafe extern "C" fn(Fmi2Component, Fmi2Real, Fmi2Real, Fmi2Boolean) -> S;
+    pub type GetStatus<S = Fmi2Status> = unsafe extern "C" fn(Fmi2Component, c_int, *mut S) -> S;
+    pub type GetRealStatus<S = Fmi2Status> =
+        unsafe extern "C" fn(Fmi2Component, c_int, *mut Fmi2Real) -> S;
+    pub type GetIntegerStatus<S = Fmi2Status> =
+        unsafe extern "C" fn(Fmi2Component, c_int, *mut Fmi2Integer) -> S;
+    pub type GetBooleanStatus<S = Fmi2Status> =
+        unsafe extern "C" fn(Fmi2Component, c_int, *mut Fmi2Boolean) -> S;
+    pub type GetStringStatus<S = Fmi2Status> =
+        unsafe extern "C" fn(Fmi2Component, c_int, *mut Fmi2String) -> S;
 }
+
+/// The C names of every function an FMI 2.0 Co-Simulation FMU exports, in the field order of
+/// [`Fmi2Functions`].
+pub const FUNCTION_NAMES: [&str; 34] = [
+    "fmi2GetTypesPlatform",
+    "fmi2GetVersion",
+    "fmi2SetDebugLogging",
+    "fmi2Instantiate",
+    "fmi2FreeInstance",
+    "fmi2SetupExperiment",
+    "fmi2EnterInitializationMode",
+    "fmi2ExitInitializationMode",
+    "fmi2Terminate",
+    "fmi2Reset",
+    "fmi2GetReal",
+    "fmi2GetInteger",
+    "fmi2GetBoolean",
+    "fmi2GetString",
+    "fmi2SetReal",
+    "fmi2SetInteger",
+    "fmi2SetBoolean",
+    "fmi2SetString",
+    "fmi2GetFMUstate",
+    "fmi2SetFMUstate",
+    "fmi2FreeFMUstate",
+    "fmi2SerializedFMUstateSize",
+    "fmi2SerializeFMUstate",
+    "fmi2DeSerializeFMUstate",
+    "fmi2GetDirectionalDerivative",
+    "fmi2SetRealInputDerivatives",
+    "fmi2GetRealOutputDerivatives",
+    "fmi2DoStep",
+    "fmi2CancelStep",
+    "fmi2GetStatus",
+    "fmi2GetRealStatus",
+    "fmi2GetIntegerStatus",
+    "fmi2GetBooleanStatus",
+    "fmi2GetStringStatus",
+];
 
 /// The table of an FMU's exported functions, typed as the header's function pointers.
 #[derive(Clone, Copy)]
 #[allow(missing_docs)]
-pub struct Fmi2Functions {
+pub struct Fmi2Functions<S = Fmi2Status> {
     pub get_types_platform: function_types::GetTypesPlatform,
     pub get_version: function_types::GetVersion,
-    pub set_debug_logging: function_types::SetDebugLogging,
-    pub instantiate: function_types::Instantiate,
+    pub set_debug_logging: function_types::SetDebugLogging<S>,
+    pub instantiate: function_types::Instantiate<S>,
     pub free_instance: function_types::FreeInstance,
-    pub setup_experiment: function_types::SetupExperiment,
-    pub enter_initialization_mode: function_types::ComponentOnly,
-    pub exit_initialization_mode: function_types::ComponentOnly,
-    pub terminate: function_types::ComponentOnly,
-    pub reset: function_types::ComponentOnly,
-    pub get_real: function_types::GetReal,
-    pub get_integer: function_types::GetInteger,
-    pub get_boolean: function_types::GetBoolean,
-    pub get_string: function_types::GetString,
-    pub set_real: function_types::SetReal,
-    pub set_integer: function_types::SetInteger,
-    pub set_boolean: function_types::SetBoolean,
-    pub set_string: function_types::SetString,
-    pub get_fmu_state: function_types::GetFmuState,
-    pub set_fmu_state: function_types::SetFmuState,
-    pub free_fmu_state: function_types::FreeFmuState,
-    pub serialized_fmu_state_size: function_types::SerializedFmuStateSize,
-    pub serialize_fmu_state: function_types::SerializeFmuState,
-    pub de_serialize_fmu_state: function_types::DeSerializeFmuState,
-    pub get_directional_derivative: function_types::GetDirectionalDerivative,
-    pub set_real_input_derivatives: function_types::SetRealInputDerivatives,
-    pub get_real_output_derivatives: function_types::GetRealOutputDerivatives,
-    pub do_step: function_types::DoStep,
-    pub cancel_step: function_types::ComponentOnly,
-    pub get_status: function_types::GetStatus,
-    pub get_real_status: function_types::GetRealStatus,
-    pub get_integer_status: function_types::GetIntegerStatus,
-    pub get_boolean_status: function_types::GetBooleanStatus,
-    pub get_string_status: function_types::GetStringStatus,
+    pub setup_experiment: function_types::SetupExperiment<S>,
+    pub enter_initialization_mode: function_types::ComponentOnly<S>,
+    pub exit_initialization_mode: function_types::ComponentOnly<S>,
+    pub terminate: function_types::ComponentOnly<S>,
+    pub reset: function_types::ComponentOnly<S>,
+    pub get_real: function_types::GetReal<S>,
+    pub get_integer: function_types::GetInteger<S>,
+    pub get_boolean: function_types::GetBoolean<S>,
+    pub get_string: function_types::GetString<S>,
+    pub set_real: function_types::SetReal<S>,
+    pub set_integer: function_types::SetInteger<S>,
+    pub set_boolean: function_types::SetBoolean<S>,
+    pub set_string: function_types::SetString<S>,
+    pub get_fmu_state: function_types::GetFmuState<S>,
+    pub set_fmu_state: function_types::SetFmuState<S>,
+    pub free_fmu_state: function_types::FreeFmuState<S>,
+    pub serialized_fmu_state_size: function_types::SerializedFmuStateSize<S>,
+    pub serialize_fmu_state: function_types::SerializeFmuState<S>,
+    pub de_serialize_fmu_state: function_types::DeSerializeFmuState<S>,
+    pub get_directional_derivative: function_types::GetDirectionalDerivative<S>,
+    pub set_real_input_derivatives: function_types::SetRealInputDerivatives<S>,
+    pub get_real_output_derivatives: function_types::GetRealOutputDerivatives<S>,
+    pub do_step: function_types::DoStep<S>,
+    pub cancel_step: function_types::ComponentOnly<S>,
+    pub get_status: function_types::GetStatus<S>,
+    pub get_real_status: function_types::GetRealStatus<S>,
+    pub get_integer_status: function_types::GetIntegerStatus<S>,
+    pub get_boolean_status: function_types::GetBooleanStatus<S>,
+    pub get_string_status: function_types::GetStringStatus<S>,
 }
 
 #[cfg(test)]

@@ -7,6 +7,23 @@ use serde::{de::DeserializeOwned, Serialize};
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModelError(pub String);
 
+impl ModelError {
+    /// `invalid parameter NAME = VALUE: EXPECTED`, the parameter named as the FMU's variables
+    /// (see [`ModelInfo::parameter_names`](crate::ModelInfo::parameter_names)).
+    pub fn invalid_parameter<M>(
+        info: &crate::ModelInfo<M>,
+        prefixes: &[&str],
+        field: &str,
+        value: &str,
+        expected: &str,
+    ) -> ModelError {
+        ModelError(format!(
+            "invalid parameter {} = {value}: {expected}",
+            info.parameter_names(field, prefixes)
+        ))
+    }
+}
+
 impl std::fmt::Display for ModelError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(&self.0)

@@ -303,6 +303,34 @@ impl<M: 'static> ModelInfo<M> {
         self.variables.iter().find(|v| v.name == name)
     }
 
+    /// The FMU variables behind a model parameter called `field`, for error messages: the
+    /// variable of that name, else `{prefix}{field}` for the first prefix that names one, else
+    /// every `{field}_*` (or `{prefix}{field}_*`) component, e.g. `J_body (J_body_xx, J_body_yy,
+    /// J_body_zz)`; the field itself when nothing matches.
+    pub fn parameter_names(&self, field: &str, prefixes: &[&str]) -> String {
+        let candidates: Vec<String> = std::iter::once(field.to_string())
+            .chain(prefixes.iter().map(|p| format!("{p}{field}")))
+            .collect();
+        for c in &candidates {
+            if self.variable_by_name(c).is_some() {
+                return c.clone();
+            }
+        }
+        for c in &candidates {
+            let stem = format!("{c}_");
+            let parts: Vec<&str> = self
+                .variables
+                .iter()
+                .map(|v| v.name)
+                .filter(|n| n.starts_with(&stem))
+                .collect();
+            if !parts.is_empty() {
+                return format!("{c} ({})", parts.join(", "));
+            }
+        }
+        field.to_string()
+    }
+
     /// Checks the table's internal consistency: unique names and value references, units
     /// defined, legal causality/variability/initial combinations, Real-only continuity, setters
     /// where the causality needs them. Returns every problem found.

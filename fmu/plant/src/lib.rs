@@ -171,35 +171,13 @@ impl Model for PlantFmu {
 }
 
 /// A plant error with the parameter named as FMU variables (`J_body` ->
-/// `J_body_xx, J_body_yy, J_body_zz`).
+/// `J_body (J_body_xx, J_body_yy, J_body_zz)`).
 fn describe_error(e: &PlantError) -> ModelError {
     match e {
-        PlantError::Param(p) => ModelError(format!(
-            "invalid parameter {} = {}: {}",
-            fmu_names(&p.field),
-            p.value,
-            p.expected
-        )),
+        PlantError::Param(p) => {
+            ModelError::invalid_parameter(&INFO, &[], &p.field, &p.value, &p.expected)
+        }
         other => ModelError(other.to_string()),
-    }
-}
-
-/// The FMU variable names behind a `PlantParams` field name.
-pub fn fmu_names(field: &str) -> String {
-    let vars = INFO.variables;
-    if vars.iter().any(|v| v.name == field) {
-        return field.to_string();
-    }
-    let prefix = format!("{field}_");
-    let names: Vec<&str> = vars
-        .iter()
-        .map(|v| v.name)
-        .filter(|n| n.starts_with(&prefix))
-        .collect();
-    if names.is_empty() {
-        field.to_string()
-    } else {
-        format!("{field} ({})", names.join(", "))
     }
 }
 
