@@ -4,6 +4,7 @@
 //!
 //! Conventions and equations: `shared/DESIGN.md` sections 2-4 and 6.
 
+mod bordered;
 pub mod continuous;
 pub mod controller;
 pub mod gear;

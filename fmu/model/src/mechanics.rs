@@ -24,10 +24,10 @@ pub struct Geometry {
     pub j_b: Matrix3<f64>,
     /// Appendage inertia (appendage frame).
     pub j_a: Matrix3<f64>,
-    /// `J_d = tr(J)/2 I - J` of the body.
-    pub jd_b: Matrix3<f64>,
-    /// `J_d` of the appendage.
-    pub jd_a: Matrix3<f64>,
+    /// Diagonal of `J_d = tr(J)/2 I - J` of the body (diagonal: principal axes).
+    pub jd_b: Vector3<f64>,
+    /// Diagonal of `J_d` of the appendage.
+    pub jd_a: Vector3<f64>,
     /// Body COM to joint (body frame).
     pub d_b: Vector3<f64>,
     /// Appendage COM to joint (appendage frame).
@@ -61,8 +61,8 @@ impl Geometry {
             m_b: p.m_body,
             m_a: p.m_app,
             mu,
-            jd_b: j_d(&j_b),
-            jd_a: j_d(&j_a),
+            jd_b: j_d(&j_b).diagonal(),
+            jd_a: j_d(&j_a).diagonal(),
             j_b,
             j_a,
             d_b: Vector3::from(p.d_body),
@@ -117,21 +117,27 @@ impl Geometry {
 
     /// [`Geometry::revolute_mass_matrix`] at a given `E(theta)`.
     pub fn revolute_mass_matrix_at(&self, e: &So3) -> Matrix4<f64> {
-        // B^T M6 B with B = [[I, 0], [E^T, n]], by blocks:
-        // [[Mbb + Mba E^T + E Mab + E Maa E^T, (Mba + E Maa) n], [n^T (Mab + Maa E^T), n^T Maa n]].
+        let (top, side, corner) = self.revolute_mass_blocks(e);
+        let mut m = Matrix4::zeros();
+        m.fixed_view_mut::<3, 3>(0, 0).copy_from(&top);
+        m.fixed_view_mut::<3, 1>(0, 3).copy_from(&side);
+        m.fixed_view_mut::<1, 3>(3, 0).copy_from(&side.transpose());
+        m[(3, 3)] = corner;
+        m
+    }
+
+    /// The blocks `(top, side, corner)` of the revolute mass matrix at `E(theta)`:
+    /// `[[Mbb + Mba E^T + E Mab + E Maa E^T, (Mba + E Maa) n], [., n^T Maa n]]`
+    /// (`B^T M6 B` with `B = [[I, 0], [E^T, n]]`).
+    pub fn revolute_mass_blocks(&self, e: &So3) -> (Matrix3<f64>, Vector3<f64>, f64) {
         let em = e.matrix();
         let (mbb, maa) = (&self.m_bb, &self.m_aa);
         let mba = self.coupling_block(em);
         let mba_et = mba * em.transpose();
         let e_maa = em * maa;
         let top = mbb + mba_et + mba_et.transpose() + e_maa * em.transpose();
-        let side = (mba + e_maa) * self.n;
-        let mut m = Matrix4::zeros();
-        m.fixed_view_mut::<3, 3>(0, 0).copy_from(&top);
-        m.fixed_view_mut::<3, 1>(0, 3).copy_from(&side);
-        m.fixed_view_mut::<1, 3>(3, 0).copy_from(&side.transpose());
-        m[(3, 3)] = self.n.dot(&(maa * self.n));
-        m
+        let side = mba * self.n + e_maa * self.n;
+        (top, side, self.n.dot(&(maa * self.n)))
     }
 
     /// Locked inertia about the system COM, body frame:
@@ -178,10 +184,12 @@ impl Geometry {
 
     /// Solves `(P, p_theta) = B^T M6 B (W_b, theta_dot)`.
     pub fn revolute_velocities(&self, theta: f64, p: &Vector3<f64>, p_theta: f64) -> Vector4<f64> {
-        let m4 = self.revolute_mass_matrix(theta);
-        let rhs = Vector4::new(p.x, p.y, p.z, p_theta);
-        m4.cholesky()
-            .map(|c| c.solve(&rhs))
+        let (top, side, corner) = self.revolute_mass_blocks(&self.joint_rotation(theta));
+        crate::bordered::Bordered3::new_spd(&top, &side, corner)
+            .map(|m| {
+                let (w, theta_dot) = m.solve(p, p_theta);
+                Vector4::new(w.x, w.y, w.z, theta_dot)
+            })
             .unwrap_or_else(Vector4::zeros)
     }
 }

@@ -21,13 +21,14 @@
 //! cancelling body and appendage terms. Measured over 1e6 steps: orthogonality ~1e-13, momentum
 //! ~1e-13 relative.
 
+use crate::bordered::Bordered3;
 use crate::gear::Gear;
 use crate::mechanics::Geometry;
 use crate::moser_veselov::{MoserVeselov, MvError};
 use crate::params::{JointKind, ParamError, PlantParams};
 use crate::servo::RateServo;
-use crate::so3::{compose_increments, exp_minus_identity, hat, increment_log, vee2, So3};
-use nalgebra::{Matrix3, Matrix4, SMatrix, Vector3, Vector4, Vector6};
+use crate::so3::{compose_increments, exp_minus_identity, hat, increment_log, So3};
+use nalgebra::{Matrix3, SMatrix, Vector3, Vector6};
 
 /// Why the plant could not be built or stepped.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -235,12 +236,38 @@ pub struct Plant {
 }
 
 /// `vee(F hat(x) Jd - (F hat(x) Jd)^T)` as a matrix in `x`: the derivative of `mv(F, Jd)`
-/// under `F <- F (I + hat x)`. Closed form `(tr(F Jd) I - F Jd) F` (from
+/// under `F <- F (I + hat x)`, for `Jd = diag(jd)`. Closed form `(tr(F Jd) I - F Jd) F` (from
 /// `A hat(x) A^T = hat(cof(A) x)` and `hat(y) G + G^T hat(y) = hat((tr G I - G) y)`).
 #[inline]
-fn dmv(f: &Matrix3<f64>, jd: &Matrix3<f64>) -> Matrix3<f64> {
-    let g = f * jd;
+fn dmv(f: &Matrix3<f64>, jd: &Vector3<f64>) -> Matrix3<f64> {
+    let g = times_diagonal(f, jd);
     (g.trace() * Matrix3::identity() - g) * f
+}
+
+/// `X diag(d)`: column `j` scaled by `d[j]`.
+#[inline]
+fn times_diagonal(x: &Matrix3<f64>, d: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::from_fn(|i, j| x[(i, j)] * d[j])
+}
+
+/// `vee2(X diag(d))`, the Moser-Veselov term `vee(F Jd - Jd F^T)` for `X = F - I`.
+#[inline]
+fn vee2_times_diagonal(x: &Matrix3<f64>, d: &Vector3<f64>) -> Vector3<f64> {
+    Vector3::new(
+        x[(2, 1)] * d[1] - x[(1, 2)] * d[2],
+        x[(0, 2)] * d[2] - x[(2, 0)] * d[0],
+        x[(1, 0)] * d[0] - x[(0, 1)] * d[1],
+    )
+}
+
+/// `vee2(diag(d) X)`, the forward term `vee(Jd F - F^T Jd)` for `X = F - I`.
+#[inline]
+fn vee2_diagonal_times(d: &Vector3<f64>, x: &Matrix3<f64>) -> Vector3<f64> {
+    Vector3::new(
+        d[2] * x[(2, 1)] - d[1] * x[(1, 2)],
+        d[0] * x[(0, 2)] - d[2] * x[(2, 0)],
+        d[1] * x[(1, 0)] - d[0] * x[(0, 1)],
+    )
 }
 
 const NEWTON_MAX_ITER: usize = 30;
@@ -745,10 +772,10 @@ impl Plant {
         let mut lu = None;
         for _ in 0..NEWTON_MAX_ITER {
             let (e1, x_a) = joint_step(&x_b, dtheta);
-            let dz = e0 * x_a * g.d_a - x_b * g.d_b;
+            let dz = e0 * (x_a * g.d_a) - x_b * g.d_b;
             let dz_a = e0t * dz;
-            let pbm = vee2(&(x_b * g.jd_b)) / h + mu_h * dz.cross(&g.d_b);
-            let pam = vee2(&(x_a * g.jd_a)) / h - mu_h * dz_a.cross(&g.d_a);
+            let pbm = vee2_times_diagonal(&x_b, &g.jd_b) / h + mu_h * dz.cross(&g.d_b);
+            let pam = vee2_times_diagonal(&x_a, &g.jd_a) / h - mu_h * dz_a.cross(&g.d_a);
             let r1 = pbm + e0 * pam - p;
             let r2 = n.dot(&pam) - p_theta - 0.5 * h * tau0;
             // Jacobian in (delta, eps): F_b <- F_b exp(delta), theta1 <- theta1 + eps,
@@ -759,32 +786,30 @@ impl Plant {
                 let fbm = eye + x_b;
                 let fam = eye + x_a;
                 let gb = fbm * hb;
-                let ga = -(e0 * fam * ha);
-                let dpb_db = dmv(&fbm, &g.jd_b) / h - mu_h * hb * gb;
-                let dpb_da = -mu_h * hb * ga;
-                let dpa_db = mu_h * ha * e0t * gb;
-                let ka = dmv(&fam, &g.jd_a) / h + mu_h * ha * e0t * ga;
+                let ga = -(e0 * (fam * ha));
+                let mu_hb = mu_h * hb;
+                let mu_ha_e0t = mu_h * (ha * e0t);
+                let dpb_db = dmv(&fbm, &g.jd_b) / h - mu_hb * gb;
+                let dpb_da = -(mu_hb * ga);
+                let dpa_db = mu_ha_e0t * gb;
+                let ka = dmv(&fam, &g.jd_a) / h + mu_ha_e0t * ga;
                 let e1t = e1.transpose();
-                let j11 = dpb_db + dpb_da * e1t + e0 * (dpa_db + ka * e1t);
-                let j12 = (dpb_da + e0 * ka) * n;
-                let j21 = (dpa_db + ka * e1t).transpose() * n;
-                let j22 = n.dot(&(ka * n));
-                let mut jac = Matrix4::zeros();
-                jac.fixed_view_mut::<3, 3>(0, 0).copy_from(&j11);
-                jac.fixed_view_mut::<3, 1>(0, 3).copy_from(&j12);
-                jac.fixed_view_mut::<1, 3>(3, 0).copy_from(&j21.transpose());
-                jac[(3, 3)] = j22;
-                lu = Some(jac.lu());
+                // d(P_a-)/d(delta) through both F_b and F_a.
+                let dpa_d = dpa_db + ka * e1t;
+                let ka_n = ka * n;
+                let j11 = dpb_db + dpb_da * e1t + e0 * dpa_d;
+                let j12 = dpb_da * n + e0 * ka_n;
+                let j21 = dpa_d.transpose() * n;
+                let j22 = n.dot(&ka_n);
+                lu = Bordered3::new(&j11, &j12, &j21, j22);
             }
-            let rhs = -Vector4::new(r1.x, r1.y, r1.z, r2);
-            let Some(d) = lu.as_ref().and_then(|f| f.solve(&rhs)) else {
+            let Some((delta, eps)) = lu.as_ref().map(|f| f.solve(&-r1, -r2)) else {
                 break;
             };
-            let delta = Vector3::new(d[0], d[1], d[2]);
             x_b = compose_increments(&x_b, &exp_minus_identity(&delta));
-            dtheta += d[3];
+            dtheta += eps;
             let prev = last;
-            last = d.norm();
+            last = (delta.norm_squared() + eps * eps).sqrt();
             match newton_next(last, prev, tol) {
                 NewtonNext::Done => {
                     converged = true;
@@ -812,26 +837,26 @@ impl Plant {
         let x_d = exp_minus_identity(&(dtheta * n));
         let e1 = e0_rot.compose_increment(&x_d);
         let x_a = e0t * x_b * e1.matrix() + x_d;
-        let dz = e0 * x_a * g.d_a - x_b * g.d_b;
+        let dz = e0 * (x_a * g.d_a) - x_b * g.d_b;
         let dz_a = e0t * dz;
-        let pap = vee2(&(g.jd_a * x_a)) / h - mu_h * (dz_a + x_a.transpose() * dz_a).cross(&g.d_a);
+        let pap = vee2_diagonal_times(&g.jd_a, &x_a) / h
+            - mu_h * (dz_a + x_a.transpose() * dz_a).cross(&g.d_a);
         // P[k+1] = P_b+ + E1 P_a+ equals F_b^T P[k] at the solution (discrete Noether, paper
         // eq. 3); the rotated form keeps |P| and R_b P to round-off instead of summing the large,
         // cancelling coupling terms.
         let p1 = p + x_b.transpose() * p;
         let q1 = n.dot(&pap);
         // theta_dot[k+1] is affine in tau[k+1]: (W_b, theta_dot) = M4^-1 (P1, q1 + h/2 tau1).
-        let m4 = g.revolute_mass_matrix_at(&e1);
-        let chol = m4.cholesky().ok_or_else(|| PlantError::Solver {
+        let (top, side, corner) = g.revolute_mass_blocks(&e1);
+        let m4 = Bordered3::new_spd(&top, &side, corner).ok_or_else(|| PlantError::Solver {
             t: self.state.t,
             h,
             detail: "revolute mass matrix not positive definite".into(),
         })?;
-        let x0 = chol.solve(&Vector4::new(p1.x, p1.y, p1.z, q1));
-        let xc = chol.solve(&Vector4::new(0.0, 0.0, 0.0, 1.0));
-        let tau1 = self
-            .servo
-            .torque_implicit(n.dot(cmd1), x0[3], 0.5 * h * xc[3]);
+        let (_, theta_dot0) = m4.solve(&p1, q1);
+        let tau1 =
+            self.servo
+                .torque_implicit(n.dot(cmd1), theta_dot0, 0.5 * h * m4.inverse_corner());
         let s = &mut self.state;
         s.r_b = s.r_b.compose_increment(&x_b);
         s.r_a = s.r_b * e1;
@@ -884,10 +909,10 @@ impl Plant {
         let mut last = f64::INFINITY;
         let mut lu = None;
         for _ in 0..NEWTON_MAX_ITER {
-            let dz = q0m * x_a * g.d_a - x_b * g.d_b;
+            let dz = q0m * (x_a * g.d_a) - x_b * g.d_b;
             let dz_a = q0t * dz;
-            let rb = vee2(&(x_b * g.jd_b)) / h + mu_h * dz.cross(&g.d_b) - target_b;
-            let ra = vee2(&(x_a * g.jd_a)) / h - mu_h * dz_a.cross(&g.d_a) - target_a;
+            let rb = vee2_times_diagonal(&x_b, &g.jd_b) / h + mu_h * dz.cross(&g.d_b) - target_b;
+            let ra = vee2_times_diagonal(&x_a, &g.jd_a) / h - mu_h * dz_a.cross(&g.d_a) - target_a;
             if lu.is_none() {
                 let fbm = eye + x_b;
                 let fam = eye + x_a;
@@ -933,7 +958,7 @@ impl Plant {
         let f_a = increment_log(&x_a);
         let x_b = exp_minus_identity(&f_b);
         let x_a = exp_minus_identity(&f_a);
-        let dz = q0m * x_a * g.d_a - x_b * g.d_b;
+        let dz = q0m * (x_a * g.d_a) - x_b * g.d_b;
         let dz_a = q0t * dz;
         // P_a+ = F_a^T P_a- - mu/h (F_a^T dz_a) x ((I - F_a^T) d_a): DESIGN section 4's transform
         // rewritten around the solved P_a- = target_a, so the large coupling terms are not formed.

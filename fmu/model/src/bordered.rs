@@ -1,0 +1,118 @@
+//! Closed-form solves of the bordered 4x4 systems of the revolute joint (Newton Jacobian and
+//! mass matrix `B^T M6 B`): a 3x3 block for the body rotation bordered by one row and column for
+//! the joint angle.
+
+use nalgebra::{Matrix3, Vector3};
+#[cfg(test)]
+use nalgebra::{Matrix4, Vector4};
+
+/// `[[A, b], [c^T, d]] (x, y) = (r, q)` factored once by the Schur complement
+/// `s = d - c^T A^-1 b` (closed-form 3x3 inverse, no pivoting: both systems have a
+/// well-conditioned leading block), then solved in about 30 flops per right-hand side.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Bordered3 {
+    a_inv: Matrix3<f64>,
+    a_inv_b: Vector3<f64>,
+    c: Vector3<f64>,
+    s: f64,
+}
+
+impl Bordered3 {
+    /// Factors the system; `None` if `A` or the Schur complement is singular or not finite.
+    pub(crate) fn new(
+        a: &Matrix3<f64>,
+        b: &Vector3<f64>,
+        c: &Vector3<f64>,
+        d: f64,
+    ) -> Option<Self> {
+        let a_inv = a.try_inverse()?;
+        let a_inv_b = a_inv * b;
+        let s = d - c.dot(&a_inv_b);
+        let finite = a_inv.iter().chain(a_inv_b.iter()).all(|x| x.is_finite());
+        (finite && s.is_finite() && s != 0.0).then_some(Bordered3 {
+            a_inv,
+            a_inv_b,
+            c: *c,
+            s,
+        })
+    }
+
+    /// Factors a symmetric system (`c = b`); `None` unless it is positive definite (Sylvester's
+    /// criterion on `A`, then `s > 0`).
+    pub(crate) fn new_spd(a: &Matrix3<f64>, b: &Vector3<f64>, d: f64) -> Option<Self> {
+        let minor2 = a[(0, 0)] * a[(1, 1)] - a[(0, 1)] * a[(1, 0)];
+        if !(a[(0, 0)] > 0.0 && minor2 > 0.0 && a.determinant() > 0.0) {
+            return None;
+        }
+        Bordered3::new(a, b, b, d).filter(|f| f.s > 0.0)
+    }
+
+    /// The solution `(x, y)` for the right-hand side `(r, q)`.
+    pub(crate) fn solve(&self, r: &Vector3<f64>, q: f64) -> (Vector3<f64>, f64) {
+        let x0 = self.a_inv * r;
+        let y = (q - self.c.dot(&x0)) / self.s;
+        (x0 - y * self.a_inv_b, y)
+    }
+
+    /// `y` of the solution for `(0, 1)`: the last diagonal entry of the inverse, `1 / s`.
+    pub(crate) fn inverse_corner(&self) -> f64 {
+        1.0 / self.s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn assemble(a: &Matrix3<f64>, b: &Vector3<f64>, c: &Vector3<f64>, d: f64) -> Matrix4<f64> {
+        let mut m = Matrix4::zeros();
+        m.fixed_view_mut::<3, 3>(0, 0).copy_from(a);
+        m.fixed_view_mut::<3, 1>(0, 3).copy_from(b);
+        m.fixed_view_mut::<1, 3>(3, 0).copy_from(&c.transpose());
+        m[(3, 3)] = d;
+        m
+    }
+
+    fn lcg(seed: &mut u64) -> f64 {
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((*seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+
+    #[test]
+    fn solves_agree_with_a_pivoted_lu_on_random_systems() {
+        let mut seed = 7;
+        let mut worst: f64 = 0.0;
+        for _ in 0..2000 {
+            let a = Matrix3::from_fn(|i, j| lcg(&mut seed) + if i == j { 3.0 } else { 0.0 });
+            let b = Vector3::from_fn(|_, _| lcg(&mut seed));
+            let c = Vector3::from_fn(|_, _| lcg(&mut seed));
+            let d = 2.0 + lcg(&mut seed);
+            let (r, q) = (Vector3::from_fn(|_, _| lcg(&mut seed)), lcg(&mut seed));
+            let m = assemble(&a, &b, &c, d);
+            let inv = m.try_inverse().unwrap();
+            let f = Bordered3::new(&a, &b, &c, d).unwrap();
+            let (x, y) = f.solve(&r, q);
+            let want = inv * Vector4::new(r.x, r.y, r.z, q);
+            let got = Vector4::new(x.x, x.y, x.z, y);
+            // Relative error per unit condition number (Frobenius bound).
+            let cond = m.norm() * inv.norm();
+            worst = worst.max((got - want).norm() / want.norm() / cond);
+            assert!((f.inverse_corner() - inv[(3, 3)]).abs() <= 1e-13 * cond * inv[(3, 3)].abs());
+        }
+        assert!(worst < 1e-15, "{worst:e}");
+    }
+
+    #[test]
+    fn spd_factorisation_refuses_indefinite_matrices() {
+        let a = Matrix3::from_diagonal(&Vector3::new(2.0, 3.0, 4.0));
+        let b = Vector3::new(0.5, 0.1, -0.2);
+        // s = d - b^T A^-1 b = d - 0.1358...
+        for (d, spd) in [(1.0, true), (0.1, false)] {
+            assert_eq!(Bordered3::new_spd(&a, &b, d).is_some(), spd);
+            assert_eq!(assemble(&a, &b, &b, d).cholesky().is_some(), spd);
+        }
+        assert!(Bordered3::new_spd(&(-a), &b, 1.0).is_none());
+    }
+}
