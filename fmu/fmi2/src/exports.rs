@@ -241,20 +241,22 @@ fn set_values<M: Model, T: Copy>(
     Ok(Fmi2Status::Ok)
 }
 
+/// `min <= x <= max`, else a message naming the variable (`name` is only called on failure:
+/// this runs for every value set).
 fn check_range<T: PartialOrd + std::fmt::Display + Copy>(
-    name: String,
+    name: impl FnOnce() -> String,
     x: T,
     min: Option<T>,
     max: Option<T>,
 ) -> Result<(), String> {
     if let Some(lo) = min {
         if x < lo {
-            return Err(format!("{name} = {x} is below its min = {lo}"));
+            return Err(format!("{} = {x} is below its min = {lo}", name()));
         }
     }
     if let Some(hi) = max {
         if x > hi {
-            return Err(format!("{name} = {x} is above its max = {hi}"));
+            return Err(format!("{} = {x} is above its max = {hi}", name()));
         }
     }
     Ok(())
@@ -711,7 +713,7 @@ pub unsafe fn set_real<M: Model>(
                         ));
                     }
                     match v.accessor {
-                        Accessor::Real { min, max, .. } => check_range(describe(v), x, min, max),
+                        Accessor::Real { min, max, .. } => check_range(|| describe(v), x, min, max),
                         _ => Ok(()),
                     }
                 },
@@ -750,7 +752,7 @@ pub unsafe fn set_integer<M: Model>(
                 values,
                 BaseType::Integer,
                 |v, x| match v.accessor {
-                    Accessor::Integer { min, max, .. } => check_range(describe(v), x, min, max),
+                    Accessor::Integer { min, max, .. } => check_range(|| describe(v), x, min, max),
                     _ => Ok(()),
                 },
                 |a, m, x| {

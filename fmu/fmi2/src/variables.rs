@@ -9,8 +9,6 @@
 //! returns on a freshly created model ([`crate::Model::new`]), so the XML's `start` attributes
 //! and the instance's start values cannot disagree.
 
-use std::collections::HashMap;
-
 /// `causality` of a variable (FMI 2.0 section 2.2.7).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Causality {
@@ -239,6 +237,56 @@ pub struct DefaultExperiment {
     pub step_size: f64,
 }
 
+/// Value reference -> position in the variable table: a direct table when the references are
+/// dense (the usual numbering from 0), else a sorted list searched by bisection. Every
+/// `fmi2Get*`/`fmi2Set*` value goes through it, so it must cost a few instructions, not a hash.
+#[derive(Debug, Clone)]
+pub enum VrIndex {
+    /// `table[vr]` is the position, or `u32::MAX`.
+    Dense(Vec<u32>),
+    /// `(vr, position)` sorted by `vr`.
+    Sorted(Vec<(u32, u32)>),
+}
+
+impl VrIndex {
+    /// The index of the references in table order (the first of duplicates wins).
+    pub fn new(vrs: impl Iterator<Item = u32> + Clone) -> Self {
+        let count = vrs.clone().count();
+        let max = vrs.clone().max().unwrap_or(0) as usize;
+        if max < 4 * count + 1024 {
+            let mut table = vec![u32::MAX; max + 1];
+            for (i, vr) in vrs.enumerate() {
+                let slot = &mut table[vr as usize];
+                if *slot == u32::MAX {
+                    *slot = i as u32;
+                }
+            }
+            VrIndex::Dense(table)
+        } else {
+            let mut pairs: Vec<(u32, u32)> =
+                vrs.enumerate().map(|(i, vr)| (vr, i as u32)).collect();
+            // Stable: among equal references the first position stays first.
+            pairs.sort_by_key(|&(vr, _)| vr);
+            pairs.dedup_by_key(|&mut (vr, _)| vr);
+            VrIndex::Sorted(pairs)
+        }
+    }
+
+    /// The position of `vr` in the table, if it is there.
+    pub fn get(&self, vr: u32) -> Option<usize> {
+        match self {
+            VrIndex::Dense(table) => table
+                .get(vr as usize)
+                .filter(|&&i| i != u32::MAX)
+                .map(|&i| i as usize),
+            VrIndex::Sorted(pairs) => pairs
+                .binary_search_by_key(&vr, |&(v, _)| v)
+                .ok()
+                .map(|k| pairs[k].1 as usize),
+        }
+    }
+}
+
 /// Everything static about a model: identity, capabilities are fixed by the layer.
 pub struct ModelInfo<M: 'static> {
     /// `modelName` and `modelIdentifier` (the shared library's name).
@@ -257,7 +305,7 @@ pub struct ModelInfo<M: 'static> {
     /// step: a sampled controller) or only through `fmi2DoStep` (a plant).
     pub direct_feedthrough: bool,
     /// Value reference -> index into `variables`, built on first use.
-    pub index: std::sync::OnceLock<HashMap<u32, usize>>,
+    pub index: std::sync::OnceLock<VrIndex>,
     /// GUID, derived from the generated XML on first use.
     pub guid: std::sync::OnceLock<String>,
 }
@@ -286,16 +334,12 @@ impl<M: 'static> ModelInfo<M> {
         }
     }
 
-    /// The variable with value reference `vr`, if any.
+    /// The variable with value reference `vr`, if any (the first one of that reference).
     pub fn variable(&self, vr: u32) -> Option<&Variable<M>> {
-        let index = self.index.get_or_init(|| {
-            let mut map = HashMap::with_capacity(self.variables.len());
-            for (i, v) in self.variables.iter().enumerate() {
-                map.entry(v.value_reference).or_insert(i);
-            }
-            map
-        });
-        index.get(&vr).map(|&i| &self.variables[i])
+        let index = self
+            .index
+            .get_or_init(|| VrIndex::new(self.variables.iter().map(|v| v.value_reference)));
+        index.get(vr).map(|i| &self.variables[i])
     }
 
     /// The variable named `name`, if any.
@@ -395,5 +439,32 @@ impl<M: 'static> ModelInfo<M> {
             }
         }
         problems
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::VrIndex;
+
+    #[test]
+    fn value_reference_index_finds_the_first_of_each_reference_in_both_layouts() {
+        let dense = [0u32, 1, 2, 5, 1, 7];
+        let sparse = [10u32, 4_000_000_000, 7, 10, 123_456];
+        for vrs in [&dense[..], &sparse[..]] {
+            let index = VrIndex::new(vrs.iter().copied());
+            assert_eq!(
+                matches!(index, VrIndex::Dense(_)),
+                vrs == &dense[..],
+                "layout for {vrs:?}"
+            );
+            for (i, &vr) in vrs.iter().enumerate() {
+                let first = vrs.iter().position(|&v| v == vr).unwrap();
+                assert_eq!(index.get(vr), Some(first), "vr {vr} (position {i})");
+            }
+            for absent in [3u32, 6, 8, 11, 999_999, u32::MAX] {
+                assert_eq!(index.get(absent), None, "vr {absent}");
+            }
+        }
+        assert_eq!(VrIndex::new(std::iter::empty()).get(0), None);
     }
 }

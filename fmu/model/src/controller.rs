@@ -784,16 +784,19 @@ impl Controller {
         };
         for _ in 0..n_sub {
             let rate = if self.params.bob_servo_model {
-                let i_eff = self.joint.blocks(&self.bob_rotation()).eff_inertia;
                 match kind {
                     JointKind::Revolute => {
-                        let i = geo.n.dot(&(i_eff * geo.n)).max(1e-12);
+                        let i = geo
+                            .revolute_joint_inertia(self.state.bob_theta)
+                            .unwrap_or(0.0)
+                            .max(1e-12);
                         let w = geo.n.dot(&self.state.bob_rate);
                         let tau = (kv * (geo.n.dot(&cmd) - w) / (1.0 + kv * dt / i))
                             .clamp(-m.servo_tau_max, m.servo_tau_max);
                         (w + dt * tau / i) * geo.n
                     }
                     _ => {
+                        let i_eff = self.joint.blocks(&self.bob_rotation()).eff_inertia;
                         let i_inv = i_eff.try_inverse().unwrap_or_else(Matrix3::zeros);
                         let lin = (Matrix3::identity() + kv * dt * i_inv)
                             .try_inverse()

@@ -38,6 +38,62 @@ pub struct Geometry {
     pub m_bb: Matrix3<f64>,
     /// `M_aa = J_a - mu hat(d_a)^2`, the constant appendage block of `M6`.
     pub m_aa: Matrix3<f64>,
+    /// The revolute mass matrix as a trigonometric polynomial of the joint angle.
+    revolute_trig: RevoluteMassTrig,
+}
+
+/// The blocks of the revolute mass matrix `B^T M6 B` as trigonometric polynomials of the joint
+/// angle: with `E(theta) = A_0 + cos(theta) A_1 + sin(theta) A_2` (`A_0 = n n^T`,
+/// `A_1 = I - n n^T`, `A_2 = hat(n)`) every block is a polynomial in `k = (1, cos, sin)`:
+/// `top = sum T_m k^m` over the monomials `1, c, s, c^2, s^2, c s`, `side = S_0 + c S_1 + s S_2`.
+/// About 70 flops per evaluation instead of five 3x3 products.
+#[derive(Debug, Clone, PartialEq)]
+struct RevoluteMassTrig {
+    top: [Matrix3<f64>; 6],
+    side: [Vector3<f64>; 3],
+    corner: f64,
+}
+
+impl RevoluteMassTrig {
+    fn new(
+        m_bb: &Matrix3<f64>,
+        m_aa: &Matrix3<f64>,
+        mu: f64,
+        d_b: &Vector3<f64>,
+        d_a: &Vector3<f64>,
+        n: &Vector3<f64>,
+    ) -> Self {
+        let a = [
+            n * n.transpose(),
+            Matrix3::identity() - n * n.transpose(),
+            hat(n),
+        ];
+        let (hb, ha) = (hat(d_b), hat(d_a));
+        // Q_ij: the top block's term in k_i k_j (Mba E^T, its transpose, E Maa E^T).
+        let q = |i: usize, j: usize| {
+            let x = mu * hb * a[i] * ha * a[j].transpose();
+            x + x.transpose() + a[i] * m_aa * a[j].transpose()
+        };
+        RevoluteMassTrig {
+            top: [
+                m_bb + q(0, 0),
+                q(0, 1) + q(1, 0),
+                q(0, 2) + q(2, 0),
+                q(1, 1),
+                q(2, 2),
+                q(1, 2) + q(2, 1),
+            ],
+            side: [0, 1, 2].map(|i| mu * hb * a[i] * ha * n + a[i] * m_aa * n),
+            corner: n.dot(&(m_aa * n)),
+        }
+    }
+
+    fn eval(&self, c: f64, s: f64) -> (Matrix3<f64>, Vector3<f64>, f64) {
+        let t = &self.top;
+        let top = t[0] + c * t[1] + s * t[2] + (c * c) * t[3] + (s * s) * t[4] + (c * s) * t[5];
+        let side = self.side[0] + c * self.side[1] + s * self.side[2];
+        (top, side, self.corner)
+    }
 }
 
 /// `J_d = tr(J)/2 I - J`.
@@ -52,11 +108,17 @@ impl Geometry {
         let j_b = Matrix3::from_diagonal(&Vector3::from(p.j_body));
         let j_a = Matrix3::from_diagonal(&Vector3::from(p.j_app));
         let mu = p.m_app * p.m_body / (p.m_app + p.m_body);
-        let hb = hat(&Vector3::from(p.d_body));
-        let ha = hat(&Vector3::from(p.d_app));
+        let (d_b, d_a, n) = (
+            Vector3::from(p.d_body),
+            Vector3::from(p.d_app),
+            p.unit_axis(),
+        );
+        let (hb, ha) = (hat(&d_b), hat(&d_a));
+        let (m_bb, m_aa) = (j_b - mu * hb * hb, j_a - mu * ha * ha);
         Ok(Geometry {
-            m_bb: j_b - mu * hb * hb,
-            m_aa: j_a - mu * ha * ha,
+            revolute_trig: RevoluteMassTrig::new(&m_bb, &m_aa, mu, &d_b, &d_a, &n),
+            m_bb,
+            m_aa,
             joint: p.joint_type,
             m_b: p.m_body,
             m_a: p.m_app,
@@ -65,9 +127,9 @@ impl Geometry {
             jd_a: j_d(&j_a).diagonal(),
             j_b,
             j_a,
-            d_b: Vector3::from(p.d_body),
-            d_a: Vector3::from(p.d_app),
-            n: p.unit_axis(),
+            d_b,
+            d_a,
+            n,
         })
     }
 
@@ -128,8 +190,24 @@ impl Geometry {
 
     /// The blocks `(top, side, corner)` of the revolute mass matrix at `E(theta)`:
     /// `[[Mbb + Mba E^T + E Mab + E Maa E^T, (Mba + E Maa) n], [., n^T Maa n]]`
-    /// (`B^T M6 B` with `B = [[I, 0], [E^T, n]]`).
+    /// (`B^T M6 B` with `B = [[I, 0], [E^T, n]]`). `e` must be a rotation about `n`:
+    /// `cos(theta) = (tr E - 1)/2` and `sin(theta) = n . vee(E)` are read off it.
     pub fn revolute_mass_blocks(&self, e: &So3) -> (Matrix3<f64>, Vector3<f64>, f64) {
+        let em = e.matrix();
+        let c = 0.5 * (em.trace() - 1.0);
+        let s = self.n.dot(&crate::so3::vee(em));
+        self.revolute_trig.eval(c, s)
+    }
+
+    /// [`Geometry::revolute_mass_blocks`] at joint angle `theta`.
+    pub fn revolute_mass_blocks_at_angle(&self, theta: f64) -> (Matrix3<f64>, Vector3<f64>, f64) {
+        let (s, c) = theta.sin_cos();
+        self.revolute_trig.eval(c, s)
+    }
+
+    /// The revolute mass matrix's blocks by the matrix products of their definition (the
+    /// reference [`Geometry::revolute_mass_blocks`] is tested against).
+    pub fn revolute_mass_blocks_by_products(&self, e: &So3) -> (Matrix3<f64>, Vector3<f64>, f64) {
         let em = e.matrix();
         let (mbb, maa) = (&self.m_bb, &self.m_aa);
         let mba = self.coupling_block(em);
@@ -138,6 +216,14 @@ impl Geometry {
         let top = mbb + mba_et + mba_et.transpose() + e_maa * em.transpose();
         let side = mba * self.n + e_maa * self.n;
         (top, side, self.n.dot(&(maa * self.n)))
+    }
+
+    /// The joint's effective inertia about `n` at angle `theta` with the body free (zero total
+    /// momentum): the Schur complement `n^T Maa n - side^T top^-1 side` of the revolute mass
+    /// matrix, i.e. `1 / (M4^-1)_33`.
+    pub fn revolute_joint_inertia(&self, theta: f64) -> Option<f64> {
+        let (top, side, corner) = self.revolute_mass_blocks_at_angle(theta);
+        crate::bordered::Bordered3::new_spd(&top, &side, corner).map(|f| 1.0 / f.inverse_corner())
     }
 
     /// Locked inertia about the system COM, body frame:
@@ -216,6 +302,45 @@ mod tests {
             let b = g.revolute_velocity_map(&e);
             let full = b.transpose() * g.mass_matrix(&e) * b;
             assert!((full - g.revolute_mass_matrix_at(&e)).norm() < 1e-20);
+        }
+    }
+
+    #[test]
+    fn revolute_mass_blocks_as_trigonometric_polynomials_equal_the_products() {
+        let mut p = PlantParams::harpoon_v2();
+        let mut worst: f64 = 0.0;
+        for axis in [p.axis, [0.3, -0.8, 0.5]] {
+            p.axis = axis;
+            let g = Geometry::new(&p).unwrap();
+            for k in 0..64 {
+                let theta = -7.0 + 0.23 * k as f64;
+                let e = g.joint_rotation(theta);
+                let (t0, s0, c0) = g.revolute_mass_blocks_by_products(&e);
+                for (t, s, c) in [
+                    g.revolute_mass_blocks(&e),
+                    g.revolute_mass_blocks_at_angle(theta),
+                ] {
+                    worst = worst
+                        .max((t - t0).norm() / t0.norm())
+                        .max((s - s0).norm() / t0.norm());
+                    assert_eq!(c, c0);
+                }
+            }
+        }
+        assert!(worst < 1e-15, "{worst:e}");
+    }
+
+    #[test]
+    fn revolute_joint_inertia_is_the_inverse_corner_of_the_mass_matrix() {
+        let g = Geometry::new(&PlantParams::harpoon_v2()).unwrap();
+        for theta in [0.0, 0.7, 2.0, 3.1, -2.5] {
+            let inv = g.revolute_mass_matrix(theta).try_inverse().unwrap();
+            let i = g.revolute_joint_inertia(theta).unwrap();
+            assert!(
+                (i * inv[(3, 3)] - 1.0).abs() < 1e-13,
+                "{theta}: {i:e} vs {:e}",
+                1.0 / inv[(3, 3)]
+            );
         }
     }
 

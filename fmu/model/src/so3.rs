@@ -175,6 +175,21 @@ impl So3 {
                 det,
             });
         }
+        // Near-orthogonal input (every real attitude measurement): the Newton-Schulz iteration
+        // X <- X + X (I - X^T X) / 2 converges quadratically to the same polar factor, at a tenth
+        // of the SVD's cost. Anything else, or no convergence, takes the SVD.
+        let eye = Matrix3::identity();
+        let mut x = *m;
+        let mut e = eye - x.transpose() * x;
+        if e.norm() <= 0.1 {
+            for _ in 0..8 {
+                x += 0.5 * (x * e);
+                e = eye - x.transpose() * x;
+                if e.norm() <= 4e-15 {
+                    return Ok(So3(x));
+                }
+            }
+        }
         let svd = m.svd(true, true);
         let (u, v_t) = (svd.u.expect("u requested"), svd.v_t.expect("v_t requested"));
         Ok(So3(u * v_t))
@@ -482,5 +497,25 @@ mod tests {
         assert!(So3::nearest(&Matrix3::zeros()).is_err());
         assert!(So3::nearest(&-Matrix3::identity()).is_err());
         assert!(So3::from_matrix(&(2.0 * Matrix3::identity()), 1e-9).is_err());
+    }
+
+    /// The Newton-Schulz fast path gives the SVD's polar factor, from round-off-level noise up
+    /// to the 0.1 limit of the fast path and beyond it (scaled and skewed matrices, SVD path).
+    #[test]
+    fn nearest_rotation_is_the_polar_factor_on_every_path() {
+        let mut worst: f64 = 0.0;
+        for k in 0..300 {
+            let r = So3::from_euler_zyx(0.1 * k as f64, 0.03 * k as f64 - 1.5, -0.07 * k as f64);
+            let amp = [1e-14, 1e-9, 1e-4, 1e-2, 3e-2, 0.2][k % 6];
+            let scale = if k % 7 == 0 { 1.7 } else { 1.0 };
+            let m = scale * r.matrix()
+                + Matrix3::from_fn(|i, j| amp * ((k * 9 + i * 3 + j) as f64 * 1.3).sin());
+            let svd = m.svd(true, true);
+            let polar = svd.u.unwrap() * svd.v_t.unwrap();
+            let got = So3::nearest(&m).unwrap();
+            worst = worst.max((got.matrix() - polar).norm());
+            assert!(got.orthogonality_error() < 1e-14, "{k}");
+        }
+        assert!(worst < 1e-14, "{worst:e}");
     }
 }
