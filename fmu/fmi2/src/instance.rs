@@ -15,7 +15,7 @@ use crate::logger::Logger;
 use crate::model::{Events, Model};
 use serde::{Deserialize, Serialize};
 use std::any::Any;
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::ffi::CString;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::{Arc, Mutex, PoisonError, RwLock};
@@ -306,15 +306,17 @@ type Entry = Arc<dyn Any + Send + Sync>;
 
 /// Live instances by the address handed out as `fmi2Component`. The address is only a key: an
 /// instance is reached through its `Arc`, so a freed or foreign pointer is never dereferenced,
-/// and a call in flight keeps its instance alive even if another thread frees it.
-static REGISTRY: RwLock<Option<HashMap<usize, Entry>>> = RwLock::new(None);
+/// and a call in flight keeps its instance alive even if another thread frees it. A B-tree: a
+/// few pointer comparisons per call for the handful of live instances, where a hash map would
+/// spend more on hashing the key than the rest of the lookup.
+static REGISTRY: RwLock<BTreeMap<usize, Entry>> = RwLock::new(BTreeMap::new());
 
 /// Registers a new instance and returns its `fmi2Component`.
 pub fn register<M: Model>(instance: Instance<M>) -> Fmi2Component {
     let entry: Arc<Mutex<Instance<M>>> = Arc::new(Mutex::new(instance));
     let key = Arc::as_ptr(&entry) as usize;
     let mut registry = REGISTRY.write().unwrap_or_else(PoisonError::into_inner);
-    registry.get_or_insert_with(HashMap::new).insert(key, entry);
+    registry.insert(key, entry);
     key as Fmi2Component
 }
 
@@ -324,7 +326,7 @@ pub fn lookup<M: Model>(c: Fmi2Component) -> Option<Arc<Mutex<Instance<M>>>> {
         return None;
     }
     let registry = REGISTRY.read().unwrap_or_else(PoisonError::into_inner);
-    let entry = registry.as_ref()?.get(&(c as usize))?.clone();
+    let entry = registry.get(&(c as usize))?.clone();
     drop(registry);
     entry.downcast::<Mutex<Instance<M>>>().ok()
 }
@@ -333,7 +335,7 @@ pub fn lookup<M: Model>(c: Fmi2Component) -> Option<Arc<Mutex<Instance<M>>>> {
 pub fn unregister<M: Model>(c: Fmi2Component) -> Option<Arc<Mutex<Instance<M>>>> {
     let instance = lookup::<M>(c)?;
     let mut registry = REGISTRY.write().unwrap_or_else(PoisonError::into_inner);
-    registry.as_mut()?.remove(&(c as usize));
+    registry.remove(&(c as usize));
     Some(instance)
 }
 

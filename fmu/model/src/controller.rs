@@ -563,7 +563,7 @@ impl Controller {
     fn bob_rotation(&self) -> So3 {
         match self.joint.geo.joint {
             JointKind::Spherical => self.state.bob_q,
-            _ => So3::exp(&(self.state.bob_theta * self.joint.geo.n)),
+            _ => self.joint.geo.joint_rotation(self.state.bob_theta),
         }
     }
 

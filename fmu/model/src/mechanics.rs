@@ -135,7 +135,7 @@ impl Geometry {
 
     /// `E(theta) = exp(theta hat(n))`.
     pub fn joint_rotation(&self, theta: f64) -> So3 {
-        So3::exp(&(theta * self.n))
+        So3::about_unit_axis(&self.n, theta)
     }
 
     /// `M_ba = mu hat(d_b) Q hat(d_a)`, the coupling block of `M6` at `Q`.

@@ -195,6 +195,27 @@ impl So3 {
         Ok(So3(u * v_t))
     }
 
+    /// The rotation by `theta` about the unit vector `n`, `cos I + sin hat(n) + (1 - cos) n n^T`:
+    /// one `sin_cos` instead of the general [`So3::exp`] (joint rotations about a fixed axis).
+    pub fn about_unit_axis(n: &Vector3<f64>, theta: f64) -> Self {
+        let (s, c) = theta.sin_cos();
+        let v = 1.0 - c;
+        let (sx, sy, sz) = (s * n.x, s * n.y, s * n.z);
+        let (vx, vy) = (v * n.x, v * n.y);
+        let (xy, xz, yz) = (vx * n.y, vx * n.z, vy * n.z);
+        So3(Matrix3::new(
+            c + vx * n.x,
+            xy - sz,
+            xz + sy,
+            xy + sz,
+            c + vy * n.y,
+            yz - sx,
+            xz - sy,
+            yz + sx,
+            c + v * n.z * n.z,
+        ))
+    }
+
     /// `exp(hat(w))` by Rodrigues' formula (series near 0).
     pub fn exp(w: &Vector3<f64>) -> Self {
         So3(Matrix3::identity() + exp_minus_identity(w))
@@ -497,6 +518,19 @@ mod tests {
         assert!(So3::nearest(&Matrix3::zeros()).is_err());
         assert!(So3::nearest(&-Matrix3::identity()).is_err());
         assert!(So3::from_matrix(&(2.0 * Matrix3::identity()), 1e-9).is_err());
+    }
+
+    #[test]
+    fn rotation_about_a_unit_axis_is_exp() {
+        let n = Vector3::new(0.3, -0.8, 0.5).normalize();
+        let (mut diff, mut orth): (f64, f64) = (0.0, 0.0);
+        for k in 0..100 {
+            let theta = -10.0 + 0.2 * k as f64;
+            let a = So3::about_unit_axis(&n, theta);
+            diff = diff.max((a.matrix() - So3::exp(&(theta * n)).matrix()).norm());
+            orth = orth.max(a.orthogonality_error());
+        }
+        assert!(diff < 3e-15 && orth < 2e-15, "{diff:e} {orth:e}");
     }
 
     /// The Newton-Schulz fast path gives the SVD's polar factor, from round-off-level noise up
