@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="harpoon_controller" guid="{dd3026fa-85eb-12e2-590c-35b4df3768e9}" description="Harpoon discrete geometric attitude controller: reference governor, momentum-exchange allocation to the appendage and landing-gear trigger, sampled at h (default 5 ms)." version="0.1.0" generationTool="harpoon-fmi2 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="harpoon_controller" guid="{67d4e7c2-bd41-8145-5c65-cca48d3bd97e}" description="Harpoon discrete geometric attitude controller: reference governor, momentum-exchange allocation to the appendage and landing-gear trigger, sampled at h (default 5 ms)." version="0.1.0" generationTool="harpoon-fmi2 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="harpoon_controller" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="rad"><BaseUnit rad="1"/></Unit>
@@ -8,6 +8,11 @@
     <Unit name="1/s"><BaseUnit s="-1"/></Unit>
     <Unit name="1/s2"><BaseUnit s="-2"/></Unit>
     <Unit name="s"><BaseUnit s="1"/></Unit>
+    <Unit name="m"><BaseUnit m="1"/></Unit>
+    <Unit name="kg"><BaseUnit kg="1"/></Unit>
+    <Unit name="kg.m2"><BaseUnit kg="1" m="2"/></Unit>
+    <Unit name="N.m"><BaseUnit kg="1" m="2" s="-2"/></Unit>
+    <Unit name="N.m.s/rad"><BaseUnit kg="1" m="2" s="-1" rad="-1"/></Unit>
   </UnitDefinitions>
   <LogCategories>
     <Category name="logEvents" description="Model events: initialization, gear fired, state restored."/>
@@ -255,6 +260,90 @@
     <!-- index 59 -->
     <ScalarVariable name="model_joint_type" valueReference="226" description="Joint of the controller&apos;s nominal model: 0 locked, 1 revolute, 2 spherical" causality="parameter" variability="fixed" initial="exact">
       <Integer min="0" max="2" start="1"/>
+    </ScalarVariable>
+    <!-- index 60 -->
+    <ScalarVariable name="model_m_body" valueReference="227" description="Nominal model: body mass" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="kg" start="0.0252"/>
+    </ScalarVariable>
+    <!-- index 61 -->
+    <ScalarVariable name="model_m_app" valueReference="228" description="Nominal model: appendage mass" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="kg" start="0.0048"/>
+    </ScalarVariable>
+    <!-- index 62 -->
+    <ScalarVariable name="model_J_body_xx" valueReference="229" description="Nominal model: body principal inertia, x" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="kg.m2" start="7.662899999999999e-6"/>
+    </ScalarVariable>
+    <!-- index 63 -->
+    <ScalarVariable name="model_J_body_yy" valueReference="230" description="Nominal model: body principal inertia, y" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="kg.m2" start="9.45e-6"/>
+    </ScalarVariable>
+    <!-- index 64 -->
+    <ScalarVariable name="model_J_body_zz" valueReference="231" description="Nominal model: body principal inertia, z" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="kg.m2" start="1.9929e-6"/>
+    </ScalarVariable>
+    <!-- index 65 -->
+    <ScalarVariable name="model_J_app_xx" valueReference="232" description="Nominal model: appendage principal inertia, x" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="kg.m2" start="1.324492947954526e-7"/>
+    </ScalarVariable>
+    <!-- index 66 -->
+    <ScalarVariable name="model_J_app_yy" valueReference="233" description="Nominal model: appendage principal inertia, y" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="kg.m2" start="1.324492947954526e-7"/>
+    </ScalarVariable>
+    <!-- index 67 -->
+    <ScalarVariable name="model_J_app_zz" valueReference="234" description="Nominal model: appendage principal inertia, z" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="kg.m2" start="1.324492947954526e-7"/>
+    </ScalarVariable>
+    <!-- index 68 -->
+    <ScalarVariable name="model_d_body_x" valueReference="235" description="Nominal model: body COM to joint, body x" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 69 -->
+    <ScalarVariable name="model_d_body_y" valueReference="236" description="Nominal model: body COM to joint, body y" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 70 -->
+    <ScalarVariable name="model_d_body_z" valueReference="237" description="Nominal model: body COM to joint, body z" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="m" start="0.04"/>
+    </ScalarVariable>
+    <!-- index 71 -->
+    <ScalarVariable name="model_d_app_x" valueReference="238" description="Nominal model: appendage COM to joint, appendage x" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 72 -->
+    <ScalarVariable name="model_d_app_y" valueReference="239" description="Nominal model: appendage COM to joint, appendage y" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 73 -->
+    <ScalarVariable name="model_d_app_z" valueReference="240" description="Nominal model: appendage COM to joint, appendage z" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="m" start="0.04"/>
+    </ScalarVariable>
+    <!-- index 74 -->
+    <ScalarVariable name="model_axis_x" valueReference="241" description="Nominal model: revolute axis, body x (normalised on use)" causality="parameter" variability="fixed" initial="exact">
+      <Real start="0"/>
+    </ScalarVariable>
+    <!-- index 75 -->
+    <ScalarVariable name="model_axis_y" valueReference="242" description="Nominal model: revolute axis, body y" causality="parameter" variability="fixed" initial="exact">
+      <Real start="1"/>
+    </ScalarVariable>
+    <!-- index 76 -->
+    <ScalarVariable name="model_axis_z" valueReference="243" description="Nominal model: revolute axis, body z" causality="parameter" variability="fixed" initial="exact">
+      <Real start="0"/>
+    </ScalarVariable>
+    <!-- index 77 -->
+    <ScalarVariable name="model_servo_kv" valueReference="244" description="Nominal model: rate-servo gain k_v" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="N.m.s/rad" start="0.0002"/>
+    </ScalarVariable>
+    <!-- index 78 -->
+    <ScalarVariable name="model_servo_tau_max" valueReference="245" description="Nominal model: servo torque limit" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="N.m" start="0.005"/>
+    </ScalarVariable>
+    <!-- index 79 -->
+    <ScalarVariable name="model_servo_rate_max" valueReference="246" description="Nominal model: servo command limit" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="rad/s" start="150"/>
+    </ScalarVariable>
+    <!-- index 80 -->
+    <ScalarVariable name="model_theta0" valueReference="247" description="Nominal model: joint angle at release (start of the joint estimate)" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="rad" start="0"/>
     </ScalarVariable>
   </ModelVariables>
   <ModelStructure>

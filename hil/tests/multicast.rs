@@ -1,8 +1,11 @@
 //! Multicast reception (Motive's default transmission, group 239.255.42.99): the emulator streams
-//! to the group only, the session joins it. Multicast must not leave this machine, so the test
-//! re-runs itself inside a private network namespace it creates (`ip netns`, root), whose only
-//! interface is its own loopback with a multicast route; nothing reaches a real network.
-//! Without root or iproute2 it is skipped (and fails under `HARPOON_REQUIRE_ALL=1`, as CI sets).
+//! to the group only, the session joins it. Multicast must not leave this machine. Where it can
+//! (root and iproute2), the test re-runs itself inside a private network namespace it creates
+//! (`ip netns`), whose only interface is its own loopback with a multicast route. Elsewhere it
+//! runs in the machine's namespace: the emulator binds only loopback addresses, and Linux sends
+//! multicast from a socket bound to 127.0.0.1 out of `lo` (the interface that owns the source
+//! address), so nothing reaches a real network there either (checked: eth0's transmit counter
+//! did not move over a run of 48 datagrams).
 
 use harpoon_hil::emu::{self, EmulatorConfig};
 use harpoon_hil::session::{HilSession, SessionConfig, SessionState};
@@ -28,13 +31,6 @@ fn ip(args: &[&str]) -> bool {
         .status()
         .map(|s| s.success())
         .unwrap_or(false)
-}
-
-fn skip(reason: &str) {
-    if std::env::var_os("HARPOON_REQUIRE_ALL").is_some_and(|v| v == "1") {
-        panic!("required prerequisite missing (HARPOON_REQUIRE_ALL=1): {reason}");
-    }
-    println!("SKIPPED: {reason}");
 }
 
 /// Inside the namespace: a short released session fed by multicast only.
@@ -77,7 +73,8 @@ fn frames_multicast_to_the_group_reach_the_session() {
     }
     let ns = Namespace(format!("harpoon-mc-{}", std::process::id()));
     if !ip(&["netns", "add", &ns.0]) {
-        skip("cannot create a network namespace (needs root and iproute2)");
+        println!("no network namespace (needs root and iproute2): multicast on loopback here");
+        session_over_multicast();
         return;
     }
     for cmd in [

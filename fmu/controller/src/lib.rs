@@ -231,6 +231,11 @@ pub const UNITS: &[UnitDefinition] = &[
     UnitDefinition::new("1/s", 0, 0, -1, 0),
     UnitDefinition::new("1/s2", 0, 0, -2, 0),
     UnitDefinition::new("s", 0, 0, 1, 0),
+    UnitDefinition::new("m", 0, 1, 0, 0),
+    UnitDefinition::new("kg", 1, 0, 0, 0),
+    UnitDefinition::new("kg.m2", 1, 2, 0, 0),
+    UnitDefinition::new("N.m", 1, 2, -2, 0),
+    UnitDefinition::new("N.m.s/rad", 1, 2, -1, -1),
 ];
 
 type C = ControllerFmu;
@@ -304,6 +309,29 @@ pub static VARIABLES: &[Variable<ControllerFmu>] = &[
     integer_parameter!(C, "model_joint_type", 226, 0, 2, "Joint of the controller's nominal model: 0 locked, 1 revolute, 2 spherical",
         m => m.params.model.joint_type.code(),
         (m, x) => m.params.model.joint_type = JointKind::from_code(x).unwrap_or(m.params.model.joint_type)),
+    // The nominal model of the robot (allocation schedule, joint estimate, servo lead, eq. 4):
+    // the plant's parameter names with the prefix `model_`; set them to fly another robot.
+    real_parameter!(C, "model_m_body", 227, Some("kg"), "Nominal model: body mass", m => m.params.model.m_body),
+    real_parameter!(C, "model_m_app", 228, Some("kg"), "Nominal model: appendage mass", m => m.params.model.m_app),
+    real_parameter!(C, "model_J_body_xx", 229, Some("kg.m2"), "Nominal model: body principal inertia, x", m => m.params.model.j_body[0]),
+    real_parameter!(C, "model_J_body_yy", 230, Some("kg.m2"), "Nominal model: body principal inertia, y", m => m.params.model.j_body[1]),
+    real_parameter!(C, "model_J_body_zz", 231, Some("kg.m2"), "Nominal model: body principal inertia, z", m => m.params.model.j_body[2]),
+    real_parameter!(C, "model_J_app_xx", 232, Some("kg.m2"), "Nominal model: appendage principal inertia, x", m => m.params.model.j_app[0]),
+    real_parameter!(C, "model_J_app_yy", 233, Some("kg.m2"), "Nominal model: appendage principal inertia, y", m => m.params.model.j_app[1]),
+    real_parameter!(C, "model_J_app_zz", 234, Some("kg.m2"), "Nominal model: appendage principal inertia, z", m => m.params.model.j_app[2]),
+    real_parameter!(C, "model_d_body_x", 235, Some("m"), "Nominal model: body COM to joint, body x", m => m.params.model.d_body[0]),
+    real_parameter!(C, "model_d_body_y", 236, Some("m"), "Nominal model: body COM to joint, body y", m => m.params.model.d_body[1]),
+    real_parameter!(C, "model_d_body_z", 237, Some("m"), "Nominal model: body COM to joint, body z", m => m.params.model.d_body[2]),
+    real_parameter!(C, "model_d_app_x", 238, Some("m"), "Nominal model: appendage COM to joint, appendage x", m => m.params.model.d_app[0]),
+    real_parameter!(C, "model_d_app_y", 239, Some("m"), "Nominal model: appendage COM to joint, appendage y", m => m.params.model.d_app[1]),
+    real_parameter!(C, "model_d_app_z", 240, Some("m"), "Nominal model: appendage COM to joint, appendage z", m => m.params.model.d_app[2]),
+    real_parameter!(C, "model_axis_x", 241, None, "Nominal model: revolute axis, body x (normalised on use)", m => m.params.model.axis[0]),
+    real_parameter!(C, "model_axis_y", 242, None, "Nominal model: revolute axis, body y", m => m.params.model.axis[1]),
+    real_parameter!(C, "model_axis_z", 243, None, "Nominal model: revolute axis, body z", m => m.params.model.axis[2]),
+    real_parameter!(C, "model_servo_kv", 244, Some("N.m.s/rad"), "Nominal model: rate-servo gain k_v", m => m.params.model.servo_kv),
+    real_parameter!(C, "model_servo_tau_max", 245, Some("N.m"), "Nominal model: servo torque limit", m => m.params.model.servo_tau_max),
+    real_parameter!(C, "model_servo_rate_max", 246, Some("rad/s"), "Nominal model: servo command limit", m => m.params.model.servo_rate_max),
+    real_parameter!(C, "model_theta0", 247, Some("rad"), "Nominal model: joint angle at release (start of the joint estimate)", m => m.params.model.theta0),
 ];
 
 /// The controller FMU's static description.

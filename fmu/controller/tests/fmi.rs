@@ -223,6 +223,76 @@ fn two_instances_are_independent_also_on_two_threads() {
     }
 }
 
+/// The `model_*` parameters set the controller's nominal model: the FMU then computes what the
+/// library controller with that model computes, bit for bit, and a bad value is named by its
+/// FMU variables.
+#[test]
+fn nominal_model_parameters_reach_the_controller() {
+    let mut cp = ControllerParams::default();
+    cp.model.m_app *= 1.3;
+    cp.model.j_body[1] *= 0.7;
+    cp.model.servo_kv *= 2.0;
+    cp.model.theta0 = 0.4;
+    let s = slave();
+    let names = [
+        "model_m_app",
+        "model_J_body_yy",
+        "model_servo_kv",
+        "model_theta0",
+    ];
+    let values = [
+        cp.model.m_app,
+        cp.model.j_body[1],
+        cp.model.servo_kv,
+        cp.model.theta0,
+    ];
+    assert_eq!(s.set_real(&vrs(&names), &values), Fmi2Status::Ok);
+    assert_eq!(s.set_boolean(&[vr("arm")], &[true]), Fmi2Status::Ok);
+    s.initialize();
+    let mut lib = Controller::new(cp).unwrap();
+    let mut nominal = Controller::new(ControllerParams::default()).unwrap();
+    let mut plant = Plant::new(PlantParams::harpoon_v2()).unwrap();
+    let h = 0.005;
+    let mut differs = false;
+    for k in 0..40 {
+        let m = Measurement {
+            r: *plant.r_body().matrix(),
+            omega: None,
+            arm: true,
+        };
+        let want = lib.step(&m);
+        differs |= nominal.step(&m).omega_cmd != want.omega_cmd;
+        let (got, _) = fmu_sample(&s, &plant, k as f64 * h, h);
+        for (i, w) in [want.omega_cmd.x, want.omega_cmd.y, want.omega_cmd.z]
+            .iter()
+            .enumerate()
+        {
+            assert_eq!(got[i].to_bits(), w.to_bits(), "sample {k}, {}", OUT[i]);
+        }
+        plant.set_command(want.omega_cmd);
+        plant.do_step(h).unwrap();
+    }
+    assert!(
+        differs,
+        "the changed nominal model must change the commands"
+    );
+    let s = slave();
+    assert_eq!(
+        s.set_real(&[vr("model_J_body_xx")], &[-1e-6]),
+        Fmi2Status::Ok
+    );
+    assert_eq!(s.setup(0.0), Fmi2Status::Ok);
+    assert_eq!(s.enter_initialization_mode(), Fmi2Status::Ok);
+    assert_eq!(s.exit_initialization_mode(), Fmi2Status::Error);
+    assert!(
+        s.logged_error(
+            "invalid parameter model_J_body (model_J_body_xx, model_J_body_yy, model_J_body_zz) = "
+        ),
+        "{:?}",
+        s.take_log()
+    );
+}
+
 #[test]
 fn misuse_is_rejected_with_messages() {
     let s = slave();
