@@ -7,51 +7,11 @@
 //! - `spherical_step`: one step at t = 0.1 s of the 3-D roll/pitch case (spherical joint).
 
 use criterion::{black_box, criterion_group, criterion_main, BatchSize, Criterion, Throughput};
-use harpoon_model::{Controller, ControllerParams, JointKind, Measurement, Plant, PlantParams};
-use nalgebra::Matrix3;
+use harpoon_model::{Controller, JointKind};
 
-/// The measurements of a closed-loop run and the controller after `k_stop` of them.
-fn record(
-    joint: JointKind,
-    roll_d: f64,
-    pitch_d: f64,
-    n: usize,
-) -> (Vec<Matrix3<f64>>, ControllerParams) {
-    let mut pp = PlantParams::harpoon_v2();
-    pp.joint_type = joint;
-    let mut cp = ControllerParams {
-        roll_d,
-        pitch_d,
-        ..ControllerParams::default()
-    };
-    cp.model.joint_type = joint;
-    let mut plant = Plant::new(pp).expect("default plant");
-    let mut ctl = Controller::new(cp.clone()).expect("default controller");
-    let mut rs = Vec::with_capacity(n);
-    for _ in 0..n {
-        let r = *plant.r_body().matrix();
-        rs.push(r);
-        let out = ctl.step(&Measurement {
-            r,
-            omega: None,
-            arm: true,
-        });
-        if out.fire {
-            plant.fire();
-        }
-        plant.set_command(out.omega_cmd);
-        plant.do_step(cp.h).expect("plant step");
-    }
-    (rs, cp)
-}
-
-fn meas(r: Matrix3<f64>) -> Measurement {
-    Measurement {
-        r,
-        omega: None,
-        arm: true,
-    }
-}
+#[path = "support/record.rs"]
+mod record;
+use record::{meas, record};
 
 fn benches(c: &mut Criterion) {
     let mut g = c.benchmark_group("controller");
