@@ -14,10 +14,13 @@ use proptest::prelude::*;
 
 /// 48 cases per property, or `HARPOON_FUZZ_CASES` for a long run.
 fn config() -> ProptestConfig {
-    let cases = std::env::var("HARPOON_FUZZ_CASES")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(48);
+    let cases =
+        match std::env::var("HARPOON_FUZZ_CASES") {
+            Ok(v) => v.parse().ok().filter(|&n: &u32| n > 0).unwrap_or_else(|| {
+                panic!("HARPOON_FUZZ_CASES = {v:?}: expected a positive integer")
+            }),
+            Err(_) => 48,
+        };
     ProptestConfig {
         cases,
         failure_persistence: None,

@@ -154,10 +154,13 @@ fn message() -> impl Strategy<Value = Message> {
 
 /// 256 cases per property, or `HARPOON_FUZZ_CASES` for a long run.
 fn config() -> ProptestConfig {
-    let cases = std::env::var("HARPOON_FUZZ_CASES")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(256);
+    let cases =
+        match std::env::var("HARPOON_FUZZ_CASES") {
+            Ok(v) => v.parse().ok().filter(|&n: &u32| n > 0).unwrap_or_else(|| {
+                panic!("HARPOON_FUZZ_CASES = {v:?}: expected a positive integer")
+            }),
+            Err(_) => 256,
+        };
     ProptestConfig {
         cases,
         ..ProptestConfig::default()

@@ -33,9 +33,8 @@ fn ip(args: &[&str]) -> bool {
         .unwrap_or(false)
 }
 
-/// Inside the namespace: a short released session fed by multicast only.
-fn session_over_multicast() {
-    let port = 1511;
+/// A short released session fed by multicast only, to the group at `port`.
+fn session_over_multicast(port: u16) {
     let emu = emu::start(EmulatorConfig {
         multicast: Some(SocketAddrV4::new(GROUP, port)),
         max_runtime: Duration::from_secs(5),
@@ -68,13 +67,22 @@ fn session_over_multicast() {
 #[test]
 fn frames_multicast_to_the_group_reach_the_session() {
     if std::env::var_os(INSIDE).is_some() {
-        session_over_multicast();
+        session_over_multicast(1511);
         return;
     }
     let ns = Namespace(format!("harpoon-mc-{}", std::process::id()));
     if !ip(&["netns", "add", &ns.0]) {
-        println!("no network namespace (needs root and iproute2): multicast on loopback here");
-        session_over_multicast();
+        // Not isolated: a free port rather than Motive's 1511, which a local NatNet tool (or a
+        // concurrent run) may hold and to which LAN multicast may be addressed.
+        let port = std::net::UdpSocket::bind("0.0.0.0:0")
+            .and_then(|s| s.local_addr())
+            .expect("a free UDP port")
+            .port();
+        println!(
+            "NOT ISOLATED: no network namespace (needs root and iproute2); multicast on this \
+             machine's loopback, group port {port}"
+        );
+        session_over_multicast(port);
         return;
     }
     for cmd in [

@@ -283,47 +283,47 @@ fn preload_libpython() -> std::result::Result<PathBuf, String> {
         .clone()
 }
 
+/// Every required function (a missing one is named in the error), each bound by its literal C
+/// name to the field whose header type it has.
 fn resolve(library: &libloading::Library, path: &Path) -> Result<Fmi2Functions> {
     for name in FUNCTION_NAMES {
         sym::<unsafe extern "C" fn()>(library, path, name)?;
     }
-    let [get_types_platform, get_version, set_debug_logging, instantiate, free_instance, setup_experiment, enter_initialization_mode, exit_initialization_mode, terminate, reset, get_real, get_integer, get_boolean, get_string, set_real, set_integer, set_boolean, set_string, get_fmu_state, set_fmu_state, free_fmu_state, serialized_fmu_state_size, serialize_fmu_state, de_serialize_fmu_state, get_directional_derivative, set_real_input_derivatives, get_real_output_derivatives, do_step, cancel_step, get_status, get_real_status, get_integer_status, get_boolean_status, get_string_status] =
-        FUNCTION_NAMES;
     Ok(Fmi2Functions {
-        get_types_platform: sym(library, path, get_types_platform)?,
-        get_version: sym(library, path, get_version)?,
-        set_debug_logging: sym(library, path, set_debug_logging)?,
-        instantiate: sym(library, path, instantiate)?,
-        free_instance: sym(library, path, free_instance)?,
-        setup_experiment: sym(library, path, setup_experiment)?,
-        enter_initialization_mode: sym(library, path, enter_initialization_mode)?,
-        exit_initialization_mode: sym(library, path, exit_initialization_mode)?,
-        terminate: sym(library, path, terminate)?,
-        reset: sym(library, path, reset)?,
-        get_real: sym(library, path, get_real)?,
-        get_integer: sym(library, path, get_integer)?,
-        get_boolean: sym(library, path, get_boolean)?,
-        get_string: sym(library, path, get_string)?,
-        set_real: sym(library, path, set_real)?,
-        set_integer: sym(library, path, set_integer)?,
-        set_boolean: sym(library, path, set_boolean)?,
-        set_string: sym(library, path, set_string)?,
-        get_fmu_state: sym(library, path, get_fmu_state)?,
-        set_fmu_state: sym(library, path, set_fmu_state)?,
-        free_fmu_state: sym(library, path, free_fmu_state)?,
-        serialized_fmu_state_size: sym(library, path, serialized_fmu_state_size)?,
-        serialize_fmu_state: sym(library, path, serialize_fmu_state)?,
-        de_serialize_fmu_state: sym(library, path, de_serialize_fmu_state)?,
-        get_directional_derivative: sym(library, path, get_directional_derivative)?,
-        set_real_input_derivatives: sym(library, path, set_real_input_derivatives)?,
-        get_real_output_derivatives: sym(library, path, get_real_output_derivatives)?,
-        do_step: sym(library, path, do_step)?,
-        cancel_step: sym(library, path, cancel_step)?,
-        get_status: sym(library, path, get_status)?,
-        get_real_status: sym(library, path, get_real_status)?,
-        get_integer_status: sym(library, path, get_integer_status)?,
-        get_boolean_status: sym(library, path, get_boolean_status)?,
-        get_string_status: sym(library, path, get_string_status)?,
+        get_types_platform: sym(library, path, "fmi2GetTypesPlatform")?,
+        get_version: sym(library, path, "fmi2GetVersion")?,
+        set_debug_logging: sym(library, path, "fmi2SetDebugLogging")?,
+        instantiate: sym(library, path, "fmi2Instantiate")?,
+        free_instance: sym(library, path, "fmi2FreeInstance")?,
+        setup_experiment: sym(library, path, "fmi2SetupExperiment")?,
+        enter_initialization_mode: sym(library, path, "fmi2EnterInitializationMode")?,
+        exit_initialization_mode: sym(library, path, "fmi2ExitInitializationMode")?,
+        terminate: sym(library, path, "fmi2Terminate")?,
+        reset: sym(library, path, "fmi2Reset")?,
+        get_real: sym(library, path, "fmi2GetReal")?,
+        get_integer: sym(library, path, "fmi2GetInteger")?,
+        get_boolean: sym(library, path, "fmi2GetBoolean")?,
+        get_string: sym(library, path, "fmi2GetString")?,
+        set_real: sym(library, path, "fmi2SetReal")?,
+        set_integer: sym(library, path, "fmi2SetInteger")?,
+        set_boolean: sym(library, path, "fmi2SetBoolean")?,
+        set_string: sym(library, path, "fmi2SetString")?,
+        get_fmu_state: sym(library, path, "fmi2GetFMUstate")?,
+        set_fmu_state: sym(library, path, "fmi2SetFMUstate")?,
+        free_fmu_state: sym(library, path, "fmi2FreeFMUstate")?,
+        serialized_fmu_state_size: sym(library, path, "fmi2SerializedFMUstateSize")?,
+        serialize_fmu_state: sym(library, path, "fmi2SerializeFMUstate")?,
+        de_serialize_fmu_state: sym(library, path, "fmi2DeSerializeFMUstate")?,
+        get_directional_derivative: sym(library, path, "fmi2GetDirectionalDerivative")?,
+        set_real_input_derivatives: sym(library, path, "fmi2SetRealInputDerivatives")?,
+        get_real_output_derivatives: sym(library, path, "fmi2GetRealOutputDerivatives")?,
+        do_step: sym(library, path, "fmi2DoStep")?,
+        cancel_step: sym(library, path, "fmi2CancelStep")?,
+        get_status: sym(library, path, "fmi2GetStatus")?,
+        get_real_status: sym(library, path, "fmi2GetRealStatus")?,
+        get_integer_status: sym(library, path, "fmi2GetIntegerStatus")?,
+        get_boolean_status: sym(library, path, "fmi2GetBooleanStatus")?,
+        get_string_status: sym(library, path, "fmi2GetStringStatus")?,
     })
 }
 

@@ -1,13 +1,15 @@
 //! The C ABI of FMI 2.0, written by hand from the official headers `fmi2TypesPlatform.h` and
 //! `fmi2FunctionTypes.h` (FMI 2.0.1, "default" platform). A C test compiles against those headers
-//! and links against the FMUs, and `tests/abi.rs` checks sizes and offsets.
+//! and links against the FMUs, and this module's tests check struct sizes and offsets.
 //!
 //! Enumerations that arrive *from* the environment (`fmi2Type`, `fmi2StatusKind`) are taken as
 //! plain `c_int`: a Rust enum holding a value outside its variants would be undefined behaviour.
 //!
 //! The function-pointer types, the callback struct and the function table take the status type
 //! as a parameter `S`: an FMU returns [`Fmi2Status`] (the default), an importer reads statuses as
-//! [`Fmi2StatusRaw`] since a foreign FMU may return any integer. Both sides share this one file.
+//! [`Fmi2StatusRaw`] since a foreign FMU may return any integer (reading one into the enum would
+//! be undefined behaviour: importers use the raw aliases of `bench::fmi2::ffi`). Both sides share
+//! this one file.
 
 use std::ffi::{c_char, c_int, c_uint, c_void};
 

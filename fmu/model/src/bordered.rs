@@ -82,6 +82,11 @@ impl Bordered3 {
     pub(crate) fn inverse_corner(&self) -> f64 {
         1.0 / self.s
     }
+
+    /// The Schur complement `s = d - c^T A^-1 b`.
+    pub(crate) fn schur_complement(&self) -> f64 {
+        self.s
+    }
 }
 
 #[cfg(test)]
@@ -132,11 +137,37 @@ mod tests {
     fn spd_factorisation_refuses_indefinite_matrices() {
         let a = Matrix3::from_diagonal(&Vector3::new(2.0, 3.0, 4.0));
         let b = Vector3::new(0.5, 0.1, -0.2);
-        // s = d - b^T A^-1 b = d - 0.1358...
+        // s = d - b^T A^-1 b = d - 0.1383...
         for (d, spd) in [(1.0, true), (0.1, false)] {
             assert_eq!(Bordered3::new_spd(&a, &b, d).is_some(), spd);
             assert_eq!(assemble(&a, &b, &b, d).cholesky().is_some(), spd);
         }
         assert!(Bordered3::new_spd(&(-a), &b, 1.0).is_none());
+        // A positive a00 but an indefinite 2x2 minor, then a positive 2x2 minor but det <= 0.
+        let minor = Matrix3::new(1.0, 2.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0, 1.0);
+        let det = Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, -1.0);
+        for m in [minor, det] {
+            assert!(Bordered3::new_spd(&m, &b, 10.0).is_none());
+            assert!(assemble(&m, &b, &b, 10.0).cholesky().is_none());
+        }
+    }
+
+    #[test]
+    fn singular_or_non_finite_systems_are_refused() {
+        let eye = Matrix3::identity();
+        let b = Vector3::new(1.0, 0.0, 0.0);
+        // Singular A; a zero Schur complement (d = b^T A^-1 b); NaN entries.
+        assert!(Bordered3::new(&Matrix3::zeros(), &b, &b, 1.0).is_none());
+        assert!(Bordered3::new(&eye, &b, &b, 1.0).is_none());
+        assert!(Bordered3::new(&eye, &b, &b, f64::NAN).is_none());
+        assert!(Bordered3::new(&(eye * f64::NAN), &b, &b, 2.0).is_none());
+        assert!(Bordered3::new_spd(&eye, &b, 1.0).is_none());
+        assert!(Bordered3::new_spd(&eye, &(b * f64::INFINITY), 2.0).is_none());
+        let f = Bordered3::new(&eye, &b, &b, 2.0).unwrap();
+        assert_eq!(f.schur_complement(), 1.0);
+        assert_eq!(
+            f.solve(&Vector3::new(1.0, 1.0, 1.0), 1.0),
+            (Vector3::new(1.0, 1.0, 1.0), 0.0)
+        );
     }
 }

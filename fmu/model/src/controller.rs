@@ -786,9 +786,11 @@ impl Controller {
             let rate = if self.params.bob_servo_model {
                 match kind {
                     JointKind::Revolute => {
+                        // The mass matrix is positive definite for a validated model; should
+                        // it not be, the appendage's own inertia about the axis stands in.
                         let i = geo
                             .revolute_joint_inertia(self.state.bob_theta)
-                            .unwrap_or(0.0)
+                            .unwrap_or_else(|| geo.n.dot(&(geo.m_aa * geo.n)))
                             .max(1e-12);
                         let w = geo.n.dot(&self.state.bob_rate);
                         let tau = (kv * (geo.n.dot(&cmd) - w) / (1.0 + kv * dt / i))

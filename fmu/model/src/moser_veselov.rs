@@ -318,8 +318,9 @@ impl MoserVeselov {
                 residual: err,
             });
         }
-        // F is orthogonal to ~1e-14 here; the SVD polar factor removes that residue so that the
-        // returned value is in SO(3) to round-off, like every other So3.
+        // F is orthogonal to ~1e-14 here; its polar factor (`So3::nearest`, Newton-Schulz from
+        // this close) removes that residue so that the returned value is in SO(3) to round-off,
+        // like every other So3.
         So3::nearest(&f).map_err(|_| MvError::NotConverged {
             solver: MvSolver::HamiltonianSchur,
             residual: err,

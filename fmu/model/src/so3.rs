@@ -177,7 +177,9 @@ impl So3 {
         }
         // Near-orthogonal input (every real attitude measurement): the Newton-Schulz iteration
         // X <- X + X (I - X^T X) / 2 converges quadratically to the same polar factor, at a tenth
-        // of the SVD's cost. Anything else, or no convergence, takes the SVD.
+        // of the SVD's cost. Once the error is at the 1e-15 level one more step takes it to
+        // round-off (the iterates approach from one side, so stopping at the threshold would
+        // leave a bias). Anything else, or no convergence, takes the SVD.
         let eye = Matrix3::identity();
         let mut x = *m;
         let mut e = eye - x.transpose() * x;
@@ -186,6 +188,7 @@ impl So3 {
                 x += 0.5 * (x * e);
                 e = eye - x.transpose() * x;
                 if e.norm() <= 4e-15 {
+                    x += 0.5 * (x * e);
                     return Ok(So3(x));
                 }
             }
@@ -537,7 +540,7 @@ mod tests {
     /// to the 0.1 limit of the fast path and beyond it (scaled and skewed matrices, SVD path).
     #[test]
     fn nearest_rotation_is_the_polar_factor_on_every_path() {
-        let mut worst: f64 = 0.0;
+        let (mut worst, mut orth): (f64, f64) = (0.0, 0.0);
         for k in 0..300 {
             let r = So3::from_euler_zyx(0.1 * k as f64, 0.03 * k as f64 - 1.5, -0.07 * k as f64);
             let amp = [1e-14, 1e-9, 1e-4, 1e-2, 3e-2, 0.2][k % 6];
@@ -548,8 +551,17 @@ mod tests {
             let polar = svd.u.unwrap() * svd.v_t.unwrap();
             let got = So3::nearest(&m).unwrap();
             worst = worst.max((got.matrix() - polar).norm());
-            assert!(got.orthogonality_error() < 1e-14, "{k}");
+            // Newton-Schulz (amp <= 1e-2, unscaled) ends at round-off, 5e-16; nalgebra's SVD
+            // leaves about 3e-15.
+            let fast = amp <= 1e-2 && scale == 1.0;
+            let limit = if fast { 1e-15 } else { 5e-15 };
+            assert!(
+                got.orthogonality_error() < limit,
+                "{k}: {:e}",
+                got.orthogonality_error()
+            );
+            orth = orth.max(got.orthogonality_error());
         }
-        assert!(worst < 1e-14, "{worst:e}");
+        assert!(worst < 1e-14, "{worst:e} (orthogonality at most {orth:e})");
     }
 }
