@@ -225,14 +225,15 @@ fn set_values<M: Model, T: Copy>(
     check: impl Fn(&Variable<M>, T) -> Result<(), String>,
     write: impl Fn(&Accessor<M>, &mut M, T),
 ) -> CallResult {
-    let mut checked = Vec::with_capacity(vrs.len());
+    // Two passes without allocating (this runs for every fmi2Set* of every step): all checks,
+    // then all writes; the second lookup cannot fail after the first succeeded.
     for (vr, value) in vrs.iter().zip(values) {
         let v = variable_of::<M>(*vr, base)?;
         check_settable(v, instance.phase)?;
         check(v, *value).map_err(Failure::rejected)?;
-        checked.push((v, *value));
     }
-    for (v, value) in checked {
+    for (vr, &value) in vrs.iter().zip(values) {
+        let v = variable_of::<M>(*vr, base)?;
         write(&v.accessor, &mut instance.model, value);
         if v.causality == Causality::Parameter && instance.phase != Phase::StepComplete {
             instance.dirty = true;
