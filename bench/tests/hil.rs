@@ -1,7 +1,8 @@
 //! The flip flown in the loop: `systems/hil-emulated.toml` (the controller FMU against the
 //! Harpoon emulator on loopback through NatNet and the robot link) against the simulated
-//! `systems/flip180.toml`; and an operator stop (SIGINT) mid-flight. Each run takes about a
-//! second of real time.
+//! `systems/flip180.toml`; a mocap dropout mid-flip and an operator stop (SIGINT) mid-flight,
+//! both through `harpoon-bench run`. Each run takes about a second of real time. (The other
+//! session faults are tested on the session itself, `hil/tests/loopback.rs`.)
 
 mod common;
 
@@ -19,8 +20,13 @@ fn summary(dir: &Path) -> serde_json::Value {
 }
 
 fn run(system: &str, out: &Path, fmu_dir: &Path) -> serde_json::Value {
+    run_file(&root().join(system), out, fmu_dir)
+}
+
+fn run_file(system: &Path, out: &Path, fmu_dir: &Path) -> serde_json::Value {
+    let system = system.display().to_string();
     let output = Command::new(common::bench_bin())
-        .args(["run", root().join(system).to_str().unwrap(), "--out"])
+        .args(["run", &system, "--out"])
         .arg(out)
         .arg("--no-plots")
         .env("HARPOON_FMU_DIR", fmu_dir)
@@ -77,6 +83,45 @@ fn the_emulated_flip_fires_and_hits_like_the_simulated_one() {
     // The session log holds every frame, flushed as it went.
     let log = std::fs::read_to_string(out.join("session.csv")).unwrap();
     assert!(log.lines().count() > 200, "{} lines", log.lines().count());
+}
+
+/// `hil-emulated.toml` with a 100 ms mocap dropout from 0.1 s after the release, before the
+/// flip can fire (0.215 s): the run ends early with the session's stale-mocap abort, never
+/// fires, and the motor stop goes out 50-60 ms after the last fresh pose (within 50 ms of the
+/// first missing frame), as the session test requires.
+#[test]
+fn a_mocap_dropout_mid_flip_aborts_the_run_without_firing() {
+    let Some(fmu_dir) = common::harpoon_fmu_dir() else {
+        common::skip("project FMUs not built (scripts/build-fmus)");
+        return;
+    };
+    let base = std::fs::read_to_string(root().join("systems/hil-emulated.toml")).unwrap();
+    let with_dropout = base.replace(
+        "log = \"session.csv\"\n",
+        "log = \"session.csv\"\n[unit.hil.emulator]\ndropouts = [[0.1, 0.2]]\n",
+    );
+    assert_ne!(
+        with_dropout, base,
+        "hil-emulated.toml no longer has the log line"
+    );
+    let dir = common::scratch().join("hil-dropout");
+    std::fs::create_dir_all(&dir).unwrap();
+    // The controller FMU is found through HARPOON_FMU_DIR (set by `run_file`).
+    let system = dir.join("dropout.toml");
+    std::fs::write(&system, with_dropout).unwrap();
+    let s = run_file(&system, &dir.join("out"), &fmu_dir);
+    let abort = s["plant"]["abort"].as_str().unwrap_or_default().to_string();
+    let stop_ms = s["plant"]["stop_after_last_pose_ms"]
+        .as_f64()
+        .unwrap_or(f64::NAN);
+    println!(
+        "dropout: {abort}; motor stop {stop_ms:.1} ms after the last fresh pose; ended early: {}",
+        s["ended_early"]
+    );
+    assert!(abort.contains("MocapStale"), "{s}");
+    assert_eq!(s["fired"], false, "{s}");
+    assert!(s["ended_early"].is_string(), "{s}");
+    assert!((50.0..=60.0).contains(&stop_ms), "{stop_ms} ms");
 }
 
 #[test]
