@@ -1231,6 +1231,43 @@ fn status_not_provided(kind: &str, which: &str) -> Failure {
     ))
 }
 
+/// The one status kind a `fmi2Get*Status` function reports, and how to read it.
+type ProvidedStatus<M, T> = Option<(c_int, fn(&Instance<M>) -> T)>;
+
+/// The body of the five `fmi2Get*Status` functions: `kind` must be a `fmi2StatusKind` and
+/// `value` writable; the one kind a type reports (`provided`: the kind and how to read it) is
+/// written, every other one is `fmi2Discard` ("not provided as `which` status").
+///
+/// # Safety
+/// `value` must be NULL or valid for writing one `T`.
+unsafe fn get_status_value<M: Model, T>(
+    c: Fmi2Component,
+    function: &'static str,
+    kind: c_int,
+    value: *mut T,
+    which: &'static str,
+    provided: ProvidedStatus<M, T>,
+) -> Fmi2Status {
+    with_instance::<M>(
+        c,
+        function,
+        masks::GET_STATUS,
+        || format!("s={kind}"),
+        |instance| {
+            let name = status_kind(kind)?;
+            // SAFETY: FMI contract on `value`, passed on by the caller.
+            let out = unsafe { output_ref(value, "value")? };
+            match provided {
+                Some((reported, read)) if reported == kind => {
+                    *out = read(instance);
+                    Ok(Fmi2Status::Ok)
+                }
+                _ => Err(status_not_provided(name, which)),
+            }
+        },
+    )
+}
+
 /// `fmi2GetStatus`: `fmi2DoStepStatus` only exists after `fmi2Pending`, so `fmi2Discard`.
 ///
 /// # Safety
@@ -1240,18 +1277,8 @@ pub unsafe fn get_status<M: Model>(
     kind: c_int,
     value: *mut Fmi2Status,
 ) -> Fmi2Status {
-    with_instance::<M>(
-        c,
-        "fmi2GetStatus",
-        masks::GET_STATUS,
-        || format!("s={kind}"),
-        |_| {
-            let kind = status_kind(kind)?;
-            // SAFETY: FMI contract on `value`.
-            let _out = unsafe { output_ref(value, "value")? };
-            Err(status_not_provided(kind, "an fmi2Status"))
-        },
-    )
+    // SAFETY: forwarded contract on `value`.
+    unsafe { get_status_value::<M, _>(c, "fmi2GetStatus", kind, value, "an fmi2Status", None) }
 }
 
 /// `fmi2GetRealStatus`: `fmi2LastSuccessfulTime` is the time the FMU has reached.
@@ -1263,23 +1290,18 @@ pub unsafe fn get_real_status<M: Model>(
     kind: c_int,
     value: *mut Fmi2Real,
 ) -> Fmi2Status {
-    with_instance::<M>(
-        c,
-        "fmi2GetRealStatus",
-        masks::GET_STATUS,
-        || format!("s={kind}"),
-        |instance| {
-            let name = status_kind(kind)?;
-            // SAFETY: FMI contract on `value`.
-            let out = unsafe { output_ref(value, "value")? };
-            if kind == FMI2_LAST_SUCCESSFUL_TIME {
-                *out = instance.time;
-                Ok(Fmi2Status::Ok)
-            } else {
-                Err(status_not_provided(name, "a Real"))
-            }
-        },
-    )
+    let time: fn(&Instance<M>) -> Fmi2Real = |instance| instance.time;
+    // SAFETY: forwarded contract on `value`.
+    unsafe {
+        get_status_value::<M, _>(
+            c,
+            "fmi2GetRealStatus",
+            kind,
+            value,
+            "a Real",
+            Some((FMI2_LAST_SUCCESSFUL_TIME, time)),
+        )
+    }
 }
 
 /// `fmi2GetIntegerStatus`: FMI 2.0 defines no Integer status.
@@ -1291,18 +1313,8 @@ pub unsafe fn get_integer_status<M: Model>(
     kind: c_int,
     value: *mut Fmi2Integer,
 ) -> Fmi2Status {
-    with_instance::<M>(
-        c,
-        "fmi2GetIntegerStatus",
-        masks::GET_STATUS,
-        || format!("s={kind}"),
-        |_| {
-            let name = status_kind(kind)?;
-            // SAFETY: FMI contract on `value`.
-            let _out = unsafe { output_ref(value, "value")? };
-            Err(status_not_provided(name, "an Integer"))
-        },
-    )
+    // SAFETY: forwarded contract on `value`.
+    unsafe { get_status_value::<M, _>(c, "fmi2GetIntegerStatus", kind, value, "an Integer", None) }
 }
 
 /// `fmi2GetBooleanStatus`: `fmi2Terminated` is false (this FMU never asks to stop).
@@ -1314,23 +1326,18 @@ pub unsafe fn get_boolean_status<M: Model>(
     kind: c_int,
     value: *mut Fmi2Boolean,
 ) -> Fmi2Status {
-    with_instance::<M>(
-        c,
-        "fmi2GetBooleanStatus",
-        masks::GET_STATUS,
-        || format!("s={kind}"),
-        |_| {
-            let name = status_kind(kind)?;
-            // SAFETY: FMI contract on `value`.
-            let out = unsafe { output_ref(value, "value")? };
-            if kind == FMI2_TERMINATED {
-                *out = FMI2_FALSE;
-                Ok(Fmi2Status::Ok)
-            } else {
-                Err(status_not_provided(name, "a Boolean"))
-            }
-        },
-    )
+    let never: fn(&Instance<M>) -> Fmi2Boolean = |_| FMI2_FALSE;
+    // SAFETY: forwarded contract on `value`.
+    unsafe {
+        get_status_value::<M, _>(
+            c,
+            "fmi2GetBooleanStatus",
+            kind,
+            value,
+            "a Boolean",
+            Some((FMI2_TERMINATED, never)),
+        )
+    }
 }
 
 /// `fmi2GetStringStatus`: `fmi2PendingStatus` only exists while a step is pending.
@@ -1342,16 +1349,6 @@ pub unsafe fn get_string_status<M: Model>(
     kind: c_int,
     value: *mut Fmi2String,
 ) -> Fmi2Status {
-    with_instance::<M>(
-        c,
-        "fmi2GetStringStatus",
-        masks::GET_STATUS,
-        || format!("s={kind}"),
-        |_| {
-            let name = status_kind(kind)?;
-            // SAFETY: FMI contract on `value`.
-            let _out = unsafe { output_ref(value, "value")? };
-            Err(status_not_provided(name, "a String"))
-        },
-    )
+    // SAFETY: forwarded contract on `value`.
+    unsafe { get_status_value::<M, _>(c, "fmi2GetStringStatus", kind, value, "a String", None) }
 }
