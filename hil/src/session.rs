@@ -556,19 +556,19 @@ impl HilSession {
         let newer = self
             .last_frame_number
             .is_none_or(|last| frame.frame_number.wrapping_sub(last) > 0);
-        let ended = matches!(self.state, SessionState::Done | SessionState::Aborted);
+        if matches!(self.state, SessionState::Done | SessionState::Aborted) {
+            self.log.line(
+                "in",
+                "mocap",
+                "frame",
+                frame.frame_number as i64,
+                n,
+                "after_end",
+                &[],
+            );
+            return Ok(None);
+        }
         match body {
-            Some(_) if ended => {
-                self.log.line(
-                    "in",
-                    "mocap",
-                    "frame",
-                    frame.frame_number as i64,
-                    n,
-                    "after_end",
-                    &[],
-                );
-            }
             Some(b) if b.tracking_valid() && newer => {
                 let (p, q) = self.cfg.up_axis.to_world(b.position, b.orientation_xyzw);
                 let in_loop = matches!(self.state, SessionState::Control | SessionState::Fired);
@@ -600,18 +600,6 @@ impl HilSession {
                 );
             }
             _ => {
-                if ended {
-                    self.log.line(
-                        "in",
-                        "mocap",
-                        "frame",
-                        frame.frame_number as i64,
-                        n,
-                        "after_end",
-                        &[],
-                    );
-                    return Ok(None);
-                }
                 self.counts.mocap_not_fresh += 1;
                 let why = match body {
                     None => "no_body",
