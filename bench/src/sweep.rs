@@ -83,11 +83,7 @@ pub struct SampleResult {
 /// Draws the spread values of one sample.
 pub fn draw(file: &SystemFile, nominal: &[f64], seed: u64) -> Vec<f64> {
     let mut rng = SplitMix64::new(seed);
-    let spreads = file
-        .sweep
-        .as_ref()
-        .map(|s| s.spreads.as_slice())
-        .unwrap_or(&[]);
+    let spreads = file.spreads();
     spreads
         .iter()
         .zip(nominal)
@@ -103,11 +99,7 @@ pub fn draw(file: &SystemFile, nominal: &[f64], seed: u64) -> Vec<f64> {
 }
 
 fn nominal_values(file: &SystemFile, fmus: &[ImportedFmu]) -> Result<Vec<f64>> {
-    let spreads = file
-        .sweep
-        .as_ref()
-        .map(|s| s.spreads.as_slice())
-        .unwrap_or(&[]);
+    let spreads = file.spreads();
     spreads
         .iter()
         .map(|sp| {
@@ -151,11 +143,7 @@ fn run_sample(
     seed: u64,
     values: Vec<f64>,
 ) -> SampleResult {
-    let spreads = file
-        .sweep
-        .as_ref()
-        .map(|s| s.spreads.clone())
-        .unwrap_or_default();
+    let spreads = file.spreads();
     let overrides: Vec<(String, String, toml::Value)> = spreads
         .iter()
         .zip(&values)
@@ -239,7 +227,7 @@ fn opt(x: Option<f64>) -> String {
 /// The header of `samples.csv` for a system's spreads.
 pub fn samples_header(file: &SystemFile) -> String {
     let mut h = String::from("sample,seed");
-    for sp in file.sweep.iter().flat_map(|s| &s.spreads) {
+    for sp in file.spreads() {
         h.push(',');
         h.push_str(&sp.variable);
     }

@@ -201,6 +201,14 @@ pub fn expand_env(s: &str) -> std::result::Result<String, String> {
 }
 
 impl SystemFile {
+    /// The `[sweep]` spreads (none without a `[sweep]` table).
+    pub fn spreads(&self) -> &[SpreadSpec] {
+        self.sweep
+            .as_ref()
+            .map(|s| s.spreads.as_slice())
+            .unwrap_or(&[])
+    }
+
     /// Parses TOML text; `path` is used in error messages.
     pub fn parse(text: &str, path: &Path) -> Result<SystemFile> {
         let sys: SystemFile = toml::from_str(text).map_err(|e| Error::SystemFile {
@@ -308,7 +316,7 @@ impl SystemFile {
                 )));
             }
         }
-        for sp in self.sweep.iter().flat_map(|s| &s.spreads) {
+        for sp in self.spreads() {
             let (u, _) = split_qualified(&sp.variable).ok_or_else(|| {
                 err(format!(
                     "sweep spread '{}' is not 'unit.variable'",
