@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="harpoon_controller" guid="{67d4e7c2-bd41-8145-5c65-cca48d3bd97e}" description="Harpoon discrete geometric attitude controller: reference governor, momentum-exchange allocation to the appendage and landing-gear trigger, sampled at h (default 5 ms)." version="0.1.0" generationTool="harpoon-fmi2 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="harpoon_controller" guid="{45c36d21-defc-0212-0f7c-3a986d52867f}" description="Harpoon discrete geometric attitude controller: reference governor, momentum-exchange allocation to the appendage and landing-gear trigger, sampled at h (default 5 ms)." version="0.1.0" generationTool="harpoon-fmi2 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="harpoon_controller" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="rad"><BaseUnit rad="1"/></Unit>
@@ -106,7 +106,7 @@
       <Real unit="rad/s2"/>
     </ScalarVariable>
     <!-- index 21 -->
-    <ScalarVariable name="theta_err" valueReference="107" description="Eigen-axis angle between R_d and the measured attitude" causality="output" variability="discrete" initial="calculated">
+    <ScalarVariable name="theta_err" valueReference="107" description="Eigen-axis angle between R_d and the attitude when the command applies (the measured one, predicted over the loop delay)" causality="output" variability="discrete" initial="calculated">
       <Real unit="rad"/>
     </ScalarVariable>
     <!-- index 22 -->
@@ -134,7 +134,7 @@
       <Boolean/>
     </ScalarVariable>
     <!-- index 28 -->
-    <ScalarVariable name="omega_m_x" valueReference="114" description="Body rate used by the control law, body x" causality="output" variability="discrete" initial="calculated">
+    <ScalarVariable name="omega_m_x" valueReference="114" description="Body rate used by the control law (from distinct attitudes over their true interval, predicted over the loop delay), body x" causality="output" variability="discrete" initial="calculated">
       <Real unit="rad/s"/>
     </ScalarVariable>
     <!-- index 29 -->
@@ -154,219 +154,233 @@
       <Real/>
     </ScalarVariable>
     <!-- index 33 -->
+    <ScalarVariable name="loop_delay_used" valueReference="119" description="Loop delay the command was computed for: 0 (read after its attitude was set, or Gauss-Seidel found), h (Jacobi)" causality="output" variability="discrete" initial="calculated">
+      <Real unit="s"/>
+    </ScalarVariable>
+    <!-- index 34 -->
+    <ScalarVariable name="loop_delay_known" valueReference="120" description="The loop delay is known (feedthrough, set by loop_delay, or identified); until then the constraints hold for 0 and h" causality="output" variability="discrete" initial="calculated">
+      <Boolean/>
+    </ScalarVariable>
+    <!-- index 35 -->
     <ScalarVariable name="h" valueReference="200" description="Sampling interval (use it as the communication step)" causality="parameter" variability="fixed" initial="exact">
       <Real unit="s" start="0.005"/>
     </ScalarVariable>
-    <!-- index 34 -->
+    <!-- index 36 -->
     <ScalarVariable name="roll_d" valueReference="201" description="Desired roll (ZYX)" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad" start="0"/>
     </ScalarVariable>
-    <!-- index 35 -->
+    <!-- index 37 -->
     <ScalarVariable name="pitch_d" valueReference="202" description="Desired pitch (ZYX); pi is the perching flip" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad" start="3.141592653589793"/>
     </ScalarVariable>
-    <!-- index 36 -->
+    <!-- index 38 -->
     <ScalarVariable name="yaw_d" valueReference="203" description="Desired yaw (ZYX)" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad" start="0"/>
     </ScalarVariable>
-    <!-- index 37 -->
+    <!-- index 39 -->
     <ScalarVariable name="K_R_x" valueReference="204" description="Attitude gain K2, x" causality="parameter" variability="fixed" initial="exact">
       <Real unit="1/s2" start="600"/>
     </ScalarVariable>
-    <!-- index 38 -->
+    <!-- index 40 -->
     <ScalarVariable name="K_R_y" valueReference="205" description="Attitude gain K2, y" causality="parameter" variability="fixed" initial="exact">
       <Real unit="1/s2" start="600"/>
     </ScalarVariable>
-    <!-- index 39 -->
+    <!-- index 41 -->
     <ScalarVariable name="K_R_z" valueReference="206" description="Attitude gain K2, z" causality="parameter" variability="fixed" initial="exact">
       <Real unit="1/s2" start="600"/>
     </ScalarVariable>
-    <!-- index 40 -->
+    <!-- index 42 -->
     <ScalarVariable name="K_omega" valueReference="207" description="Rate gain" causality="parameter" variability="fixed" initial="exact">
       <Real unit="1/s" start="60"/>
     </ScalarVariable>
-    <!-- index 41 -->
+    <!-- index 43 -->
     <ScalarVariable name="rho" valueReference="208" description="Fixed body rate per joint rate (revolute, without rho_schedule)" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.4"/>
     </ScalarVariable>
-    <!-- index 42 -->
+    <!-- index 44 -->
     <ScalarVariable name="omega_max" valueReference="209" description="Joint-rate command limit" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="150"/>
     </ScalarVariable>
-    <!-- index 43 -->
+    <!-- index 45 -->
     <ScalarVariable name="fire_angle" valueReference="210" description="Largest attitude error at which the gear may fire" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad" start="0.05235987755982989"/>
     </ScalarVariable>
-    <!-- index 44 -->
+    <!-- index 46 -->
     <ScalarVariable name="fire_rate_max" valueReference="211" description="Largest body-rate norm at which the gear may fire" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="20"/>
     </ScalarVariable>
-    <!-- index 45 -->
+    <!-- index 47 -->
     <ScalarVariable name="use_rate_input" valueReference="212" description="Take the body rate from omega_b_* instead of differencing attitudes" causality="parameter" variability="fixed" initial="exact">
       <Boolean start="false"/>
     </ScalarVariable>
-    <!-- index 46 -->
+    <!-- index 48 -->
     <ScalarVariable name="gov_enable" valueReference="213" description="Enable the reference governor (else Gamma = R_d, alpha = 1)" causality="parameter" variability="fixed" initial="exact">
       <Boolean start="true"/>
     </ScalarVariable>
-    <!-- index 47 -->
+    <!-- index 49 -->
     <ScalarVariable name="gov_theta_max" valueReference="214" description="Governor: largest angle between Gamma and the measured attitude" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad" start="1.2217304763960306"/>
     </ScalarVariable>
-    <!-- index 48 -->
+    <!-- index 50 -->
     <ScalarVariable name="gov_rate_margin" valueReference="215" description="Governor: predicted command kept below gov_rate_margin * omega_max" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.9"/>
     </ScalarVariable>
-    <!-- index 49 -->
+    <!-- index 51 -->
     <ScalarVariable name="gov_iterations" valueReference="216" description="Governor: bisection steps on alpha" causality="parameter" variability="fixed" initial="exact">
       <Integer min="1" max="60" start="12"/>
     </ScalarVariable>
-    <!-- index 50 -->
+    <!-- index 52 -->
     <ScalarVariable name="gov_mv_locked" valueReference="217" description="Governor: Moser-Veselov existence with the locked inertia (else the body&apos;s)" causality="parameter" variability="fixed" initial="exact">
       <Boolean start="false"/>
     </ScalarVariable>
-    <!-- index 51 -->
+    <!-- index 53 -->
     <ScalarVariable name="rho_x" valueReference="218" description="Fixed per-axis allocation ratio, x (spherical, without rho_schedule)" causality="parameter" variability="fixed" initial="exact">
-      <Real start="0.4"/>
+      <Real start="0.3"/>
     </ScalarVariable>
-    <!-- index 52 -->
+    <!-- index 54 -->
     <ScalarVariable name="rho_y" valueReference="219" description="Fixed per-axis allocation ratio, y" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.4"/>
     </ScalarVariable>
-    <!-- index 53 -->
+    <!-- index 55 -->
     <ScalarVariable name="rho_z" valueReference="220" description="Fixed per-axis allocation ratio, z" causality="parameter" variability="fixed" initial="exact">
-      <Real start="0.06"/>
+      <Real start="0.3"/>
     </ScalarVariable>
-    <!-- index 54 -->
+    <!-- index 56 -->
     <ScalarVariable name="rho_schedule" valueReference="221" description="Schedule the allocation on the nominal model at the estimated joint state" causality="parameter" variability="fixed" initial="exact">
       <Boolean start="false"/>
     </ScalarVariable>
-    <!-- index 55 -->
+    <!-- index 57 -->
     <ScalarVariable name="rho_min" valueReference="222" description="Floor of the scheduled allocation ratios" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.1"/>
     </ScalarVariable>
-    <!-- index 56 -->
+    <!-- index 58 -->
     <ScalarVariable name="bob_servo_model" valueReference="223" description="Dead-reckon the joint through the nominal servo model (else integrate the command)" causality="parameter" variability="fixed" initial="exact">
       <Boolean start="true"/>
     </ScalarVariable>
-    <!-- index 57 -->
+    <!-- index 59 -->
     <ScalarVariable name="servo_lead" valueReference="224" description="Lead the command by the nominal servo lag" causality="parameter" variability="fixed" initial="exact">
       <Boolean start="true"/>
     </ScalarVariable>
-    <!-- index 58 -->
+    <!-- index 60 -->
     <ScalarVariable name="meas_orth_tol" valueReference="225" description="Measured matrices with ||M^T M - I||_F above this are refused" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.1"/>
     </ScalarVariable>
-    <!-- index 59 -->
+    <!-- index 61 -->
     <ScalarVariable name="model_joint_type" valueReference="226" description="Joint of the controller&apos;s nominal model: 0 locked, 1 revolute, 2 spherical" causality="parameter" variability="fixed" initial="exact">
       <Integer min="0" max="2" start="1"/>
     </ScalarVariable>
-    <!-- index 60 -->
+    <!-- index 62 -->
     <ScalarVariable name="model_m_body" valueReference="227" description="Nominal model: body mass" causality="parameter" variability="fixed" initial="exact">
       <Real unit="kg" start="0.0252"/>
     </ScalarVariable>
-    <!-- index 61 -->
+    <!-- index 63 -->
     <ScalarVariable name="model_m_app" valueReference="228" description="Nominal model: appendage mass" causality="parameter" variability="fixed" initial="exact">
       <Real unit="kg" start="0.0048"/>
     </ScalarVariable>
-    <!-- index 62 -->
+    <!-- index 64 -->
     <ScalarVariable name="model_J_body_xx" valueReference="229" description="Nominal model: body principal inertia, x" causality="parameter" variability="fixed" initial="exact">
       <Real unit="kg.m2" start="7.662899999999999e-6"/>
     </ScalarVariable>
-    <!-- index 63 -->
+    <!-- index 65 -->
     <ScalarVariable name="model_J_body_yy" valueReference="230" description="Nominal model: body principal inertia, y" causality="parameter" variability="fixed" initial="exact">
       <Real unit="kg.m2" start="9.45e-6"/>
     </ScalarVariable>
-    <!-- index 64 -->
+    <!-- index 66 -->
     <ScalarVariable name="model_J_body_zz" valueReference="231" description="Nominal model: body principal inertia, z" causality="parameter" variability="fixed" initial="exact">
       <Real unit="kg.m2" start="1.9929e-6"/>
     </ScalarVariable>
-    <!-- index 65 -->
+    <!-- index 67 -->
     <ScalarVariable name="model_J_app_xx" valueReference="232" description="Nominal model: appendage principal inertia, x" causality="parameter" variability="fixed" initial="exact">
       <Real unit="kg.m2" start="1.324492947954526e-7"/>
     </ScalarVariable>
-    <!-- index 66 -->
+    <!-- index 68 -->
     <ScalarVariable name="model_J_app_yy" valueReference="233" description="Nominal model: appendage principal inertia, y" causality="parameter" variability="fixed" initial="exact">
       <Real unit="kg.m2" start="1.324492947954526e-7"/>
     </ScalarVariable>
-    <!-- index 67 -->
+    <!-- index 69 -->
     <ScalarVariable name="model_J_app_zz" valueReference="234" description="Nominal model: appendage principal inertia, z" causality="parameter" variability="fixed" initial="exact">
       <Real unit="kg.m2" start="1.324492947954526e-7"/>
     </ScalarVariable>
-    <!-- index 68 -->
+    <!-- index 70 -->
     <ScalarVariable name="model_d_body_x" valueReference="235" description="Nominal model: body COM to joint, body x" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m" start="0"/>
     </ScalarVariable>
-    <!-- index 69 -->
+    <!-- index 71 -->
     <ScalarVariable name="model_d_body_y" valueReference="236" description="Nominal model: body COM to joint, body y" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m" start="0"/>
     </ScalarVariable>
-    <!-- index 70 -->
+    <!-- index 72 -->
     <ScalarVariable name="model_d_body_z" valueReference="237" description="Nominal model: body COM to joint, body z" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m" start="0.04"/>
     </ScalarVariable>
-    <!-- index 71 -->
+    <!-- index 73 -->
     <ScalarVariable name="model_d_app_x" valueReference="238" description="Nominal model: appendage COM to joint, appendage x" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m" start="0"/>
     </ScalarVariable>
-    <!-- index 72 -->
+    <!-- index 74 -->
     <ScalarVariable name="model_d_app_y" valueReference="239" description="Nominal model: appendage COM to joint, appendage y" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m" start="0"/>
     </ScalarVariable>
-    <!-- index 73 -->
+    <!-- index 75 -->
     <ScalarVariable name="model_d_app_z" valueReference="240" description="Nominal model: appendage COM to joint, appendage z" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m" start="0.04"/>
     </ScalarVariable>
-    <!-- index 74 -->
+    <!-- index 76 -->
     <ScalarVariable name="model_axis_x" valueReference="241" description="Nominal model: revolute axis, body x (normalised on use)" causality="parameter" variability="fixed" initial="exact">
       <Real start="0"/>
     </ScalarVariable>
-    <!-- index 75 -->
+    <!-- index 77 -->
     <ScalarVariable name="model_axis_y" valueReference="242" description="Nominal model: revolute axis, body y" causality="parameter" variability="fixed" initial="exact">
       <Real start="1"/>
     </ScalarVariable>
-    <!-- index 76 -->
+    <!-- index 78 -->
     <ScalarVariable name="model_axis_z" valueReference="243" description="Nominal model: revolute axis, body z" causality="parameter" variability="fixed" initial="exact">
       <Real start="0"/>
     </ScalarVariable>
-    <!-- index 77 -->
+    <!-- index 79 -->
     <ScalarVariable name="model_servo_kv" valueReference="244" description="Nominal model: rate-servo gain k_v" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N.m.s/rad" start="0.0002"/>
     </ScalarVariable>
-    <!-- index 78 -->
+    <!-- index 80 -->
     <ScalarVariable name="model_servo_tau_max" valueReference="245" description="Nominal model: servo torque limit" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N.m" start="0.005"/>
     </ScalarVariable>
-    <!-- index 79 -->
+    <!-- index 81 -->
     <ScalarVariable name="model_servo_rate_max" valueReference="246" description="Nominal model: servo command limit" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="150"/>
     </ScalarVariable>
-    <!-- index 80 -->
+    <!-- index 82 -->
     <ScalarVariable name="model_theta0" valueReference="247" description="Nominal model: joint angle at release (start of the joint estimate)" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad" start="0"/>
+    </ScalarVariable>
+    <!-- index 83 -->
+    <ScalarVariable name="loop_delay" valueReference="248" description="Samples from an attitude sample until the plant applies its command; -1 (default): 0 when the master sets the attitude before it reads the command, else found from the measurements (0 Gauss-Seidel, 1 Jacobi)" causality="parameter" variability="fixed" initial="exact">
+      <Integer min="-1" max="4" start="-1"/>
     </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="14" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
-      <Unknown index="15" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
-      <Unknown index="16" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
+      <Unknown index="14" dependencies="1 2 3 4 5 6 7 8 9 10 11 12"/>
+      <Unknown index="15" dependencies="1 2 3 4 5 6 7 8 9 10 11 12"/>
+      <Unknown index="16" dependencies="1 2 3 4 5 6 7 8 9 10 11 12"/>
       <Unknown index="17" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
-      <Unknown index="18" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
-      <Unknown index="19" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
-      <Unknown index="20" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
-      <Unknown index="21" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
-      <Unknown index="22" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
-      <Unknown index="23" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
-      <Unknown index="24" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
-      <Unknown index="25" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
-      <Unknown index="26" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
-      <Unknown index="27" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
-      <Unknown index="28" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
-      <Unknown index="29" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
-      <Unknown index="30" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
-      <Unknown index="31" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
-      <Unknown index="32" dependencies="1 2 3 4 5 6 7 8 9 10 11 12 13"/>
+      <Unknown index="18" dependencies="1 2 3 4 5 6 7 8 9 10 11 12"/>
+      <Unknown index="19" dependencies="1 2 3 4 5 6 7 8 9 10 11 12"/>
+      <Unknown index="20" dependencies="1 2 3 4 5 6 7 8 9 10 11 12"/>
+      <Unknown index="21" dependencies="1 2 3 4 5 6 7 8 9 10 11 12"/>
+      <Unknown index="22" dependencies="1 2 3 4 5 6 7 8 9 10 11 12"/>
+      <Unknown index="23" dependencies="1 2 3 4 5 6 7 8 9 10 11 12"/>
+      <Unknown index="24" dependencies="1 2 3 4 5 6 7 8 9 10 11 12"/>
+      <Unknown index="25" dependencies="1 2 3 4 5 6 7 8 9 10 11 12"/>
+      <Unknown index="26" dependencies="1 2 3 4 5 6 7 8 9 10 11 12"/>
+      <Unknown index="27" dependencies="1 2 3 4 5 6 7 8 9 10 11 12"/>
+      <Unknown index="28" dependencies="1 2 3 4 5 6 7 8 9 10 11 12"/>
+      <Unknown index="29" dependencies="1 2 3 4 5 6 7 8 9 10 11 12"/>
+      <Unknown index="30" dependencies="1 2 3 4 5 6 7 8 9 10 11 12"/>
+      <Unknown index="31" dependencies=""/>
+      <Unknown index="32" dependencies=""/>
+      <Unknown index="33" dependencies=""/>
+      <Unknown index="34" dependencies=""/>
     </Outputs>
     <InitialUnknowns>
       <Unknown index="14"/>
@@ -388,6 +402,8 @@
       <Unknown index="30"/>
       <Unknown index="31"/>
       <Unknown index="32"/>
+      <Unknown index="33"/>
+      <Unknown index="34"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

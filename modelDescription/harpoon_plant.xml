@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="harpoon_plant" guid="{9aa30543-2b78-eec6-7b3d-4423729a1a76}" description="Harpoon 30 g self-flipping robot: body and appendage integrated by a Lie group variational integrator, with rate servo, free-fall COM and landing gear (harpoon-v2 defaults)." version="0.1.0" generationTool="harpoon-fmi2 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="harpoon_plant" guid="{1c6a5d02-bb6f-97ef-ff46-b1e7db1c7116}" description="Harpoon 30 g self-flipping robot: body and appendage integrated by a Lie group variational integrator, with rate servo, free-fall COM and landing gear (harpoon-v2 defaults)." version="0.1.0" generationTool="harpoon-fmi2 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="harpoon_plant" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="rad"><BaseUnit rad="1"/></Unit>
@@ -223,162 +223,178 @@
       <Real unit="s"/>
     </ScalarVariable>
     <!-- index 50 -->
+    <ScalarVariable name="cmd_applied_x" valueReference="145" description="Joint-rate command held over the last step (the input at its fmi2DoStep; 0 before the first), body x" causality="output" variability="discrete" initial="calculated">
+      <Real unit="rad/s"/>
+    </ScalarVariable>
+    <!-- index 51 -->
+    <ScalarVariable name="cmd_applied_y" valueReference="146" description="Joint-rate command held over the last step, body y" causality="output" variability="discrete" initial="calculated">
+      <Real unit="rad/s"/>
+    </ScalarVariable>
+    <!-- index 52 -->
+    <ScalarVariable name="cmd_applied_z" valueReference="147" description="Joint-rate command held over the last step, body z" causality="output" variability="discrete" initial="calculated">
+      <Real unit="rad/s"/>
+    </ScalarVariable>
+    <!-- index 53 -->
+    <ScalarVariable name="t_fired" valueReference="148" description="Time the gear was fired: the start of the step whose fire input was true (0 until fired)" causality="output" variability="discrete" initial="calculated">
+      <Real unit="s"/>
+    </ScalarVariable>
+    <!-- index 54 -->
     <ScalarVariable name="joint_type" valueReference="200" description="Joint: 0 locked, 1 revolute (Harpoon), 2 spherical" causality="parameter" variability="fixed" initial="exact">
       <Integer min="0" max="2" start="1"/>
     </ScalarVariable>
-    <!-- index 51 -->
+    <!-- index 55 -->
     <ScalarVariable name="m_body" valueReference="201" description="Body mass" causality="parameter" variability="fixed" initial="exact">
       <Real unit="kg" start="0.0252"/>
     </ScalarVariable>
-    <!-- index 52 -->
+    <!-- index 56 -->
     <ScalarVariable name="m_app" valueReference="202" description="Appendage mass" causality="parameter" variability="fixed" initial="exact">
       <Real unit="kg" start="0.0048"/>
     </ScalarVariable>
-    <!-- index 53 -->
+    <!-- index 57 -->
     <ScalarVariable name="J_body_xx" valueReference="203" description="Body principal inertia about its COM, body x" causality="parameter" variability="fixed" initial="exact">
       <Real unit="kg.m2" start="7.662899999999999e-6"/>
     </ScalarVariable>
-    <!-- index 54 -->
+    <!-- index 58 -->
     <ScalarVariable name="J_body_yy" valueReference="204" description="Body principal inertia, body y" causality="parameter" variability="fixed" initial="exact">
       <Real unit="kg.m2" start="9.45e-6"/>
     </ScalarVariable>
-    <!-- index 55 -->
+    <!-- index 59 -->
     <ScalarVariable name="J_body_zz" valueReference="205" description="Body principal inertia, body z" causality="parameter" variability="fixed" initial="exact">
       <Real unit="kg.m2" start="1.9929e-6"/>
     </ScalarVariable>
-    <!-- index 56 -->
+    <!-- index 60 -->
     <ScalarVariable name="J_app_xx" valueReference="206" description="Appendage principal inertia about its COM, appendage x" causality="parameter" variability="fixed" initial="exact">
       <Real unit="kg.m2" start="1.324492947954526e-7"/>
     </ScalarVariable>
-    <!-- index 57 -->
+    <!-- index 61 -->
     <ScalarVariable name="J_app_yy" valueReference="207" description="Appendage principal inertia, appendage y" causality="parameter" variability="fixed" initial="exact">
       <Real unit="kg.m2" start="1.324492947954526e-7"/>
     </ScalarVariable>
-    <!-- index 58 -->
+    <!-- index 62 -->
     <ScalarVariable name="J_app_zz" valueReference="208" description="Appendage principal inertia, appendage z" causality="parameter" variability="fixed" initial="exact">
       <Real unit="kg.m2" start="1.324492947954526e-7"/>
     </ScalarVariable>
-    <!-- index 59 -->
+    <!-- index 63 -->
     <ScalarVariable name="d_body_x" valueReference="209" description="Body COM to joint, body x" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m" start="0"/>
     </ScalarVariable>
-    <!-- index 60 -->
+    <!-- index 64 -->
     <ScalarVariable name="d_body_y" valueReference="210" description="Body COM to joint, body y" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m" start="0"/>
     </ScalarVariable>
-    <!-- index 61 -->
+    <!-- index 65 -->
     <ScalarVariable name="d_body_z" valueReference="211" description="Body COM to joint, body z" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m" start="0.04"/>
     </ScalarVariable>
-    <!-- index 62 -->
+    <!-- index 66 -->
     <ScalarVariable name="d_app_x" valueReference="212" description="Appendage COM to joint, appendage x" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m" start="0"/>
     </ScalarVariable>
-    <!-- index 63 -->
+    <!-- index 67 -->
     <ScalarVariable name="d_app_y" valueReference="213" description="Appendage COM to joint, appendage y" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m" start="0"/>
     </ScalarVariable>
-    <!-- index 64 -->
+    <!-- index 68 -->
     <ScalarVariable name="d_app_z" valueReference="214" description="Appendage COM to joint, appendage z" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m" start="0.04"/>
     </ScalarVariable>
-    <!-- index 65 -->
+    <!-- index 69 -->
     <ScalarVariable name="axis_x" valueReference="215" description="Revolute axis, body x (normalised on use)" causality="parameter" variability="fixed" initial="exact">
       <Real start="0"/>
     </ScalarVariable>
-    <!-- index 66 -->
+    <!-- index 70 -->
     <ScalarVariable name="axis_y" valueReference="216" description="Revolute axis, body y" causality="parameter" variability="fixed" initial="exact">
       <Real start="1"/>
     </ScalarVariable>
-    <!-- index 67 -->
+    <!-- index 71 -->
     <ScalarVariable name="axis_z" valueReference="217" description="Revolute axis, body z" causality="parameter" variability="fixed" initial="exact">
       <Real start="0"/>
     </ScalarVariable>
-    <!-- index 68 -->
+    <!-- index 72 -->
     <ScalarVariable name="servo_kv" valueReference="218" description="Rate-servo gain k_v (0: motor off)" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N.m.s/rad" start="0.0002"/>
     </ScalarVariable>
-    <!-- index 69 -->
+    <!-- index 73 -->
     <ScalarVariable name="servo_tau_max" valueReference="219" description="Servo torque limit" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N.m" start="0.005"/>
     </ScalarVariable>
-    <!-- index 70 -->
+    <!-- index 74 -->
     <ScalarVariable name="servo_rate_max" valueReference="220" description="Servo command limit" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="150"/>
     </ScalarVariable>
-    <!-- index 71 -->
+    <!-- index 75 -->
     <ScalarVariable name="roll0" valueReference="221" description="Release roll (ZYX)" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad" start="0"/>
     </ScalarVariable>
-    <!-- index 72 -->
+    <!-- index 76 -->
     <ScalarVariable name="pitch0" valueReference="222" description="Release pitch (ZYX)" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad" start="0"/>
     </ScalarVariable>
-    <!-- index 73 -->
+    <!-- index 77 -->
     <ScalarVariable name="yaw0" valueReference="223" description="Release yaw (ZYX)" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad" start="0"/>
     </ScalarVariable>
-    <!-- index 74 -->
+    <!-- index 78 -->
     <ScalarVariable name="omega_b0_x" valueReference="224" description="Release body rate, body x" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="0"/>
     </ScalarVariable>
-    <!-- index 75 -->
+    <!-- index 79 -->
     <ScalarVariable name="omega_b0_y" valueReference="225" description="Release body rate, body y" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="0"/>
     </ScalarVariable>
-    <!-- index 76 -->
+    <!-- index 80 -->
     <ScalarVariable name="omega_b0_z" valueReference="226" description="Release body rate, body z" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="0"/>
     </ScalarVariable>
-    <!-- index 77 -->
+    <!-- index 81 -->
     <ScalarVariable name="theta0" valueReference="227" description="Release joint angle" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad" start="0"/>
     </ScalarVariable>
-    <!-- index 78 -->
+    <!-- index 82 -->
     <ScalarVariable name="theta_dot0" valueReference="228" description="Release joint rate" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="0"/>
     </ScalarVariable>
-    <!-- index 79 -->
+    <!-- index 83 -->
     <ScalarVariable name="p0_x" valueReference="229" description="Release body COM position, world x" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m" start="0"/>
     </ScalarVariable>
-    <!-- index 80 -->
+    <!-- index 84 -->
     <ScalarVariable name="p0_y" valueReference="230" description="Release body COM position, world y" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m" start="0"/>
     </ScalarVariable>
-    <!-- index 81 -->
+    <!-- index 85 -->
     <ScalarVariable name="p0_z" valueReference="231" description="Release body COM position, world z" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m" start="1.6"/>
     </ScalarVariable>
-    <!-- index 82 -->
+    <!-- index 86 -->
     <ScalarVariable name="v0_x" valueReference="232" description="Release body COM velocity, world x" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m/s" start="0"/>
     </ScalarVariable>
-    <!-- index 83 -->
+    <!-- index 87 -->
     <ScalarVariable name="v0_y" valueReference="233" description="Release body COM velocity, world y" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m/s" start="0"/>
     </ScalarVariable>
-    <!-- index 84 -->
+    <!-- index 88 -->
     <ScalarVariable name="v0_z" valueReference="234" description="Release body COM velocity, world z" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m/s" start="0"/>
     </ScalarVariable>
-    <!-- index 85 -->
+    <!-- index 89 -->
     <ScalarVariable name="h_max" valueReference="235" description="Largest internal LGVI step" causality="parameter" variability="fixed" initial="exact">
       <Real unit="s" start="0.001"/>
     </ScalarVariable>
-    <!-- index 86 -->
+    <!-- index 90 -->
     <ScalarVariable name="mv_solver" valueReference="236" description="Moser-Veselov solver: 1 Newton-Rodrigues, 2 Hamiltonian/Schur" causality="parameter" variability="fixed" initial="exact">
       <Integer min="1" max="2" start="1"/>
     </ScalarVariable>
-    <!-- index 87 -->
+    <!-- index 91 -->
     <ScalarVariable name="ceiling_height" valueReference="237" description="Ceiling height, world z" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m" start="2"/>
     </ScalarVariable>
-    <!-- index 88 -->
+    <!-- index 92 -->
     <ScalarVariable name="gear_speed" valueReference="238" description="Gear launch speed relative to the body, along body -z" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m/s" start="10"/>
     </ScalarVariable>
-    <!-- index 89 -->
+    <!-- index 93 -->
     <ScalarVariable name="gravity" valueReference="239" description="Gravitational acceleration along -Z" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m/s2" start="9.81"/>
     </ScalarVariable>
@@ -430,6 +446,10 @@
       <Unknown index="47" dependencies=""/>
       <Unknown index="48" dependencies=""/>
       <Unknown index="49" dependencies=""/>
+      <Unknown index="50" dependencies=""/>
+      <Unknown index="51" dependencies=""/>
+      <Unknown index="52" dependencies=""/>
+      <Unknown index="53" dependencies=""/>
     </Outputs>
     <InitialUnknowns>
       <Unknown index="5"/>
@@ -477,6 +497,10 @@
       <Unknown index="47"/>
       <Unknown index="48"/>
       <Unknown index="49"/>
+      <Unknown index="50"/>
+      <Unknown index="51"/>
+      <Unknown index="52"/>
+      <Unknown index="53"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

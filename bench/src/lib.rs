@@ -10,6 +10,7 @@ pub mod hil;
 pub mod master;
 pub mod observer;
 pub mod run;
+pub mod ssp;
 pub mod sweep;
 pub mod system;
 pub mod unit;

@@ -23,7 +23,7 @@ struct Cli {
 enum Command {
     /// Run a system file; writes DIR/results.csv, DIR/summary.json and PNG plots.
     Run {
-        /// The system file (TOML).
+        /// The system file (TOML), or an SSP 1.0 archive (*.ssp).
         system: PathBuf,
         /// Output directory.
         #[arg(long)]
@@ -86,6 +86,15 @@ enum Command {
         /// Shard outputs: samples.csv files or directories holding one.
         inputs: Vec<PathBuf>,
         /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Write a system file as an SSP 1.0 archive (SystemStructure.ssd, the FMUs under
+    /// resources/, start values as parameter bindings), runnable by libcosim and by `run`.
+    ExportSsp {
+        /// The system file (TOML).
+        system: PathBuf,
+        /// The archive to write (*.ssp).
         #[arg(long)]
         out: PathBuf,
     },
@@ -290,6 +299,20 @@ fn execute(cli: Cli) -> Result<(), Error> {
             let agg = aggregate(&header, &rows)?;
             write_aggregate(&out, &agg)?;
             print!("{}", aggregate_table(&agg));
+            Ok(())
+        }
+        Command::ExportSsp { system, out } => {
+            if !out
+                .extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("ssp"))
+            {
+                return Err(Error::Usage(format!(
+                    "--out {}: an SSP archive's name ends in .ssp",
+                    out.display()
+                )));
+            }
+            bench::ssp::export(&system, &out)?;
+            eprintln!("harpoon-bench: wrote {}", out.display());
             Ok(())
         }
         Command::Info { fmu } => {

@@ -1,17 +1,22 @@
 //! The fixed-step co-simulation master.
 //!
-//! Algorithms ([`Algorithm`]):
-//! - **Jacobi**: at each communication point t all inputs are exchanged (units in an order that
-//!   respects direct feedthrough, so a feedthrough unit's outputs are read after its inputs are
-//!   set), then every unit steps from t to t + h. This is what a hand-written FMPy loop does.
-//! - **Gauss-Seidel**: units step one after another in the stated order; each pulls its inputs
-//!   just before its step, so it sees outputs of earlier units at t + h and of later ones at t.
+//! Algorithms ([`Algorithm`]), each with its call order at a macro step from `t` to `t + h`:
+//! - **`feedthrough`** (the old name `jacobi` still works, with a deprecation note): at `t` every
+//!   connection is exchanged in an order that resolves direct feedthrough: a unit whose outputs
+//!   depend on its inputs gets its inputs before anyone reads those outputs; then every unit
+//!   steps. The loop of a hand-written FMPy script that sets the attitude, reads the command,
+//!   then steps. A cycle of direct-feedthrough connections (an algebraic loop) is refused.
+//! - **`parallel`** (Jacobi): every unit steps from `t`; at `t + h` every connected output is
+//!   read, then every input set. No unit sees an output of the same communication point before
+//!   it steps: one step of delay on every connection, as libcosim and FMU containers in
+//!   parallel mode do.
+//! - **`gauss-seidel`**: units step one after another in `order`; each pulls its inputs just
+//!   before its step, so it sees outputs of earlier units at `t + h` and of later ones at `t`.
 //!
-//! A cycle of direct-feedthrough connections (an algebraic loop) is refused at construction and
-//! reported in Gauss-Seidel order. A discarded step either ends the run (the unit's terminated
-//! flag or no rollback) or, with rollback enabled and every unit able to save its state, is
-//! retried from the saved state in two halves (up to [`MAX_HALVINGS`] times).
-//! The master writes nothing itself: [`Observer`]s sample the units.
+//! A discarded step either ends the run (the unit's terminated flag or no rollback) or, with
+//! rollback enabled and every unit able to save its state, is retried from the saved state in
+//! two halves (up to [`MAX_HALVINGS`] times). The master writes nothing itself: [`Observer`]s
+//! sample the units at every communication point, after its exchange.
 
 use crate::error::{Error, Result};
 use crate::fmi2::model_description::{Causality, VariableType};
@@ -21,15 +26,29 @@ use crate::unit::SimulationUnit;
 /// How many times a discarded macro step is halved before giving up.
 pub const MAX_HALVINGS: u32 = 6;
 
-/// The master algorithm.
+/// The master algorithm (module docs: the call order of each).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum Algorithm {
-    /// Exchange at t, then step all units.
+    /// Exchange at `t` in an order that resolves direct feedthrough, then step all units.
     #[default]
-    Jacobi,
+    #[serde(alias = "jacobi")]
+    Feedthrough,
+    /// Jacobi: step all units, then read every output and set every input.
+    Parallel,
     /// Step units in order, each with the freshest inputs.
     GaussSeidel,
+}
+
+impl Algorithm {
+    /// The name in system files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Algorithm::Feedthrough => "feedthrough",
+            Algorithm::Parallel => "parallel",
+            Algorithm::GaussSeidel => "gauss-seidel",
+        }
+    }
 }
 
 /// A connection from an output to an input, by unit and variable index.
@@ -93,6 +112,8 @@ struct Transfer {
     integer: (Vec<u32>, Vec<u32>, Vec<i32>),
     boolean: (Vec<u32>, Vec<u32>, Vec<bool>),
     string: (Vec<u32>, Vec<u32>),
+    /// The string values read, until they are set.
+    strings: Vec<String>,
 }
 
 /// The fixed-step master over a system of units.
@@ -191,7 +212,11 @@ impl CoSimMaster {
                 )));
             }
         }
-        check_algebraic_loops(&units, connections, &experiment.order)?;
+        if experiment.algorithm == Algorithm::Feedthrough {
+            // Parallel and Gauss-Seidel never read an output computed from an input set at the
+            // same point before it: a feedthrough cycle is no loop for them.
+            check_algebraic_loops(&units, connections, &experiment.order)?;
+        }
 
         let mut inputs: Vec<Vec<Transfer>> = vec![Vec::new(); n];
         for c in connections {
@@ -283,48 +308,22 @@ impl CoSimMaster {
         Ok(())
     }
 
+    /// Gets the outputs connected to `dst`'s inputs and sets them.
     fn transfer_into(&mut self, dst: usize, t: f64) -> Result<()> {
+        self.transfer(dst, t, true, true)
+    }
+
+    /// Gets the outputs connected to `dst`'s inputs into the transfer buffers (`read`) and/or
+    /// sets the buffered values into `dst` (`write`).
+    fn transfer(&mut self, dst: usize, t: f64, read: bool, write: bool) -> Result<()> {
         let mut transfers = std::mem::take(&mut self.inputs[dst]);
         let result = (|| {
             for tr in &mut transfers {
-                let src = &mut self.units[tr.src];
-                if !tr.real.0.is_empty() {
-                    src.get_real(&tr.real.0, &mut tr.real.2)?;
-                    for (k, x) in tr.real.2.iter().enumerate() {
-                        if !x.is_finite() {
-                            return Err(Error::NonFinite {
-                                unit: src.name().into(),
-                                variable: src.variables()[tr.src_var[k]].name.clone(),
-                                value: *x,
-                                time: t,
-                            });
-                        }
-                    }
+                if read {
+                    Self::read_sources(&mut self.units, tr, t)?;
                 }
-                if !tr.integer.0.is_empty() {
-                    src.get_integer(&tr.integer.0, &mut tr.integer.2)?;
-                }
-                if !tr.boolean.0.is_empty() {
-                    src.get_boolean(&tr.boolean.0, &mut tr.boolean.2)?;
-                }
-                let strings = if tr.string.0.is_empty() {
-                    Vec::new()
-                } else {
-                    src.get_string(&tr.string.0)?
-                };
-                let dst_unit = &mut self.units[dst];
-                if !tr.real.1.is_empty() {
-                    dst_unit.set_real(&tr.real.1, &tr.real.2)?;
-                }
-                if !tr.integer.1.is_empty() {
-                    dst_unit.set_integer(&tr.integer.1, &tr.integer.2)?;
-                }
-                if !tr.boolean.1.is_empty() {
-                    dst_unit.set_boolean(&tr.boolean.1, &tr.boolean.2)?;
-                }
-                if !strings.is_empty() {
-                    let refs: Vec<&str> = strings.iter().map(String::as_str).collect();
-                    dst_unit.set_string(&tr.string.1, &refs)?;
+                if write {
+                    Self::write_destination(self.units[dst].as_mut(), tr)?;
                 }
             }
             Ok(())
@@ -333,14 +332,79 @@ impl CoSimMaster {
         result
     }
 
-    /// Exchanges all connections at time t (feedthrough-respecting order).
-    pub fn exchange(&mut self, t: f64) -> Result<()> {
-        let rounds = if self.exchange_twice { 2 } else { 1 };
-        for _ in 0..rounds {
-            for k in 0..self.exchange_order.len() {
-                let u = self.exchange_order[k];
-                self.transfer_into(u, t)?;
+    /// Reads one transfer's source values into its buffers, refusing non-finite reals.
+    fn read_sources(
+        units: &mut [Box<dyn SimulationUnit>],
+        tr: &mut Transfer,
+        t: f64,
+    ) -> Result<()> {
+        let src = &mut units[tr.src];
+        if !tr.real.0.is_empty() {
+            src.get_real(&tr.real.0, &mut tr.real.2)?;
+            for (k, x) in tr.real.2.iter().enumerate() {
+                if !x.is_finite() {
+                    return Err(Error::NonFinite {
+                        unit: src.name().into(),
+                        variable: src.variables()[tr.src_var[k]].name.clone(),
+                        value: *x,
+                        time: t,
+                    });
+                }
             }
+        }
+        if !tr.integer.0.is_empty() {
+            src.get_integer(&tr.integer.0, &mut tr.integer.2)?;
+        }
+        if !tr.boolean.0.is_empty() {
+            src.get_boolean(&tr.boolean.0, &mut tr.boolean.2)?;
+        }
+        if !tr.string.0.is_empty() {
+            tr.strings = src.get_string(&tr.string.0)?;
+        }
+        Ok(())
+    }
+
+    /// Sets one transfer's buffered values into its destination.
+    fn write_destination(dst_unit: &mut dyn SimulationUnit, tr: &Transfer) -> Result<()> {
+        if !tr.real.1.is_empty() {
+            dst_unit.set_real(&tr.real.1, &tr.real.2)?;
+        }
+        if !tr.integer.1.is_empty() {
+            dst_unit.set_integer(&tr.integer.1, &tr.integer.2)?;
+        }
+        if !tr.boolean.1.is_empty() {
+            dst_unit.set_boolean(&tr.boolean.1, &tr.boolean.2)?;
+        }
+        if !tr.strings.is_empty() {
+            let refs: Vec<&str> = tr.strings.iter().map(String::as_str).collect();
+            dst_unit.set_string(&tr.string.1, &refs)?;
+        }
+        Ok(())
+    }
+
+    /// Exchanges all connections at time t as the algorithm does there: in feedthrough order
+    /// (`feedthrough`), or every output read before any input is set (`parallel`). Gauss-Seidel
+    /// exchanges nothing at a communication point: each unit pulls its inputs before its step.
+    pub fn exchange(&mut self, t: f64) -> Result<()> {
+        match self.experiment.algorithm {
+            Algorithm::Feedthrough => {
+                let rounds = if self.exchange_twice { 2 } else { 1 };
+                for _ in 0..rounds {
+                    for k in 0..self.exchange_order.len() {
+                        let u = self.exchange_order[k];
+                        self.transfer_into(u, t)?;
+                    }
+                }
+            }
+            Algorithm::Parallel => {
+                for u in 0..self.units.len() {
+                    self.transfer(u, t, true, false)?;
+                }
+                for u in 0..self.units.len() {
+                    self.transfer(u, t, false, true)?;
+                }
+            }
+            Algorithm::GaussSeidel => {}
         }
         Ok(())
     }
@@ -348,7 +412,7 @@ impl CoSimMaster {
     /// One macro step from t to t + h; returns the discarding unit and its status, if any.
     fn step_once(&mut self, t: f64, h: f64) -> Result<Option<(usize, StepStatus)>> {
         match self.experiment.algorithm {
-            Algorithm::Jacobi => {
+            Algorithm::Feedthrough | Algorithm::Parallel => {
                 // Inputs were exchanged at t by the caller.
                 for u in 0..self.units.len() {
                     let s = self.units[u].do_step(t, h)?;
@@ -408,17 +472,12 @@ impl CoSimMaster {
                     unit.restore_state()?;
                 }
                 report.rollbacks += 1;
-                let jacobi = self.experiment.algorithm == Algorithm::Jacobi;
-                if jacobi {
-                    self.exchange(t)?;
-                }
+                self.exchange(t)?;
                 let half = h / 2.0;
                 if let Some(d) = self.step_with_rollback(t, half, depth + 1, report)? {
                     return Ok(Some(d));
                 }
-                if jacobi {
-                    self.exchange(t + half)?;
-                }
+                self.exchange(t + half)?;
                 self.step_with_rollback(t + half, half, depth + 1, report)
             }
             Some(d) => Ok(Some(d)),
@@ -493,9 +552,7 @@ impl CoSimMaster {
             for m in manipulators.iter_mut() {
                 m.apply(t_next, &mut self.units)?;
             }
-            if self.experiment.algorithm == Algorithm::Jacobi {
-                self.exchange(t_next)?;
-            }
+            self.exchange(t_next)?;
             for o in observers.iter_mut() {
                 o.observe(t_next, &mut self.units)?;
             }

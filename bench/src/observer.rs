@@ -233,9 +233,12 @@ impl Observer for TimeSeriesRecorder {
 pub struct FlipSummary {
     /// Whether the controller fired the gear.
     pub fired: bool,
-    /// First communication point with `controller.fire` true (s).
+    /// When the gear left: `plant.t_fired` (the start of the step whose `fire` input was true,
+    /// whatever the master's call order), else the first communication point with
+    /// `controller.fire` true (s).
     pub t_fire: Option<f64>,
-    /// `controller.theta_err` at that point (rad).
+    /// Attitude error then (rad): of the plant's attitude against the controller's target
+    /// (`roll_d`, `pitch_d`, `yaw_d`) where both are there, else `controller.theta_err`.
     pub theta_err_at_fire: Option<f64>,
     /// `plant.gear_hit` at the end.
     pub gear_hit: bool,
@@ -243,7 +246,8 @@ pub struct FlipSummary {
     pub gear_hit_angle: Option<f64>,
     /// `plant.t_hit` at the end (s), if hit.
     pub t_hit: Option<f64>,
-    /// Max over the run of |controller.omega_cmd_{x,y,z}| (rad/s).
+    /// Max over the run of the commands' components (rad/s): `plant.cmd_applied_{x,y,z}` (what
+    /// the plant applied) where the plant reports them, else `controller.omega_cmd_{x,y,z}`.
     pub max_abs_omega_cmd: f64,
     /// Max over the run of |L(t) - L(0)| of plant.L_{x,y,z} (kg m^2/s).
     pub momentum_drift: f64,
@@ -272,8 +276,47 @@ pub struct FlipSummaryObserver {
     momentum: [u32; 3],
     gear: (u32, u32, u32),
     l0: Option<[f64; 3]>,
+    /// The plant's own record of the flip, when it has one (the Harpoon plant FMU does).
+    record: Option<PlantRecord>,
     /// The summary so far.
     pub summary: FlipSummary,
+}
+
+/// What the plant reports of what it applied, and the controller's target.
+#[derive(Debug, Clone)]
+struct PlantRecord {
+    t_fired: u32,
+    gear_fired: u32,
+    attitude: [u32; 9],
+    applied: [u32; 3],
+    /// `roll_d`, `pitch_d`, `yaw_d` of the controller.
+    target: [u32; 3],
+    /// The attitudes of the last two communication points.
+    last: [Option<(f64, [f64; 9])>; 2],
+}
+
+/// `Rz(yaw) Ry(pitch) Rx(roll)`, row-major.
+fn rotation_zyx(roll: f64, pitch: f64, yaw: f64) -> [f64; 9] {
+    let (sr, cr) = roll.sin_cos();
+    let (sp, cp) = pitch.sin_cos();
+    let (sy, cy) = yaw.sin_cos();
+    [
+        cy * cp,
+        cy * sp * sr - sy * cr,
+        cy * sp * cr + sy * sr,
+        sy * cp,
+        sy * sp * sr + cy * cr,
+        sy * sp * cr - cy * sr,
+        -sp,
+        cp * sr,
+        cp * cr,
+    ]
+}
+
+/// The angle of `a^T b` for row-major rotation matrices.
+fn rotation_angle_between(a: &[f64; 9], b: &[f64; 9]) -> f64 {
+    let trace: f64 = (0..9).map(|k| a[k] * b[k]).sum();
+    (0.5 * (trace - 1.0)).clamp(-1.0, 1.0).acos()
 }
 
 impl FlipSummaryObserver {
@@ -310,6 +353,7 @@ impl FlipSummaryObserver {
                 vr(plant, "t_hit")?.1,
             ),
             l0: None,
+            record: PlantRecord::resolve(units, plant, controller),
             summary: FlipSummary::default(),
         })
     }
@@ -351,15 +395,102 @@ impl FlipSummaryObserver {
     }
 }
 
-impl Observer for FlipSummaryObserver {
-    fn observe(&mut self, t: f64, units: &mut [Box<dyn SimulationUnit>]) -> Result<()> {
-        let c = &mut units[self.controller];
-        let mut cmd = [0.0; 3];
-        c.get_real(&self.cmd, &mut cmd)?;
-        for x in cmd {
+impl PlantRecord {
+    /// The record's variables, if the plant and the controller have them all.
+    fn resolve(
+        units: &[Box<dyn SimulationUnit>],
+        plant: &str,
+        controller: &str,
+    ) -> Option<PlantRecord> {
+        let vr = |u: &str, v: &str| {
+            let (ui, vi) = resolve_variable(units, u, v).ok()?;
+            Some(units[ui].variables()[vi].vr)
+        };
+        let names = [
+            "R_11", "R_12", "R_13", "R_21", "R_22", "R_23", "R_31", "R_32", "R_33",
+        ];
+        let mut attitude = [0; 9];
+        for (slot, n) in attitude.iter_mut().zip(names) {
+            *slot = vr(plant, n)?;
+        }
+        Some(PlantRecord {
+            t_fired: vr(plant, "t_fired")?,
+            gear_fired: vr(plant, "gear_fired")?,
+            attitude,
+            applied: [
+                vr(plant, "cmd_applied_x")?,
+                vr(plant, "cmd_applied_y")?,
+                vr(plant, "cmd_applied_z")?,
+            ],
+            target: [
+                vr(controller, "roll_d")?,
+                vr(controller, "pitch_d")?,
+                vr(controller, "yaw_d")?,
+            ],
+            last: [None, None],
+        })
+    }
+}
+
+impl FlipSummaryObserver {
+    /// The plant-side observation: attitudes, applied commands, the gear leaving.
+    fn observe_plant_record(
+        &mut self,
+        t: f64,
+        units: &mut [Box<dyn SimulationUnit>],
+    ) -> Result<()> {
+        let Some(rec) = self.record.as_mut() else {
+            return Ok(());
+        };
+        let p = &mut units[self.plant];
+        let mut r = [0.0; 9];
+        p.get_real(&rec.attitude, &mut r)?;
+        let mut applied = [0.0; 3];
+        p.get_real(&rec.applied, &mut applied)?;
+        for x in applied {
             self.summary.max_abs_omega_cmd = self.summary.max_abs_omega_cmd.max(x.abs());
         }
-        if !self.summary.fired {
+        rec.last = [rec.last[1], Some((t, r))];
+        if self.summary.fired {
+            return Ok(());
+        }
+        let mut fired = [false];
+        p.get_boolean(&[rec.gear_fired], &mut fired)?;
+        if !fired[0] {
+            return Ok(());
+        }
+        let mut t_fired = [0.0];
+        p.get_real(&[rec.t_fired], &mut t_fired)?;
+        let mut target = [0.0; 3];
+        units[self.controller].get_real(&rec.target, &mut target)?;
+        let r_d = rotation_zyx(target[0], target[1], target[2]);
+        // The gear left at the start of the last step: the attitude of that point.
+        let at_fire = rec.last.iter().flatten().min_by(|a, b| {
+            (a.0 - t_fired[0])
+                .abs()
+                .total_cmp(&(b.0 - t_fired[0]).abs())
+        });
+        self.summary.fired = true;
+        self.summary.t_fire = Some(t_fired[0]);
+        self.summary.theta_err_at_fire = at_fire.map(|(_, r)| rotation_angle_between(&r_d, r));
+        Ok(())
+    }
+}
+
+impl Observer for FlipSummaryObserver {
+    fn observe(&mut self, t: f64, units: &mut [Box<dyn SimulationUnit>]) -> Result<()> {
+        if self.record.is_some() {
+            self.observe_plant_record(t, units)?;
+        } else {
+            let c = &mut units[self.controller];
+            let mut cmd = [0.0; 3];
+            c.get_real(&self.cmd, &mut cmd)?;
+            for x in cmd {
+                self.summary.max_abs_omega_cmd = self.summary.max_abs_omega_cmd.max(x.abs());
+            }
+        }
+        let c = &mut units[self.controller];
+        if !self.summary.fired && self.record.is_none() {
             let mut fire = [false];
             c.get_boolean(&[self.fire], &mut fire)?;
             if fire[0] {

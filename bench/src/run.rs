@@ -26,15 +26,25 @@ pub struct SystemOutcome {
     pub summary_json: serde_json::Value,
 }
 
-/// Runs a system file; with `out` writes `results.csv`, `summary.json` and PNG plots there.
-/// `overrides` are `unit.variable=value` start values applied after the file's.
+/// Runs a system file (TOML, or an SSP 1.0 archive `*.ssp`: [`crate::ssp`]); with `out` writes
+/// `results.csv`, `summary.json` and PNG plots there. `overrides` are `unit.variable=value`
+/// start values applied after the file's.
 pub fn run_system(
     path: &Path,
     out: Option<&Path>,
     overrides: &[(String, String, toml::Value)],
     plots: bool,
 ) -> Result<SystemOutcome> {
-    let file = SystemFile::read(path)?;
+    // An SSP is unpacked for the run; its directory goes when the run ends.
+    let (file, _ssp) = if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("ssp"))
+    {
+        let ssp = crate::ssp::import(path)?;
+        (ssp.file.clone(), Some(ssp))
+    } else {
+        (SystemFile::read(path)?, None)
+    };
     let LoadedSystem {
         mut master,
         file,
@@ -274,7 +284,7 @@ pub fn simulate_fmu(
         start_time,
         stop_time,
         step_size,
-        algorithm: Algorithm::Jacobi,
+        algorithm: Algorithm::Feedthrough,
         order: vec![0],
         rollback: false,
     };

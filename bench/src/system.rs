@@ -4,8 +4,8 @@
 //! start_time = 0.0
 //! stop_time = 0.6
 //! step_size = 0.005
-//! algorithm = "jacobi"          # or "gauss-seidel"
-//! order = ["controller", "plant"]   # Gauss-Seidel order (default: the order of [[unit]])
+//! algorithm = "feedthrough"     # or "parallel" (Jacobi), "gauss-seidel"; see crate::master
+//! order = ["controller", "plant"]   # unit order (default: the order of [[unit]])
 //! rollback = false
 //! summary = "flip"              # optional: flip summary (units named plant and controller)
 //! record = ["plant.pitch_planar", "controller.*"]   # default: all outputs
@@ -43,7 +43,7 @@ pub struct SystemFile {
     pub stop_time: f64,
     /// Communication step (s).
     pub step_size: f64,
-    /// Master algorithm; default Jacobi.
+    /// Master algorithm; default `feedthrough` (the old name `jacobi` is accepted).
     #[serde(default)]
     pub algorithm: Algorithm,
     /// Gauss-Seidel order by unit name (default: file order).
@@ -215,7 +215,10 @@ impl SystemFile {
             path: path.to_path_buf(),
             detail: e.to_string().trim_end().to_string(),
         })?;
-        sys.validate(path)?;
+        sys.check(path)?;
+        if let Some(note) = deprecated_algorithm_name(text) {
+            log::warn!("{}: {note}", path.display());
+        }
         Ok(sys)
     }
 
@@ -225,7 +228,9 @@ impl SystemFile {
         SystemFile::parse(&text, path)
     }
 
-    fn validate(&self, path: &Path) -> Result<()> {
+    /// Checks the file's consistency (units, order, connections, records, spreads, summary);
+    /// errors name `path`.
+    pub fn check(&self, path: &Path) -> Result<()> {
         let err = |detail: String| Error::SystemFile {
             path: path.to_path_buf(),
             detail,
@@ -348,6 +353,17 @@ impl SystemFile {
     pub fn unit_index(&self, name: &str) -> Option<usize> {
         self.units.iter().position(|u| u.name == name)
     }
+}
+
+/// The deprecation note for `algorithm = "jacobi"`, the old name of `feedthrough`.
+pub fn deprecated_algorithm_name(text: &str) -> Option<String> {
+    let value: toml::Value = toml::from_str(text).ok()?;
+    (value.get("algorithm")?.as_str()? == "jacobi").then(|| {
+        "algorithm = \"jacobi\" is the old name of \"feedthrough\" (exchange in an order that \
+         resolves direct feedthrough, then step); write \"feedthrough\", or \"parallel\" for a \
+         true Jacobi (every unit steps, then values are exchanged)"
+            .to_string()
+    })
 }
 
 /// A system ready to run: the master with its units set up, start values set and initialized.

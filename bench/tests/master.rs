@@ -19,10 +19,13 @@ fn last(outcome: &bench::run::SystemOutcome, name: &str) -> f64 {
 }
 
 #[test]
-fn jacobi_uses_values_at_t_and_gauss_seidel_the_fresh_ones() {
+fn feedthrough_uses_values_at_t_and_gauss_seidel_the_fresh_ones() {
     let body = "connections = [\"a.x -> b.u\"]\nrecord = [\"a.x\", \"b.x\"]";
     let j = run_system(
-        &system("jacobi", &format!("algorithm = \"jacobi\"\n{body}")),
+        &system(
+            "feedthrough",
+            &format!("algorithm = \"feedthrough\"\n{body}"),
+        ),
         None,
         &[],
         false,
@@ -56,6 +59,52 @@ fn jacobi_uses_values_at_t_and_gauss_seidel_the_fresh_ones() {
     assert!((last(&gs_rev, "b.x") - jacobi).abs() < 1e-12);
     assert_eq!(j.report.steps, 10);
     assert_eq!(j.recorder.time.len(), 11);
+}
+
+/// Three units a -> b -> c; b's `y` feeds through from its `u`.
+fn chain(name: &str, algorithm: &str) -> std::path::PathBuf {
+    let p = common::scratch().join(format!("{name}.toml"));
+    let f = common::test_fmu().display().to_string();
+    let text = format!(
+        "stop_time = 1.0\nstep_size = 0.1\nalgorithm = \"{algorithm}\"\n\
+         connections = [\"a.x -> b.u\", \"b.y -> c.u\"]\nrecord = [\"a.x\", \"c.x\"]\n\
+         [[unit]]\nname = \"a\"\nfmu = \"{f}\"\n[unit.start]\nu = 1.0\n\
+         [[unit]]\nname = \"b\"\nfmu = \"{f}\"\n\
+         [[unit]]\nname = \"c\"\nfmu = \"{f}\"\n"
+    );
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn feedthrough_resolves_the_chain_at_each_point_and_parallel_delays_every_connection() {
+    // a.x(t_k) = 0.1 k. Feedthrough: c.u(t_k) = b.y(t_k) = a.x(t_k), so c.x = sum h a.x(t_k).
+    // Parallel (Jacobi): b.y is read before b.u is set, so c.u(t_k) = a.x(t_{k-1}) (and 0 at
+    // the start, b.u's start value).
+    let ft = run_system(&chain("chain-ft", "feedthrough"), None, &[], false).unwrap();
+    let par = run_system(&chain("chain-par", "parallel"), None, &[], false).unwrap();
+    let old = run_system(&chain("chain-old", "jacobi"), None, &[], false).unwrap();
+    let want_ft: f64 = (0..10).map(|k| 0.1 * 0.1 * k as f64).sum();
+    let want_par: f64 = (1..10).map(|k| 0.1 * 0.1 * (k - 1) as f64).sum();
+    assert!(
+        (last(&ft, "c.x") - want_ft).abs() < 1e-12,
+        "{}",
+        last(&ft, "c.x")
+    );
+    assert!(
+        (last(&par, "c.x") - want_par).abs() < 1e-12,
+        "{}",
+        last(&par, "c.x")
+    );
+    // The old name is the feedthrough algorithm.
+    assert_eq!(last(&old, "c.x"), last(&ft, "c.x"));
+    let text = std::fs::read_to_string(chain("chain-old", "jacobi")).unwrap();
+    let note = bench::system::deprecated_algorithm_name(&text).expect("a deprecation note");
+    assert!(note.contains("\"feedthrough\"") && note.contains("\"parallel\""));
+    assert!(bench::system::deprecated_algorithm_name(
+        &std::fs::read_to_string(chain("chain-ft", "feedthrough")).unwrap()
+    )
+    .is_none());
 }
 
 #[test]

@@ -32,7 +32,7 @@ fn trivial_fmu_master_overhead() {
         start_time: 0.0,
         stop_time: n as f64 * 1e-3,
         step_size: 1e-3,
-        algorithm: Algorithm::Jacobi,
+        algorithm: Algorithm::Feedthrough,
         order: vec![0],
         rollback: false,
     };

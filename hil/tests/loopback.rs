@@ -379,11 +379,7 @@ fn simulated_flip() -> (f64, f64) {
     let mut ctl = Controller::new(cp.clone()).unwrap();
     for _ in 0..200 {
         let t = plant.time();
-        let out = ctl.step(&Measurement {
-            r: *plant.r_body().matrix(),
-            omega: None,
-            arm: true,
-        });
+        let out = ctl.step(&Measurement::attitude(*plant.r_body().matrix(), t));
         if out.fire {
             return (t, out.theta_err);
         }
@@ -403,12 +399,8 @@ fn closed_loop_flip_against_the_emulator_fires_like_the_simulation() {
     let mut pose = s.release().unwrap();
     let mut ctl = Controller::new(ControllerParams::default()).unwrap();
     let mut err_hil = None;
-    for _ in 0..120 {
-        let out = ctl.step(&Measurement {
-            r: attitude(pose.q),
-            omega: None,
-            arm: true,
-        });
+    for k in 0..120 {
+        let out = ctl.step(&Measurement::attitude(attitude(pose.q), k as f64 * 0.005));
         if out.fire && err_hil.is_none() {
             s.fire().unwrap();
             err_hil = Some(out.theta_err);
@@ -543,17 +535,13 @@ fn hil_plant_unit_flies_the_flip_by_variable_names() {
     // Released at 1.6 m; the first pose is at most a frame later.
     assert!((plant.output("p_z").unwrap() - 1.6).abs() < 1e-3);
     let mut ctl = Controller::new(ControllerParams::default()).unwrap();
-    for _ in 0..80 {
+    for k in 0..80 {
         let r = nalgebra::Matrix3::from_fn(|i, j| {
             plant
                 .output(OUTPUTS[4 + 3 * i + j])
                 .expect("R outputs exist")
         });
-        let out = ctl.step(&Measurement {
-            r,
-            omega: None,
-            arm: true,
-        });
+        let out = ctl.step(&Measurement::attitude(r, k as f64 * 0.005));
         for (k, name) in ["omega_cmd_x", "omega_cmd_y", "omega_cmd_z"]
             .iter()
             .enumerate()

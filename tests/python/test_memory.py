@@ -20,7 +20,9 @@ def test_ten_thousand_cycles_keep_resident_memory_flat(shared_library, identifie
     L = lib.lib
     guid = md.guid.encode()
     out = lib.reals(0.0)
-    vr = lib.vrs(md.modelVariables[-1].valueReference)
+    # A Real output, read at every cycle (an error would also grow the captured log).
+    last_output = [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"][-1]
+    vr = lib.vrs(last_output.valueReference)
 
     def cycle():
         c = lib.instantiate(guid)
@@ -28,7 +30,7 @@ def test_ten_thousand_cycles_keep_resident_memory_flat(shared_library, identifie
         assert L.fmi2EnterInitializationMode(c) == OK
         assert L.fmi2ExitInitializationMode(c) == OK
         assert L.fmi2DoStep(c, 0.0, 0.005, 1) == OK
-        L.fmi2GetReal(c, vr, 1, out)
+        assert L.fmi2GetReal(c, vr, 1, out) == OK
         assert L.fmi2Terminate(c) == OK
         L.fmi2FreeInstance(c)
 

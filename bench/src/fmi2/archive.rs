@@ -19,6 +19,21 @@ pub struct ExtractedFmu {
 impl ExtractedFmu {
     /// Unpacks `fmu` into a new temporary directory.
     pub fn extract(fmu: &Path) -> Result<ExtractedFmu> {
+        Ok(ExtractedFmu {
+            dir: extract_archive(fmu, "harpoon-bench-fmu-")?,
+        })
+    }
+
+    /// The extraction directory.
+    pub fn path(&self) -> &Path {
+        self.dir.path()
+    }
+}
+
+/// Unpacks the zip archive `fmu` (an FMU, an SSP) into a new temporary directory named
+/// `{prefix}...`, deleted when the returned handle drops.
+pub fn extract_archive(fmu: &Path, prefix: &str) -> Result<TempDir> {
+    {
         let file = File::open(fmu).map_err(|e| Error::io(fmu, e))?;
         let not_zip = |e: zip::result::ZipError| Error::NotAZip {
             path: fmu.to_path_buf(),
@@ -36,7 +51,7 @@ impl ExtractedFmu {
             names.push((rel, entry.is_dir()));
         }
         let dir = tempfile::Builder::new()
-            .prefix("harpoon-bench-fmu-")
+            .prefix(prefix)
             .tempdir()
             .map_err(|e| Error::io(std::env::temp_dir(), e))?;
         for (i, (rel, is_dir)) in names.into_iter().enumerate() {
@@ -55,12 +70,7 @@ impl ExtractedFmu {
                 detail: format!("entry '{}': {e}", rel.display()),
             })?;
         }
-        Ok(ExtractedFmu { dir })
-    }
-
-    /// The extraction directory.
-    pub fn path(&self) -> &Path {
-        self.dir.path()
+        Ok(dir)
     }
 }
 

@@ -1,18 +1,33 @@
 //! The Harpoon controller FMU (`harpoon_controller`, FMI 2.0 Co-Simulation): DESIGN section 7's
 //! controller variables mapped onto [`harpoon_model::Controller`].
 //!
-//! A sampled-data controller with sampling interval `h` (parameter, default 5 ms): samples are
-//! taken at `t = startTime + k h`. At a sample instant the outputs are the controller's response
-//! to the inputs as currently set (direct feedthrough, no computational delay: a master sets
-//! `R_*`, reads `omega_cmd_*` and `fire`, passes them to the plant, then steps both);
-//! `fmi2DoStep` commits every sample in `[t, t + step)` with the inputs held. Between sample
-//! instants the outputs hold the last committed sample. With the communication step equal to
-//! `h` this is exactly the library loop `out = controller.step(R(t_k)); plant.step(out)`.
+//! A sampled-data controller with sampling interval `h` (parameter, default 5 ms): sample `k` is
+//! taken at `t_k = startTime + k h` from the inputs as they are then. Timing, whatever the
+//! master (the FMU's `documentation/index.html` says the same for users):
+//!
+//! - The outputs a master reads at a communication point `t` are the command to apply from `t`
+//!   on; they do not change at `t` once read.
+//! - At a sample instant, if the master has set inputs since the last `fmi2DoStep` before it
+//!   first reads an output (the feedthrough order: set the attitude, read the command, step),
+//!   the sample at `t_k` answers those inputs at once: loop delay 0 (the loop of the library's
+//!   closed-loop tests, bit for bit).
+//! - If it reads first (libcosim, FMU containers, Gauss-Seidel, a loop that reads right after
+//!   `fmi2DoStep`), it gets the outputs of the last step, and the sample at `t_k` is taken at
+//!   `fmi2DoStep` from the inputs held then; its command is read after the step. Whether the
+//!   plant then applies it over the step just taken (Gauss-Seidel) or over the next (Jacobi)
+//!   is invisible to an FMU, so the controller predicts one step ahead, keeps its constraints
+//!   for both, and finds which the plant follows within the first 50 ms of a flip
+//!   (`loop_delay_used`, `loop_delay_known`). `loop_delay` (samples) fixes the delay instead.
+//! - Reads in initialization mode give the initial outputs (no command) and take no sample.
+//! - An attitude set again unchanged is no new measurement (the rate is held, never 0; the
+//!   next distinct attitude's rate divides by the true time since the last one).
+//!
+//! `fmi2DoStep` commits every sample in `[t, t + step)`, later ones with the inputs held.
 
 use harpoon_fmi2::{
     boolean_input, boolean_output, boolean_parameter, integer_parameter, real_input, real_output,
-    real_parameter, DefaultExperiment, Events, Model, ModelError, ModelInfo, StepError,
-    UnitDefinition, Variable,
+    real_parameter, DefaultExperiment, Events, Feedthrough, Model, ModelError, ModelInfo,
+    StepError, UnitDefinition, Variable,
 };
 use harpoon_model::{Controller, ControllerOutput, ControllerParams, JointKind, Measurement};
 use nalgebra::{Matrix3, Vector3};
@@ -40,8 +55,9 @@ impl Default for ControllerInputs {
 }
 
 impl ControllerInputs {
-    /// As the library's measurement.
-    pub fn measurement(&self) -> Measurement {
+    /// As the library's measurement taken at `time`, its command applying `delay` later (or
+    /// `delay_min`, when the master does not tell).
+    pub fn measurement(&self, time: f64, delay: f64, delay_min: f64) -> Measurement {
         let r = &self.r;
         Measurement {
             r: Matrix3::new(
@@ -49,14 +65,31 @@ impl ControllerInputs {
             ),
             omega: Some(Vector3::from(self.omega_b)),
             arm: self.arm,
+            time,
+            delay,
+            delay_min,
         }
     }
+}
+
+/// How the outputs at the current communication point were first asked for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum PointTiming {
+    /// Not read yet at this point.
+    #[default]
+    Open,
+    /// First read after inputs were set here: the sample here answers them (loop delay 0).
+    Feedthrough,
+    /// First read before any input was set here: the last step's outputs stay shown; the
+    /// sample here is taken at `fmi2DoStep`.
+    Held,
 }
 
 /// A sample computed from the current inputs but not yet committed by `fmi2DoStep`.
 #[derive(Debug, Clone)]
 struct PendingSample {
     inputs: ControllerInputs,
+    timing: (f64, f64),
     after: Controller,
     output: ControllerOutput,
 }
@@ -66,6 +99,9 @@ struct PendingSample {
 pub struct ControllerFmu {
     /// Parameters (start values: `ControllerParams::default()`).
     pub params: ControllerParams,
+    /// Loop delay in samples between a sample and its command's application, or -1: found
+    /// from the master's calls and the measurements (module docs).
+    pub loop_delay: i32,
     /// Inputs.
     pub inputs: ControllerInputs,
     /// `startTime`: sample k is at `start_time + k h`.
@@ -74,8 +110,14 @@ pub struct ControllerFmu {
     pub samples: u64,
     /// The controller after the last committed sample, once initialized.
     pub controller: Option<Controller>,
-    /// The outputs shown now (pending sample at a sample instant, else the last committed).
+    /// The outputs shown now (pending sample at a feedthrough point, else the last committed).
     pub shown: Option<ControllerOutput>,
+    /// Inputs were set since the last `fmi2DoStep` (or since initialization mode ended).
+    pub inputs_fresh: bool,
+    /// How the current communication point was first read.
+    pub point: PointTiming,
+    /// Initialization mode is over.
+    pub stepping: bool,
     pending: Option<PendingSample>,
 }
 
@@ -84,6 +126,8 @@ pub struct ControllerFmu {
 pub struct ControllerFmuSnapshot {
     /// Parameters.
     pub params: ControllerParams,
+    /// `loop_delay`.
+    pub loop_delay: i32,
     /// Inputs.
     pub inputs: ControllerInputs,
     /// `startTime`.
@@ -92,6 +136,12 @@ pub struct ControllerFmuSnapshot {
     pub samples: u64,
     /// The controller (parameters and state), once initialized.
     pub controller: Option<Controller>,
+    /// Inputs set since the last step.
+    pub inputs_fresh: bool,
+    /// How the current point was first read.
+    pub point: PointTiming,
+    /// Initialization mode is over.
+    pub stepping: bool,
 }
 
 impl ControllerFmu {
@@ -109,24 +159,40 @@ impl ControllerFmu {
         1e-6 * self.params.h
     }
 
-    /// The sample at the next sample instant with the current inputs (cached while the inputs
-    /// are unchanged).
-    fn pending(&mut self) -> Option<&PendingSample> {
+    /// `(delay, delay_min)` for a sample taken at `fmi2DoStep`: one step or none when not told.
+    fn step_timing(&self) -> (f64, f64) {
+        let h = self.params.h;
+        match self.loop_delay {
+            d if d < 0 => (h, 0.0),
+            d => (d as f64 * h, d as f64 * h),
+        }
+    }
+
+    /// The sample at the next sample instant with the current inputs, taken with `timing`
+    /// (cached while inputs and timing are unchanged).
+    fn pending(&mut self, timing: (f64, f64)) -> Option<&PendingSample> {
         let controller = self.controller.as_ref()?;
+        let time = self.next_sample_time();
         let fresh = self
             .pending
             .as_ref()
-            .is_some_and(|p| p.inputs == self.inputs);
+            .is_some_and(|p| p.inputs == self.inputs && p.timing == timing);
         if !fresh {
             let mut after = controller.clone();
-            let output = after.step(&self.inputs.measurement());
+            let output = after.step(&self.inputs.measurement(time, timing.0, timing.1));
             self.pending = Some(PendingSample {
                 inputs: self.inputs,
+                timing,
                 after,
                 output,
             });
         }
         self.pending.as_ref()
+    }
+
+    /// The last committed outputs (the initial ones before the first sample).
+    fn committed(&self) -> Option<ControllerOutput> {
+        self.controller.as_ref().map(|c| *c.output())
     }
 }
 
@@ -140,11 +206,15 @@ impl Model for ControllerFmu {
     fn new() -> Self {
         ControllerFmu {
             params: ControllerParams::default(),
+            loop_delay: -1,
             inputs: ControllerInputs::default(),
             start_time: 0.0,
             samples: 0,
             controller: None,
             shown: None,
+            inputs_fresh: false,
+            point: PointTiming::Open,
+            stepping: false,
             pending: None,
         }
     }
@@ -155,35 +225,66 @@ impl Model for ControllerFmu {
         self.pending = None;
         self.samples = 0;
         self.start_time = start_time;
+        self.point = PointTiming::Open;
+        self.stepping = false;
         let controller = Controller::new(self.params.clone()).map_err(|p| {
             ModelError::invalid_parameter(&INFO, &["model_"], &p.field, &p.value, &p.expected)
         })?;
         events.push(format!(
-            "controller built: target roll/pitch/yaw = {:?} rad, sampling h = {} s",
+            "controller built: target roll/pitch/yaw = {:?} rad, sampling h = {} s, loop delay {}",
             [self.params.roll_d, self.params.pitch_d, self.params.yaw_d],
-            self.params.h
+            self.params.h,
+            match self.loop_delay {
+                d if d < 0 => "found from the master's calls".to_string(),
+                d => format!("{d} sample(s)"),
+            }
         ));
         self.shown = Some(*controller.output());
         self.controller = Some(controller);
         Ok(())
     }
 
+    fn start_stepping(&mut self) {
+        self.stepping = true;
+        self.inputs_fresh = false;
+        self.point = PointTiming::Open;
+        self.pending = None;
+    }
+
+    fn inputs_set(&mut self) {
+        self.inputs_fresh = true;
+    }
+
     fn calculate(&mut self, time: f64) -> Result<(), ModelError> {
-        let at_sample = (time - self.next_sample_time()).abs() <= self.tolerance();
-        self.shown = if at_sample {
-            self.pending().map(|p| p.output)
+        let at_sample = self.stepping && (time - self.next_sample_time()).abs() <= self.tolerance();
+        if at_sample && self.point == PointTiming::Open {
+            self.point = if self.inputs_fresh && self.loop_delay <= 0 {
+                PointTiming::Feedthrough
+            } else {
+                PointTiming::Held
+            };
+        }
+        self.shown = if at_sample && self.point == PointTiming::Feedthrough {
+            self.pending((0.0, 0.0)).map(|p| p.output)
         } else {
-            self.controller.as_ref().map(|c| *c.output())
+            self.committed()
         };
         Ok(())
     }
 
     fn do_step(&mut self, time: f64, step: f64, events: &mut Events) -> Result<(), StepError> {
         let end = time + step;
+        let mut first = true;
         while self.next_sample_time() < end - self.tolerance() {
             let was_fired = self.controller.as_ref().is_some_and(Controller::fired);
+            let timing = if first && self.point == PointTiming::Feedthrough {
+                (0.0, 0.0)
+            } else {
+                self.step_timing()
+            };
+            first = false;
             let sample = self
-                .pending()
+                .pending(timing)
                 .cloned()
                 .ok_or_else(|| StepError::Error("the controller is not initialized".into()))?;
             if sample.output.fire && !was_fired {
@@ -193,31 +294,58 @@ impl Model for ControllerFmu {
                     sample.output.theta_err.to_degrees()
                 ));
             }
+            let known = self
+                .controller
+                .as_ref()
+                .is_some_and(|c| c.output().delay_known);
+            if sample.output.delay_known && !known && timing.0 != timing.1 {
+                events.push(format!(
+                    "loop delay identified at t = {} s: {} s (the master applies the command \
+                     {})",
+                    self.next_sample_time(),
+                    sample.output.delay,
+                    if sample.output.delay == 0.0 {
+                        "over the step it was read after, as Gauss-Seidel does"
+                    } else {
+                        "over the step after it was read, as Jacobi does"
+                    }
+                ));
+            }
             self.controller = Some(sample.after);
             self.pending = None;
             self.samples += 1;
         }
-        self.shown = self.controller.as_ref().map(|c| *c.output());
+        self.shown = self.committed();
+        self.inputs_fresh = false;
+        self.point = PointTiming::Open;
         Ok(())
     }
 
     fn snapshot(&self) -> ControllerFmuSnapshot {
         ControllerFmuSnapshot {
             params: self.params.clone(),
+            loop_delay: self.loop_delay,
             inputs: self.inputs,
             start_time: self.start_time,
             samples: self.samples,
             controller: self.controller.clone(),
+            inputs_fresh: self.inputs_fresh,
+            point: self.point,
+            stepping: self.stepping,
         }
     }
 
     fn restore(&mut self, s: ControllerFmuSnapshot) -> Result<(), ModelError> {
         self.params = s.params;
+        self.loop_delay = s.loop_delay;
         self.inputs = s.inputs;
         self.start_time = s.start_time;
         self.samples = s.samples;
         self.shown = s.controller.as_ref().map(|c| *c.output());
         self.controller = s.controller;
+        self.inputs_fresh = s.inputs_fresh;
+        self.point = s.point;
+        self.stepping = s.stepping;
         self.pending = None;
         Ok(())
     }
@@ -265,18 +393,20 @@ pub static VARIABLES: &[Variable<ControllerFmu>] = &[
     real_output!(C, "u_x", 104, Discrete, Some("rad/s2"), "Angular-acceleration demand u, body x", m => m.out(|o| o.u.x)),
     real_output!(C, "u_y", 105, Discrete, Some("rad/s2"), "Angular-acceleration demand u, body y", m => m.out(|o| o.u.y)),
     real_output!(C, "u_z", 106, Discrete, Some("rad/s2"), "Angular-acceleration demand u, body z", m => m.out(|o| o.u.z)),
-    real_output!(C, "theta_err", 107, Discrete, Some("rad"), "Eigen-axis angle between R_d and the measured attitude", m => m.out(|o| o.theta_err)),
+    real_output!(C, "theta_err", 107, Discrete, Some("rad"), "Eigen-axis angle between R_d and the attitude when the command applies (the measured one, predicted over the loop delay)", m => m.out(|o| o.theta_err)),
     real_output!(C, "alpha", 108, Discrete, None, "Reference-governor step in [0, 1]", m => m.out(|o| o.alpha)),
     real_output!(C, "ref_q_w", 109, Discrete, None, "Governed reference Gamma as a quaternion, scalar part", m => m.out(|o| o.ref_q[0])),
     real_output!(C, "ref_q_x", 110, Discrete, None, "Governed reference Gamma, x", m => m.out(|o| o.ref_q[1])),
     real_output!(C, "ref_q_y", 111, Discrete, None, "Governed reference Gamma, y", m => m.out(|o| o.ref_q[2])),
     real_output!(C, "ref_q_z", 112, Discrete, None, "Governed reference Gamma, z", m => m.out(|o| o.ref_q[3])),
     boolean_output!(C, "fault", 113, "The measurement was refused at this sample (command held)", m => m.out(|o| o.fault)),
-    real_output!(C, "omega_m_x", 114, Discrete, Some("rad/s"), "Body rate used by the control law, body x", m => m.out(|o| o.omega_m.x)),
+    real_output!(C, "omega_m_x", 114, Discrete, Some("rad/s"), "Body rate used by the control law (from distinct attitudes over their true interval, predicted over the loop delay), body x", m => m.out(|o| o.omega_m.x)),
     real_output!(C, "omega_m_y", 115, Discrete, Some("rad/s"), "Body rate used, body y", m => m.out(|o| o.omega_m.y)),
     real_output!(C, "omega_m_z", 116, Discrete, Some("rad/s"), "Body rate used, body z", m => m.out(|o| o.omega_m.z)),
     real_output!(C, "theta_est", 117, Discrete, Some("rad"), "Dead-reckoned joint angle", m => m.out(|o| o.theta_est)),
     real_output!(C, "rho_used", 118, Discrete, None, "Allocation ratio used (body rate per joint rate)", m => m.out(|o| o.rho_used)),
+    real_output!(C, "loop_delay_used", 119, Discrete, Some("s"), "Loop delay the command was computed for: 0 (read after its attitude was set, or Gauss-Seidel found), h (Jacobi)", m => m.out(|o| o.delay)),
+    boolean_output!(C, "loop_delay_known", 120, "The loop delay is known (feedthrough, set by loop_delay, or identified); until then the constraints hold for 0 and h", m => m.out(|o| o.delay_known)),
     // Parameters.
     real_parameter!(C, "h", 200, Some("s"), "Sampling interval (use it as the communication step)", m => m.params.h),
     real_parameter!(C, "roll_d", 201, Some("rad"), "Desired roll (ZYX)", m => m.params.roll_d),
@@ -332,7 +462,92 @@ pub static VARIABLES: &[Variable<ControllerFmu>] = &[
     real_parameter!(C, "model_servo_tau_max", 245, Some("N.m"), "Nominal model: servo torque limit", m => m.params.model.servo_tau_max),
     real_parameter!(C, "model_servo_rate_max", 246, Some("rad/s"), "Nominal model: servo command limit", m => m.params.model.servo_rate_max),
     real_parameter!(C, "model_theta0", 247, Some("rad"), "Nominal model: joint angle at release (start of the joint estimate)", m => m.params.model.theta0),
+    integer_parameter!(C, "loop_delay", 248, -1, 4, "Samples from an attitude sample until the plant applies its command; -1 (default): 0 when the master sets the attitude before it reads the command, else found from the measurements (0 Gauss-Seidel, 1 Jacobi)",
+        m => m.loop_delay,
+        (m, x) => m.loop_delay = x),
 ];
+
+/// Inputs the command and its diagnostics answer at a feedthrough point.
+const MEASUREMENT: &[&str] = &[
+    "R_11",
+    "R_12",
+    "R_13",
+    "R_21",
+    "R_22",
+    "R_23",
+    "R_31",
+    "R_32",
+    "R_33",
+    "omega_b_x",
+    "omega_b_y",
+    "omega_b_z",
+];
+
+/// The outputs' direct dependencies (each output depends on the union of its groups): the fire
+/// latch also on `arm`; the joint estimate, the allocation ratio and the loop delay only on the
+/// controller's state.
+pub static FEEDTHROUGH: &[Feedthrough] = &[
+    Feedthrough {
+        outputs: &[
+            "omega_cmd_x",
+            "omega_cmd_y",
+            "omega_cmd_z",
+            "fire",
+            "u_x",
+            "u_y",
+            "u_z",
+            "theta_err",
+            "alpha",
+            "ref_q_w",
+            "ref_q_x",
+            "ref_q_y",
+            "ref_q_z",
+            "fault",
+            "omega_m_x",
+            "omega_m_y",
+            "omega_m_z",
+        ],
+        inputs: MEASUREMENT,
+    },
+    Feedthrough {
+        outputs: &["fire"],
+        inputs: &["arm"],
+    },
+];
+
+/// The timing section of `documentation/index.html`.
+const TIMING: &str = r#"<h2>Timing: what a master sees around fmi2DoStep</h2>
+<p>The controller samples every <code>h</code> (parameter, default 5 ms, the 200 Hz of the motion
+capture): sample <i>k</i> is taken at <i>t<sub>k</sub> = startTime + k h</i>. Use <code>h</code> as
+the communication step. It works the same under every master:</p>
+<ul>
+<li><b>Outputs read at a communication point <i>t</i> are the command to apply from <i>t</i> on.</b>
+Once read at <i>t</i> they do not change there.</li>
+<li><b>Set, then read (feedthrough order</b>: the bench's <code>feedthrough</code> algorithm, an FMPy
+loop that sets the attitude, reads the command, then steps): the sample at <i>t<sub>k</sub></i>
+answers the attitude just set; loop delay 0. Setting the inputs again before
+<code>fmi2DoStep</code> re-answers them; <code>fmi2DoStep</code> commits the last answer.</li>
+<li><b>Read, then set (libcosim, FMU containers, Gauss-Seidel, an FMPy loop that reads right after
+<code>fmi2DoStep</code>)</b>: the outputs are the last step's; the sample at <i>t<sub>k</sub></i> is
+taken at <code>fmi2DoStep</code> from the inputs held then, and its command is read after the step.
+A Jacobi master applies it over the next step (one step of delay), a Gauss-Seidel master over the
+step just taken (none); the calls look the same, so the controller predicts the attitude one step
+ahead with its nominal model, keeps the governor's constraints and the fire trigger for both, and
+finds which one the plant follows from the measured motion (a 180 deg flip decides by 50 ms;
+<code>loop_delay_used</code>, <code>loop_delay_known</code>). Set <code>loop_delay</code> to fix it
+(0 for Gauss-Seidel, 1 for Jacobi, more for a master or link that adds steps).</li>
+<li><b>Initialization mode</b>: outputs are the initial ones (zero command, no fire); no sample is
+taken.</li>
+<li><b>The same attitude set twice</b> (a plant stepped less often than the controller): no new
+measurement. The rate estimate is held (never 0), the attitude is dead-reckoned over its age, and
+the next distinct attitude's rate divides by the true time since the last one.</li>
+<li>A step longer than <code>h</code> commits every sample in <i>[t, t + step)</i> with the inputs
+held; a shorter one commits the sample at its start when there is one.</li>
+</ul>
+<p>ModelStructure declares the dependencies exactly: the command and its diagnostics on
+<code>R_*</code> and <code>omega_b_*</code>, <code>fire</code> also on <code>arm</code>,
+<code>theta_est</code>, <code>rho_used</code> and the loop-delay outputs on none.</p>
+"#;
 
 /// The controller FMU's static description.
 pub static INFO: ModelInfo<ControllerFmu> = ModelInfo::new(
@@ -347,7 +562,8 @@ pub static INFO: ModelInfo<ControllerFmu> = ModelInfo::new(
         step_size: 0.005,
     },
     VARIABLES,
-    true,
+    FEEDTHROUGH,
+    TIMING,
 );
 
 harpoon_fmi2::export_fmi2!(crate::ControllerFmu);

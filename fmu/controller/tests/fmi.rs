@@ -78,11 +78,7 @@ fn closed_loop_flip_is_bit_for_bit_the_library_controller() {
     let mut fired_at = None;
     for k in 0..100 {
         let t = k as f64 * h;
-        let want = lib.step(&Measurement {
-            r: *plant.r_body().matrix(),
-            omega: None,
-            arm: true,
-        });
+        let want = lib.step(&Measurement::attitude(*plant.r_body().matrix(), t));
         let (got, fire) = fmu_sample(&s, &plant, t, h);
         let want_v = [
             want.omega_cmd.x,
@@ -118,37 +114,157 @@ fn closed_loop_flip_is_bit_for_bit_the_library_controller() {
     assert!(t <= 0.30, "fired at {t}");
 }
 
+fn tilted(angle: f64) -> Vec<f64> {
+    let m = harpoon_model::So3::ry(angle);
+    let m = m.matrix();
+    (0..3)
+        .flat_map(|i| (0..3).map(move |j| m[(i, j)]))
+        .collect()
+}
+
 #[test]
-fn outputs_follow_the_inputs_only_at_sample_instants() {
+fn set_then_read_is_answered_at_once_and_read_then_set_keeps_the_last_step() {
+    let probe = [vr("omega_cmd_y"), vr("loop_delay_used")];
+    let known = [vr("loop_delay_known")];
+    let h = 0.005;
+    // Feedthrough: the attitude set at the sample instant is answered at once, with loop delay
+    // 0; setting it again re-answers; fmi2DoStep commits the last answer.
+    let s = armed();
+    assert_eq!(s.set_real(&vrs(&R), &tilted(0.3)), Fmi2Status::Ok);
+    let a = s.get_real(&probe).unwrap();
+    assert_eq!(s.get_boolean(&known).unwrap(), [true]);
+    assert_eq!(s.set_real(&vrs(&R), &tilted(0.0)), Fmi2Status::Ok);
+    let b = s.get_real(&probe).unwrap();
+    assert_ne!(a[0], b[0]);
+    assert_eq!((a[1], b[1]), (0.0, 0.0));
+    assert_eq!(s.do_step(0.0, h), Fmi2Status::Ok);
+    assert_eq!(
+        s.get_real(&probe).unwrap()[0],
+        b[0],
+        "the last answer is committed"
+    );
+    // Read first: the outputs are the last step's (here the initial zero command) and stay so
+    // at this point whatever is set; the sample is taken at fmi2DoStep from the inputs held.
+    let s = armed();
+    let before = s.get_real(&probe).unwrap();
+    assert_eq!(before[0], 0.0);
+    assert_eq!(s.set_real(&vrs(&R), &tilted(0.3)), Fmi2Status::Ok);
+    assert_eq!(
+        s.get_real(&probe).unwrap(),
+        before,
+        "latched by the first read"
+    );
+    assert_eq!(s.do_step(0.0, h), Fmi2Status::Ok);
+    let after = s.get_real(&probe).unwrap();
+    assert_ne!(after[0], 0.0);
+    assert_eq!(after[1], h, "predicted one step ahead");
+    assert_eq!(
+        s.get_boolean(&known).unwrap(),
+        [false],
+        "0 or 1 step: not known yet"
+    );
+    // The same sample as the library's with that timing.
+    let mut lib = Controller::new(ControllerParams::default()).unwrap();
+    let m = nalgebra::Matrix3::from_row_slice(&tilted(0.3));
+    let want = lib.step(&Measurement {
+        delay: h,
+        delay_min: 0.0,
+        ..Measurement::attitude(m, 0.0)
+    });
+    assert_eq!(after[0].to_bits(), want.omega_cmd.y.to_bits());
+}
+
+#[test]
+fn initialization_mode_reads_take_no_sample_and_loop_delay_fixes_the_timing() {
+    let h = 0.005;
+    let probe = [vr("omega_cmd_y")];
+    let s = slave();
+    assert_eq!(s.set_boolean(&[vr("arm")], &[true]), Fmi2Status::Ok);
+    assert_eq!(s.setup(0.0), Fmi2Status::Ok);
+    assert_eq!(s.enter_initialization_mode(), Fmi2Status::Ok);
+    assert_eq!(s.set_real(&vrs(&R), &tilted(0.3)), Fmi2Status::Ok);
+    assert_eq!(s.get_real(&probe).unwrap(), [0.0], "initial output");
+    assert_eq!(s.exit_initialization_mode(), Fmi2Status::Ok);
+    // The inputs set in initialization mode are held, not "set here": a read is the last
+    // step's output.
+    assert_eq!(s.get_real(&probe).unwrap(), [0.0]);
+    assert_eq!(s.do_step(0.0, h), Fmi2Status::Ok);
+    assert_ne!(s.get_real(&probe).unwrap(), [0.0]);
+    // loop_delay = 1: even set-then-read shows the last step's outputs, and the sample taken at
+    // fmi2DoStep is predicted one step ahead, known.
+    let s = slave();
+    assert_eq!(s.set_integer(&[vr("loop_delay")], &[1]), Fmi2Status::Ok);
+    assert_eq!(s.set_boolean(&[vr("arm")], &[true]), Fmi2Status::Ok);
+    s.initialize();
+    assert_eq!(s.set_real(&vrs(&R), &tilted(0.3)), Fmi2Status::Ok);
+    assert_eq!(s.get_real(&probe).unwrap(), [0.0]);
+    assert_eq!(s.do_step(0.0, h), Fmi2Status::Ok);
+    assert_eq!(s.get_real(&[vr("loop_delay_used")]).unwrap(), [h]);
+    assert_eq!(s.get_boolean(&[vr("loop_delay_known")]).unwrap(), [true]);
+    assert_eq!(
+        s.set_integer(&[vr("loop_delay")], &[5]),
+        Fmi2Status::Error,
+        "out of range"
+    );
+}
+
+#[test]
+fn outputs_hold_between_sample_instants() {
     let s = armed();
     let probe = [vr("omega_cmd_y")];
-    let upright = s.get_real(&probe).unwrap()[0];
-    // A different attitude at the sample instant changes the pending sample at once.
-    let tilted = {
-        let m = harpoon_model::So3::ry(0.3);
-        let m = m.matrix();
-        (0..3)
-            .flat_map(|i| (0..3).map(move |j| m[(i, j)]))
-            .collect::<Vec<_>>()
-    };
-    assert_eq!(s.set_real(&vrs(&R), &tilted), Fmi2Status::Ok);
+    assert_eq!(s.set_real(&vrs(&R), &tilted(0.3)), Fmi2Status::Ok);
     let at_sample = s.get_real(&probe).unwrap()[0];
-    assert_ne!(at_sample, upright);
     // Steps of 1 ms with h = 5 ms: the sample at t = 0 is committed, then the output holds until
     // t = 5 ms whatever the inputs do.
     assert_eq!(s.do_step(0.0, 0.001), Fmi2Status::Ok);
     let held = s.get_real(&probe).unwrap()[0];
     assert_eq!(held, at_sample);
-    assert_eq!(
-        s.set_real(&vrs(&R), &[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]),
-        Fmi2Status::Ok
-    );
+    assert_eq!(s.set_real(&vrs(&R), &tilted(0.0)), Fmi2Status::Ok);
     assert_eq!(s.get_real(&probe).unwrap()[0], held);
     for k in 1..5 {
         assert_eq!(s.do_step(k as f64 * 0.001, 0.001), Fmi2Status::Ok);
     }
-    // t = 5 ms is the next sample instant: the output answers the inputs again.
+    // t = 5 ms is the next sample instant: set-then-read is answered again.
+    assert_eq!(s.set_real(&vrs(&R), &tilted(0.0)), Fmi2Status::Ok);
     assert_ne!(s.get_real(&probe).unwrap()[0], held);
+}
+
+#[test]
+fn a_master_that_reads_after_the_step_gets_the_library_loop_with_one_step_of_delay() {
+    // libcosim's order: set the attitude, step, read the command, apply it over the next step.
+    // The FMU's samples are then the library controller's told "0 or 1 step", bit for bit, and
+    // the flip fires in time.
+    let s = armed();
+    let mut lib = Controller::new(ControllerParams::default()).unwrap();
+    let mut plant = Plant::new(PlantParams::harpoon_v2()).unwrap();
+    let h = 0.005;
+    let mut applied = (nalgebra::Vector3::zeros(), false);
+    let mut fired_at = None;
+    for k in 0..100 {
+        let t = k as f64 * h;
+        assert_eq!(s.set_real(&vrs(&R), &matrix(&plant)), Fmi2Status::Ok);
+        let want = lib.step(&Measurement {
+            delay: h,
+            delay_min: 0.0,
+            ..Measurement::attitude(*plant.r_body().matrix(), t)
+        });
+        plant.set_command(applied.0);
+        if applied.1 && fired_at.is_none() {
+            fired_at = Some(t);
+            plant.fire();
+        }
+        plant.do_step(h).unwrap();
+        assert_eq!(s.do_step(t, h), Fmi2Status::Ok);
+        let got = s.get_real(&vrs(&OUT)).unwrap();
+        assert_eq!(got[1].to_bits(), want.omega_cmd.y.to_bits(), "sample {k}");
+        applied = (
+            nalgebra::Vector3::new(got[0], got[1], got[2]),
+            s.get_boolean(&[vr("fire")]).unwrap()[0],
+        );
+    }
+    let t = fired_at.expect("the flip fires");
+    assert!(t <= 0.30, "fired at {t}");
+    assert!(plant.outputs().gear_hit);
 }
 
 /// Runs the closed loop with the library plant, returning the FMU outputs' bits.
@@ -255,11 +371,7 @@ fn nominal_model_parameters_reach_the_controller() {
     let h = 0.005;
     let mut differs = false;
     for k in 0..40 {
-        let m = Measurement {
-            r: *plant.r_body().matrix(),
-            omega: None,
-            arm: true,
-        };
+        let m = Measurement::attitude(*plant.r_body().matrix(), k as f64 * h);
         let want = lib.step(&m);
         differs |= nominal.step(&m).omega_cmd != want.omega_cmd;
         let (got, _) = fmu_sample(&s, &plant, k as f64 * h, h);
@@ -317,4 +429,97 @@ fn misuse_is_rejected_with_messages() {
     // A garbage attitude is the controller's fault path, not a call error.
     assert_eq!(s.set_real(&[vr("R_11")], &[7.0]), Fmi2Status::Ok);
     assert!(s.get_boolean(&[vr("fault")]).unwrap()[0]);
+}
+
+/// Every output that answers a change of an input at a feedthrough point declares that input
+/// in ModelStructure (the table `FEEDTHROUGH`), and the joint estimate, the allocation ratio and
+/// the loop-delay outputs declare none.
+#[test]
+fn declared_dependencies_cover_what_the_outputs_answer() {
+    let info = &harpoon_controller::INFO;
+    let outputs: Vec<_> = info
+        .variables
+        .iter()
+        .filter(|v| v.causality == harpoon_fmi2::Causality::Output)
+        .collect();
+    let inputs: Vec<_> = info
+        .variables
+        .iter()
+        .filter(|v| v.causality == harpoon_fmi2::Causality::Input)
+        .collect();
+    for name in [
+        "theta_est",
+        "rho_used",
+        "loop_delay_used",
+        "loop_delay_known",
+    ] {
+        assert!(info.dependencies(name).is_empty(), "{name}");
+    }
+    assert!(info.dependencies("fire").contains(&"arm"));
+    assert!(!info.dependencies("omega_cmd_y").contains(&"arm"));
+    // Near the target and at rest the fire latch answers `arm`; with the rate input, the
+    // command answers `omega_b_*`.
+    for use_rate_input in [false, true] {
+        let s = slave();
+        assert_eq!(
+            s.set_boolean(&[vr("use_rate_input")], &[use_rate_input]),
+            Fmi2Status::Ok
+        );
+        assert_eq!(s.set_real(&[vr("pitch_d")], &[0.01]), Fmi2Status::Ok);
+        s.initialize();
+        let read = |s: &Slave| -> Vec<f64> {
+            outputs
+                .iter()
+                .map(|v| match v.accessor.base_type() {
+                    harpoon_fmi2::variables::BaseType::Real => {
+                        s.get_real(&[v.value_reference]).unwrap()[0]
+                    }
+                    _ => f64::from(u8::from(s.get_boolean(&[v.value_reference]).unwrap()[0])),
+                })
+                .collect()
+        };
+        assert_eq!(s.set_real(&vrs(&R), &tilted(0.0)), Fmi2Status::Ok);
+        let base = read(&s);
+        let mut answered = std::collections::BTreeSet::new();
+        for input in &inputs {
+            let vr = [input.value_reference];
+            // Perturbed, read, restored.
+            let changed = match input.accessor.base_type() {
+                harpoon_fmi2::variables::BaseType::Boolean => {
+                    let old = s.get_boolean(&vr).unwrap()[0];
+                    assert_eq!(s.set_boolean(&vr, &[!old]), Fmi2Status::Ok);
+                    let now = read(&s);
+                    assert_eq!(s.set_boolean(&vr, &[old]), Fmi2Status::Ok);
+                    now
+                }
+                _ => {
+                    let old = s.get_real(&vr).unwrap()[0];
+                    assert_eq!(s.set_real(&vr, &[old + 0.02]), Fmi2Status::Ok);
+                    let now = read(&s);
+                    assert_eq!(s.set_real(&vr, &[old]), Fmi2Status::Ok);
+                    now
+                }
+            };
+            for (o, (a, b)) in outputs.iter().zip(base.iter().zip(&changed)) {
+                if a.to_bits() != b.to_bits() {
+                    answered.insert((o.name, input.name));
+                    assert!(
+                        info.dependencies(o.name).contains(&input.name),
+                        "{} answers {} but does not declare it",
+                        o.name,
+                        input.name
+                    );
+                }
+            }
+        }
+        // The test has teeth: the command answers the attitude, fire answers arm, and with the
+        // rate input the command answers it.
+        assert!(answered.contains(&("omega_cmd_y", "R_13")), "{answered:?}");
+        assert!(answered.contains(&("fire", "arm")), "{answered:?}");
+        assert_eq!(
+            answered.contains(&("omega_cmd_y", "omega_b_y")),
+            use_rate_input,
+            "{answered:?}"
+        );
+    }
 }

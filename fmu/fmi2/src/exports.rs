@@ -232,12 +232,17 @@ fn set_values<M: Model, T: Copy>(
         check_settable(v, instance.phase)?;
         check(v, *value).map_err(Failure::rejected)?;
     }
+    let mut input = false;
     for (vr, &value) in vrs.iter().zip(values) {
         let v = variable_of::<M>(*vr, base)?;
         write(&v.accessor, &mut instance.model, value);
         if v.causality == Causality::Parameter && instance.phase != Phase::StepComplete {
             instance.dirty = true;
         }
+        input |= v.causality == Causality::Input;
+    }
+    if input {
+        instance.model.inputs_set();
     }
     Ok(Fmi2Status::Ok)
 }
@@ -494,6 +499,7 @@ pub unsafe fn exit_initialization_mode<M: Model>(c: Fmi2Component) -> Fmi2Status
                 .map_err(|f| Failure::model(f.message))?;
             instance.time = instance.start_time;
             instance.phase = Phase::StepComplete;
+            instance.model.start_stepping();
             Ok(Fmi2Status::Ok)
         },
     )

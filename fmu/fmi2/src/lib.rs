@@ -24,8 +24,8 @@ pub mod xml;
 pub use abi::Fmi2Status;
 pub use model::{Events, Model, ModelError, StepError};
 pub use variables::{
-    Accessor, Causality, DefaultExperiment, Initial, ModelInfo, UnitDefinition, Variability,
-    Variable,
+    Accessor, Causality, DefaultExperiment, Feedthrough, Initial, ModelInfo, UnitDefinition,
+    Variability, Variable,
 };
 
 /// Emits every FMI 2.0 Co-Simulation and common function as a `#[no_mangle] extern "C"` symbol

@@ -82,6 +82,15 @@ pub trait Model: Sized + Send + 'static {
         Ok(())
     }
 
+    /// Called at `fmi2ExitInitializationMode`, once the model is (re)built: steps follow. Reads
+    /// before it are initialization-mode reads. The default does nothing.
+    fn start_stepping(&mut self) {}
+
+    /// Called after an `fmi2Set*` call wrote at least one input (whether or not the values
+    /// changed): a model whose outputs answer inputs set at the current communication point can
+    /// tell them from inputs held since the last step. The default does nothing.
+    fn inputs_set(&mut self) {}
+
     /// The complete state.
     fn snapshot(&self) -> Self::Snapshot;
 

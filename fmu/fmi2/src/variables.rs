@@ -237,6 +237,17 @@ pub struct DefaultExperiment {
     pub step_size: f64,
 }
 
+/// Direct dependencies of outputs on inputs (`ModelStructure/Outputs`, FMI 2.0 section 2.2.8):
+/// each of `outputs` may depend directly on each of `inputs` at the same communication point.
+/// An output in no group depends on no input (it changes only through `fmi2DoStep`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Feedthrough {
+    /// Output names.
+    pub outputs: &'static [&'static str],
+    /// Input names they depend on.
+    pub inputs: &'static [&'static str],
+}
+
 /// Value reference -> position in the variable table: a direct table when the references are
 /// dense (the usual numbering from 0), else a sorted list searched by bisection. Every
 /// `fmi2Get*`/`fmi2Set*` value goes through it, so it must cost a few instructions, not a hash.
@@ -301,9 +312,12 @@ pub struct ModelInfo<M: 'static> {
     pub default_experiment: DefaultExperiment,
     /// The variables, in modelDescription order.
     pub variables: &'static [Variable<M>],
-    /// Whether outputs depend directly on the inputs (computed from the inputs as set, without a
-    /// step: a sampled controller) or only through `fmi2DoStep` (a plant).
-    pub direct_feedthrough: bool,
+    /// Which outputs depend directly on which inputs (computed from the inputs as set, without a
+    /// step: a sampled controller); empty for a model whose inputs act only through
+    /// `fmi2DoStep` (a plant).
+    pub feedthrough: &'static [Feedthrough],
+    /// Extra sections of `documentation/index.html` (an HTML fragment; empty for none).
+    pub documentation: &'static str,
     /// Value reference -> index into `variables`, built on first use.
     pub index: std::sync::OnceLock<VrIndex>,
     /// GUID, derived from the generated XML on first use.
@@ -311,7 +325,11 @@ pub struct ModelInfo<M: 'static> {
 }
 
 impl<M: 'static> ModelInfo<M> {
-    /// A model's info; `index` and `guid` are computed lazily.
+    /// A model's info (`feedthrough`: see [`Feedthrough`]; `documentation`: extra sections of
+    /// `documentation/index.html`, HTML); `index` and `guid` are computed lazily.
+    // A const constructor of a static table: each argument is one named static of the model
+    // crate, and a builder cannot be const (the lazy cells cannot be dropped at compile time).
+    #[allow(clippy::too_many_arguments)]
     pub const fn new(
         model_identifier: &'static str,
         description: &'static str,
@@ -319,7 +337,8 @@ impl<M: 'static> ModelInfo<M> {
         units: &'static [UnitDefinition],
         default_experiment: DefaultExperiment,
         variables: &'static [Variable<M>],
-        direct_feedthrough: bool,
+        feedthrough: &'static [Feedthrough],
+        documentation: &'static str,
     ) -> Self {
         ModelInfo {
             model_identifier,
@@ -328,10 +347,25 @@ impl<M: 'static> ModelInfo<M> {
             units,
             default_experiment,
             variables,
-            direct_feedthrough,
+            feedthrough,
+            documentation,
             index: std::sync::OnceLock::new(),
             guid: std::sync::OnceLock::new(),
         }
+    }
+
+    /// The inputs output `name` depends on directly, in table order.
+    pub fn dependencies(&self, name: &str) -> Vec<&'static str> {
+        self.variables
+            .iter()
+            .filter(|v| v.causality == Causality::Input)
+            .map(|v| v.name)
+            .filter(|input| {
+                self.feedthrough
+                    .iter()
+                    .any(|f| f.outputs.contains(&name) && f.inputs.contains(input))
+            })
+            .collect()
     }
 
     /// The variable with value reference `vr`, if any (the first one of that reference).
@@ -436,6 +470,22 @@ impl<M: 'static> ModelInfo<M> {
                     "{}: a setter is needed exactly for parameters and inputs",
                     v.name
                 ));
+            }
+        }
+        for f in self.feedthrough {
+            for (names, causality) in [(f.outputs, Causality::Output), (f.inputs, Causality::Input)]
+            {
+                for n in names {
+                    if !self
+                        .variable_by_name(n)
+                        .is_some_and(|v| v.causality == causality)
+                    {
+                        problems.push(format!(
+                            "feedthrough names {n}, which is not an {}",
+                            causality.as_str()
+                        ));
+                    }
+                }
             }
         }
         problems

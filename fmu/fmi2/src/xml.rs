@@ -185,18 +185,14 @@ fn write_model_description<M: Model>(model: M, info: &ModelInfo<M>, guid: &str) 
         .collect();
     if !outputs.is_empty() {
         let _ = writeln!(x, "    <Outputs>");
-        // Either every output depends on every input (direct feedthrough) or none does
-        // (inputs act through fmi2DoStep only).
-        let dependencies = if info.direct_feedthrough {
-            (0..info.variables.len())
-                .filter(|&i| info.variables[i].causality == Causality::Input)
-                .map(|i| (i + 1).to_string())
+        // Exactly the inputs each output depends on directly (none: through fmi2DoStep only).
+        for &i in &outputs {
+            let inputs = info.dependencies(info.variables[i].name);
+            let dependencies = (0..info.variables.len())
+                .filter(|&j| inputs.contains(&info.variables[j].name))
+                .map(|j| (j + 1).to_string())
                 .collect::<Vec<_>>()
-                .join(" ")
-        } else {
-            String::new()
-        };
-        for i in &outputs {
+                .join(" ");
             let _ = writeln!(
                 x,
                 "      <Unknown index=\"{}\" dependencies=\"{dependencies}\"/>",
@@ -247,6 +243,7 @@ pub fn documentation<M: Model>() -> String {
         escape(guid::<M>()),
         escape(info.version)
     );
+    h.push_str(info.documentation);
     let _ = writeln!(
         h,
         "<table>\n<tr><th>name</th><th>vr</th><th>type</th><th>causality</th>\

@@ -46,7 +46,8 @@ static INFO: ModelInfo<Probe> = ModelInfo::new(
         step_size: 0.1,
     },
     VARIABLES,
-    false,
+    &[],
+    "",
 );
 
 impl Model for Probe {

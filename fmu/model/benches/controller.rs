@@ -20,8 +20,8 @@ fn benches(c: &mut Criterion) {
     g.bench_function("flip_180_replay", |b| {
         b.iter(|| {
             let mut ctl = Controller::new(cp.clone()).expect("controller");
-            for r in &rs {
-                black_box(ctl.step(&meas(*r)));
+            for (k, r) in rs.iter().enumerate() {
+                black_box(ctl.step(&meas(*r, k, cp.h)));
             }
         })
     });
@@ -41,15 +41,15 @@ fn benches(c: &mut Criterion) {
         ),
     ] {
         let (rs, cp) = record(joint, roll_d, pitch_d, 21);
-        let mut ctl = Controller::new(cp).expect("controller");
-        for r in &rs[..20] {
-            ctl.step(&meas(*r));
+        let mut ctl = Controller::new(cp.clone()).expect("controller");
+        for (k, r) in rs[..20].iter().enumerate() {
+            ctl.step(&meas(*r, k, cp.h));
         }
         let r = rs[20];
         g.bench_function(name, |b| {
             b.iter_batched(
                 || ctl.clone(),
-                |mut c| black_box(c.step(&meas(r))),
+                |mut c| black_box(c.step(&meas(r, 20, cp.h))),
                 BatchSize::SmallInput,
             )
         });

@@ -49,11 +49,7 @@ fn run(case: &Case, dir: &Path) -> Result<String, Box<dyn std::error::Error>> {
     let n = (case.t_end / h).round() as usize;
     for _ in 0..=n {
         let t = plant.time();
-        let out = ctl.step(&Measurement {
-            r: *plant.r_body().matrix(),
-            omega: None,
-            arm: true,
-        });
+        let out = ctl.step(&Measurement::attitude(*plant.r_body().matrix(), t));
         if out.fire && t_fire.is_none() {
             t_fire = Some(t);
             err_fire = out.theta_err;

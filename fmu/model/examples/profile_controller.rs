@@ -11,8 +11,8 @@ fn main() {
     let mut fired = 0;
     for _ in 0..100 {
         let mut ctl = Controller::new(cp.clone()).expect("default controller");
-        for r in &rs {
-            fired += usize::from(ctl.step(&meas(*r)).fire);
+        for (k, r) in rs.iter().enumerate() {
+            fired += usize::from(ctl.step(&meas(*r, k, cp.h)).fire);
         }
     }
     println!("{fired} fire samples");

@@ -83,6 +83,11 @@ impl Bordered3 {
         1.0 / self.s
     }
 
+    /// `A^-1 b`.
+    pub(crate) fn a_inv_b(&self) -> &Vector3<f64> {
+        &self.a_inv_b
+    }
+
     /// The Schur complement `s = d - c^T A^-1 b`.
     pub(crate) fn schur_complement(&self) -> f64 {
         self.s

@@ -3,8 +3,10 @@
 //! per sample of interval `h` (default 5 ms, the 200 Hz of the motion capture):
 //!
 //! 1. Measurement: `R_m` = the rotation nearest to the raw matrix ([`So3::nearest`]); the body
-//!    rate `W_m` from the rate input, or by default from consecutive attitudes
-//!    `W_m = vee(log(R_m[k-1]^T R_m[k])) / h` (0 at the first sample: released at rest).
+//!    rate `W_m` from the rate input, or by default from consecutive distinct attitudes
+//!    `W_m = vee(log(R_m[j-1]^T R_m[j])) / (t[j] - t[j-1])` over the true time between them (0 at
+//!    the first sample: released at rest). Then the state when the command will apply (see
+//!    *Timing*); below, `R_m` and `W_m` stand for that predicted state.
 //! 2. Desired attitude `R_d = Rz(yaw_d) Ry(pitch_d) Rx(roll_d)`.
 //! 3. Reference governor ([`ReferenceGovernor`]):
 //!    `Gamma[k] = exp(alpha log(R_d Gamma[k-1]^T)) Gamma[k-1]`, `Gamma[-1] = R_m[0]`, with the
@@ -23,8 +25,11 @@
 //!    `omega_cmd = -A^-1 (W_c[k+1] + T u)`, clamped to `omega_max` (then `W_c` is recomputed
 //!    from the clamped command: anti-windup):
 //!    - revolute: only the axis component, `omega_cmd = -(n.W_c + T n.u) / rho n`;
-//!    - spherical: all three components, `A = diag(rho_x, rho_y, rho_z)` (per-axis ratios: the
-//!      bob's spin about its own rod is the weak axis), clamped by norm.
+//!    - spherical: all three components, `A = diag(rho_x, rho_y, rho_z)`, clamped by norm.
+//!      Default `(0.3, 0.4, 0.3)`: the model's ratios swing over a flip (about the bob's rod,
+//!      `z`, from 0.06 folded to 0.67 half out), and the folded value 0.06 once used for `z`
+//!      makes that axis' loop gain up to 11 times the design's: stable only without loop
+//!      delay (a one-step delay made the 3-D case tumble).
 //!
 //!    `T = I_eff / k_v` (`servo_lead`) is the nominal rate servo's time constant at the
 //!    estimated joint state, 9 ms (bob extended) to 33 ms (folded): the lead cancels the
@@ -37,13 +42,35 @@
 //! 6. Trigger: `theta[k] = acos((tr(R_d^T R_m) - 1) / 2)`; `fire` latches true at the first
 //!    valid sample with `theta <= fire_angle`, `|W_m| <= fire_rate_max` and `arm`.
 //!
-//! Joint-state estimate: the controller measures the body attitude only, so it dead-reckons the
+//! Timing ([`Measurement`]): each sample carries its time and the loop delay, the time from the
+//! sample until the plant starts applying the command it produces (0 when a master sets the
+//! attitude and reads the command at the same instant, `h` when it reads the command after its
+//! step). The control law acts on the state at that instant: the last distinct attitude
+//! dead-reckoned with the nominal model's body rate under the commands already sent
+//! ([`ModelTrack`]); nothing is predicted for a new sample with no delay, so the loop of DESIGN
+//! section 5 is unchanged there. A sample that repeats the last raw attitude bit for bit is not
+//! a new measurement: its rate is held and the prediction starts from the attitude's own time.
+//! Whenever there is a prediction, the governor's angle and eq. 4 constraints and the trigger
+//! hold both for the predicted state and for the measured one. A caller that cannot tell
+//! whether the command applies at once or a step later (Gauss-Seidel and Jacobi masters look
+//! the same to an FMU) gives both (`delay_min = 0`, `delay = h`); the controller then finds
+//! which one the plant follows from how the measured rate follows the model's
+//! ([`DelayIdentification`]; a revolute flip decides by 50 ms, the coarser spherical model does
+//! not decide and the constraints keep holding for both).
+//!
+//! Joint-state estimates: the controller measures the body attitude only, so it dead-reckons the
 //! bob from its own commands through the nominal model of the rate servo
-//! (`tau = clamp(k_v (omega_cmd - omega_rel), tau_max)`, `d omega_rel/dt = I_eff^-1 tau`,
+//! (`tau = clamp(k_v (omega_cmd - omega_rel), tau_max)`, `I_eff d omega_rel/dt = tau`,
 //! `I_eff` the joint inertia at zero momentum), or, without `bob_servo_model`, by integrating the
-//! command directly. Deterministic; no measurement of the joint is needed. The estimate feeds
-//! the lead `T`, the schedule and the locked inertia; it drifts (by a rad or more over a flip:
-//! velocity-product terms are not modelled), which is why the defaults lean on it only for `T`.
+//! command directly. Deterministic; no measurement of the joint is needed. Two estimates: the
+//! *servo* estimate (`ControllerState::joint`, first-order servo only) feeds the lead `T`, the
+//! schedule and the locked inertia as the gains were tuned; it drifts (by a rad or more over a
+//! flip); the *motion* estimate (`ControllerState::motion`) adds the revolute joint's
+//! velocity-product term, `I theta'' = tau - 1/2 I'(theta) theta'^2`, tracks the nominal plant
+//! to 0.03 rad through the swing and feeds the prediction (0.5 deg error over a 5 ms step at
+//! 40 rad/s instead of 2 deg). The lead on the motion estimate flies the nominal cases as well
+//! but fires the +30 % body / -30 % appendage mismatch with a 5 ms sensor delay at 0.465 s
+//! instead of 0.44 s, hence two.
 //!
 //! Default gains (retuned from DESIGN's `K2 = 400 I`, `K_omega = 40`, `theta_max = 60 deg` on the
 //! closed loop of `tests/closed_loop.rs`): `K2 = 600 I`, `K_omega = 60`, `gov_theta_max = 70 deg`,
@@ -52,10 +79,11 @@
 //! at 0.23 s nominally but, mismatched, at 0.36 s with a 6.2 deg true error or only at 0.45 s).
 //!
 //! Faults: a non-finite matrix, one [`So3::nearest`] refuses, or one further than
-//! `meas_orth_tol` from orthogonal (`||M^T M - I||_F`), or a missing/non-finite rate when
-//! `use_rate_input`, is a fault: the last command is held, `fault` is raised, nothing fires (a
-//! latch set before stays set: the gear is already out), the reference is held. At the first
-//! valid sample after a gap of `n` samples, the rate is `vee(log(R_last^T R_m)) / (n h)`.
+//! `meas_orth_tol` from orthogonal (`||M^T M - I||_F`), a missing/non-finite rate when
+//! `use_rate_input`, a non-finite time or delay, or a distinct attitude whose time does not
+//! advance, is a fault: the last command is held, `fault` is raised, nothing fires (a latch set
+//! before stays set: the gear is already out), the reference is held. At the first valid sample
+//! after a gap, the rate divides by the true time since the last valid attitude.
 
 use crate::governor::{GovernorLimits, GovernorReport, Prediction, ReferenceGovernor};
 use crate::mechanics::Geometry;
@@ -142,7 +170,7 @@ impl Default for ControllerParams {
             k_r: [600.0; 3],
             k_omega: 60.0,
             rho: 0.4,
-            rho_axes: [0.4, 0.4, 0.06],
+            rho_axes: [0.3, 0.4, 0.3],
             rho_schedule: false,
             rho_min: 0.1,
             bob_servo_model: true,
@@ -268,7 +296,7 @@ impl ControllerParams {
     }
 }
 
-/// One sample of the controller's inputs.
+/// One sample of the controller's inputs, with its timing.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Measurement {
     /// Measured body attitude, raw (noisy; may be garbage: it is checked).
@@ -277,6 +305,33 @@ pub struct Measurement {
     pub omega: Option<Vector3<f64>>,
     /// The operator's arm switch: nothing fires without it.
     pub arm: bool,
+    /// Sample time (s): when `r` was taken. Samples must come in increasing time.
+    pub time: f64,
+    /// Loop delay (s, >= 0): from `time` to the instant the plant starts applying the command
+    /// this sample produces; the control law acts on the state predicted for that instant. 0
+    /// when the command is applied at once (a master that sets the attitude and reads the
+    /// command at the same communication point); `h` when it is read after the step and
+    /// applied over the next one.
+    pub delay: f64,
+    /// The shortest the loop delay may be (s, `0 <= delay_min <= delay`): when the caller cannot
+    /// tell (a master that reads the command after the step may apply it over that step, as
+    /// Gauss-Seidel does, or over the next, as Jacobi does), the governor's angle and eq. 4
+    /// constraints and the fire trigger must hold at `time + delay_min` as well.
+    pub delay_min: f64,
+}
+
+impl Measurement {
+    /// An attitude-only, armed sample taken at `time` whose command is applied at once.
+    pub fn attitude(r: Matrix3<f64>, time: f64) -> Self {
+        Measurement {
+            r,
+            omega: None,
+            arm: true,
+            time,
+            delay: 0.0,
+            delay_min: 0.0,
+        }
+    }
 }
 
 /// What the controller outputs at one sample (DESIGN section 7 plus diagnostics).
@@ -296,8 +351,17 @@ pub struct ControllerOutput {
     pub ref_q: [f64; 4],
     /// The measurement was refused at this sample; the command is held.
     pub fault: bool,
-    /// Body rate used (rad/s).
+    /// Body rate the control law acted on (rad/s): the rate estimate at the instant the command
+    /// applies.
     pub omega_m: Vector3<f64>,
+    /// Attitude the control law acted on: the measurement, dead-reckoned to the instant the
+    /// command applies (the measurement itself when the sample is new and the delay 0).
+    pub attitude: So3,
+    /// Loop delay the command was computed for (s).
+    pub delay: f64,
+    /// Whether that delay is certain (given by the caller or identified); if not, the
+    /// constraints and the trigger also held for the shortest candidate.
+    pub delay_known: bool,
     /// Estimated joint angle about the model axis (rad): the dead-reckoned bob.
     pub theta_est: f64,
     /// Allocation ratio used along the joint axis (revolute; spherical: the pitch entry).
@@ -312,26 +376,185 @@ pub struct ControllerOutput {
 pub struct ControllerState {
     /// Samples taken.
     pub samples: u64,
-    /// Last valid measured attitude.
+    /// Last valid measured attitude (re-normalised).
     pub r_last: Option<So3>,
-    /// Samples since the last valid one (1 in normal operation).
-    pub gap: u32,
+    /// The raw matrix of that attitude: a sample that repeats it bit for bit is not a new
+    /// measurement.
+    pub r_raw_last: Option<Matrix3<f64>>,
+    /// Time the last valid attitude was taken (s).
+    pub t_last: f64,
+    /// Body-rate estimate from the last two distinct valid attitudes (rad/s), held while the
+    /// attitude repeats.
+    pub w_last: Vector3<f64>,
+    /// The instant that estimate belongs to (s): midway between the two attitudes (a backward
+    /// difference is the mean rate over its interval), the sample time for a rate input.
+    pub t_w_last: f64,
+    /// The nominal model's body rate at the instants the last commands started to apply: the
+    /// prediction from a measurement to the application of the next command.
+    pub track: ModelTrack,
+    /// Which of the two candidate loop delays the measurements follow (when the caller gives
+    /// two).
+    pub delay_id: DelayIdentification,
+
     /// Reference `Gamma[k-1]`; `None` before the first valid sample.
     pub gamma: Option<So3>,
     /// Integrated body-rate command `W_c` (rad/s).
     pub w_c: Vector3<f64>,
-    /// Estimated relative rotation `Q = R_b^T R_a`.
-    pub bob_q: So3,
-    /// Estimated joint angle about the axis (revolute).
-    pub bob_theta: f64,
-    /// Estimated relative rate (body frame).
-    pub bob_rate: Vector3<f64>,
+    /// The joint dead-reckoned through the first-order servo model: the servo lead, the
+    /// allocation schedule and the locked inertia are taken at it (as tuned).
+    pub joint: JointEstimate,
+    /// The joint dead-reckoned through the nominal model's zero-momentum motion, velocity-product
+    /// terms included: the prediction's body rate ([`ModelTrack`]) is taken at it.
+    pub motion: JointEstimate,
     /// Fire latch.
     pub fired: bool,
     /// Refused samples so far.
     pub faults: u64,
     /// The last output (held on a fault).
     pub last: ControllerOutput,
+}
+
+/// The nominal model's body rate along the joint estimate: `W(t) = -A^-1 C omega_rel` of
+/// [`JointModel`] at the instants the last [`ModelTrack::LEN`] commands started to apply,
+/// piecewise linear in between and constant outside. The controller's prediction from a
+/// measurement to the next command's application adds its increments to the measured rate, so
+/// the nonlinear exchange of joint and body rate (0.014 to 0.37 over a turn) is the model's, not
+/// the fixed allocation ratio's.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct ModelTrack {
+    times: [f64; ModelTrack::LEN],
+    rates: [Vector3<f64>; ModelTrack::LEN],
+    len: usize,
+}
+
+impl ModelTrack {
+    /// Points remembered: the longest prediction spans this many samples.
+    pub const LEN: usize = 8;
+
+    /// Appends the model's body rate at `t`; points at or after `t` are replaced (a newer
+    /// command supersedes them).
+    pub fn push(&mut self, t: f64, rate: Vector3<f64>) {
+        while self.len > 0 && self.times[self.len - 1] >= t {
+            self.len -= 1;
+        }
+        if self.len == Self::LEN {
+            self.times.copy_within(1.., 0);
+            self.rates.copy_within(1.., 0);
+            self.len -= 1;
+        }
+        self.times[self.len] = t;
+        self.rates[self.len] = rate;
+        self.len += 1;
+    }
+
+    /// The points `(t, W)`, oldest first.
+    pub fn points(&self) -> impl Iterator<Item = (f64, Vector3<f64>)> + '_ {
+        self.times[..self.len]
+            .iter()
+            .copied()
+            .zip(self.rates[..self.len].iter().copied())
+    }
+
+    /// The model's body rate at `t`.
+    pub fn rate_at(&self, t: f64) -> Vector3<f64> {
+        let (times, rates) = (&self.times[..self.len], &self.rates[..self.len]);
+        match times.iter().position(|&ti| ti > t) {
+            None => rates.last().copied().unwrap_or_else(Vector3::zeros),
+            Some(0) => rates[0],
+            Some(i) => {
+                let s = (t - times[i - 1]) / (times[i] - times[i - 1]);
+                rates[i - 1] + s * (rates[i] - rates[i - 1])
+            }
+        }
+    }
+
+    /// `int_a^b W(t) dt` (exact for the piecewise-linear track), `a <= b`.
+    pub fn integral(&self, a: f64, b: f64) -> Vector3<f64> {
+        let mut sum = Vector3::zeros();
+        let mut t = a;
+        let mut w = self.rate_at(a);
+        for &ti in self.times[..self.len]
+            .iter()
+            .filter(|&&ti| ti > a && ti < b)
+        {
+            let wi = self.rate_at(ti);
+            sum += (0.5 * (ti - t)) * (w + wi);
+            t = ti;
+            w = wi;
+        }
+        let wb = self.rate_at(b);
+        sum + (0.5 * (b - t)) * (w + wb)
+    }
+
+    /// Predicts the body from a rate `w` measured at `t_w` and an attitude at `t_m >= t_w` to
+    /// `t_a`: the rate `w + W(t_a) - W(t_w)` and the body-frame rotation vector of
+    /// `R(t_m)^T R(t_a)`, `int_{t_m}^{t_a} (w + W(t) - W(t_w)) dt`.
+    pub fn predict(
+        &self,
+        t_w: f64,
+        w: &Vector3<f64>,
+        t_m: f64,
+        t_a: f64,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let offset = w - self.rate_at(t_w);
+        let phi = (t_a - t_m) * offset + self.integral(t_m, t_a);
+        (phi, offset + self.rate_at(t_a))
+    }
+}
+
+/// Identifies which of two candidate loop delays, `delay_min` or `delay` of [`Measurement`], the
+/// plant follows, from how the measured body rate follows the nominal model's ([`ModelTrack`]):
+/// at each new attitude the measured rate's increment is compared with the model's over the
+/// same interval shifted by each candidate. The squared residuals are summed with forgetting;
+/// once the measured increments have carried [`DelayIdentification::EXCITATION`] and one
+/// candidate's sum is below [`DelayIdentification::RATIO`] times the other's, that candidate is
+/// taken for the rest of the run. A flip decides within its first 50 ms (the rate changes by
+/// several rad/s per sample while the two candidates differ by a sample).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct DelayIdentification {
+    /// Residual sums for the short and the long candidate ((rad/s)^2).
+    pub residual: [f64; 2],
+    /// Sum of the squared measured increments ((rad/s)^2).
+    pub excitation: f64,
+    /// The candidate found: `Some(true)` the short one, `Some(false)` the long one.
+    pub short: Option<bool>,
+}
+
+impl DelayIdentification {
+    /// Measured excitation needed before deciding ((rad/s)^2).
+    pub const EXCITATION: f64 = 1.0;
+    /// Decisive ratio of the residual sums.
+    pub const RATIO: f64 = 0.25;
+    /// Forgetting factor per sample.
+    pub const FORGET: f64 = 0.9;
+
+    /// Takes one measured rate increment `dw` over `[t0, t1]` (the instants of two
+    /// successive rate estimates), with `track` built for the long candidate and `shift` the
+    /// difference of the candidates (s).
+    pub fn update(
+        &mut self,
+        track: &ModelTrack,
+        shift: f64,
+        (t0, t1): (f64, f64),
+        dw: &Vector3<f64>,
+    ) {
+        if self.short.is_some() {
+            return;
+        }
+        // Long candidate: the track's own times; short: the command applied `shift` earlier.
+        let model = |s: f64| track.rate_at(t1 + s) - track.rate_at(t0 + s);
+        let [short, long] = &mut self.residual;
+        *short = Self::FORGET * *short + (dw - model(shift)).norm_squared();
+        *long = Self::FORGET * *long + (dw - model(0.0)).norm_squared();
+        self.excitation += dw.norm_squared();
+        if self.excitation >= Self::EXCITATION {
+            if *short < Self::RATIO * *long {
+                self.short = Some(true);
+            } else if *long < Self::RATIO * *short {
+                self.short = Some(false);
+            }
+        }
+    }
 }
 
 /// Zero-momentum joint mechanics of the nominal model. With `v = (W_b, W_a)`,
@@ -355,6 +578,28 @@ pub struct JointBlocks {
     pub eff_inertia: Matrix3<f64>,
 }
 
+/// A joint state of the nominal model dead-reckoned from the controller's own commands.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct JointEstimate {
+    /// Relative rotation `Q = R_b^T R_a` (spherical; revolute: `exp(theta hat n)`).
+    pub q: So3,
+    /// Joint angle about the model axis (rad).
+    pub theta: f64,
+    /// Relative rate (body frame, rad/s).
+    pub rate: Vector3<f64>,
+}
+
+impl JointEstimate {
+    /// At rest at angle `theta` about the unit axis `n`.
+    pub fn at_rest(theta: f64, n: &Vector3<f64>) -> Self {
+        JointEstimate {
+            q: So3::exp(&(theta * n)),
+            theta,
+            rate: Vector3::zeros(),
+        }
+    }
+}
+
 impl JointModel {
     /// From a validated nominal model.
     pub fn new(model: &PlantParams) -> Result<Self, ParamError> {
@@ -366,6 +611,101 @@ impl JointModel {
     /// The geometry.
     pub fn geometry(&self) -> &Geometry {
         &self.geo
+    }
+
+    /// `Q` of an estimate (revolute: `exp(theta hat n)`).
+    pub fn rotation(&self, est: &JointEstimate) -> So3 {
+        match self.geo.joint {
+            JointKind::Spherical => est.q,
+            _ => self.geo.joint_rotation(est.theta),
+        }
+    }
+
+    /// The body rate at zero momentum with the joint at `est`: `-A^-1 C omega_rel` (zero for
+    /// the locked joint).
+    pub fn body_rate(&self, est: &JointEstimate) -> Vector3<f64> {
+        match self.geo.joint {
+            JointKind::Locked => Vector3::zeros(),
+            // Revolute: A W + side theta' = 0 with the bordered mass matrix's blocks.
+            JointKind::Revolute => self
+                .geo
+                .revolute_body_rate_per_joint_rate(est.theta)
+                .map_or_else(Vector3::zeros, |r| r * self.geo.n.dot(&est.rate)),
+            JointKind::Spherical => -(self.blocks(&est.q).ratio * est.rate),
+        }
+    }
+
+    /// Advances `est` over `h` with the command `cmd` held: through the nominal rate servo
+    /// (`tau = clamp(k_v (cmd - omega_rel), tau_max)`, `I_eff d omega_rel/dt = tau`,
+    /// semi-implicit sub-steps of at most 1 ms), or with `servo` false by integrating the
+    /// command. With `velocity_terms` the revolute joint moves as the nominal model does at zero
+    /// momentum, `I(theta) theta'' = tau - 1/2 I'(theta) theta'^2` (the product term matters at
+    /// the 100 rad/s of a flip); the spherical joint's are not modelled.
+    pub fn advance(
+        &self,
+        est: &mut JointEstimate,
+        m: &PlantParams,
+        cmd: &Vector3<f64>,
+        h: f64,
+        servo: bool,
+        velocity_terms: bool,
+    ) {
+        let geo = &self.geo;
+        let kind = geo.joint;
+        if kind == JointKind::Locked {
+            return;
+        }
+        let n_sub = (h / 1e-3).ceil().max(1.0) as usize;
+        let dt = h / n_sub as f64;
+        let kv = m.servo_kv;
+        let cmd = match kind {
+            JointKind::Revolute => {
+                (geo.n.dot(cmd)).clamp(-m.servo_rate_max, m.servo_rate_max) * geo.n
+            }
+            _ => clamp_norm(*cmd, m.servo_rate_max).0,
+        };
+        for _ in 0..n_sub {
+            let rate = if !servo {
+                cmd
+            } else if kind == JointKind::Revolute {
+                // The mass matrix is positive definite for a validated model; should it not
+                // be, the appendage's own inertia about the axis stands in.
+                let (i, di) = if velocity_terms {
+                    geo.revolute_joint_inertia_slope(est.theta)
+                } else {
+                    geo.revolute_joint_inertia(est.theta).map(|i| (i, 0.0))
+                }
+                .unwrap_or_else(|| (geo.n.dot(&(geo.m_aa * geo.n)), 0.0));
+                let i = i.max(1e-12);
+                let w = geo.n.dot(&est.rate);
+                let tau = (kv * (geo.n.dot(&cmd) - w) / (1.0 + kv * dt / i))
+                    .clamp(-m.servo_tau_max, m.servo_tau_max);
+                let product = if velocity_terms {
+                    0.5 * di * w * w
+                } else {
+                    0.0
+                };
+                (w + dt * (tau - product) / i) * geo.n
+            } else {
+                let i_eff = self.blocks(&est.q).eff_inertia;
+                let i_inv = i_eff.try_inverse().unwrap_or_else(Matrix3::zeros);
+                let lin = (Matrix3::identity() + kv * dt * i_inv)
+                    .try_inverse()
+                    .map(|mi| mi * (kv * (cmd - est.rate)))
+                    .unwrap_or_else(Vector3::zeros);
+                let (tau, _) = clamp_norm(lin, m.servo_tau_max);
+                est.rate + dt * (i_inv * tau)
+            };
+            est.rate = rate;
+            if kind == JointKind::Revolute {
+                est.theta += dt * geo.n.dot(&rate);
+            } else {
+                est.q = So3::exp(&(dt * rate)) * est.q;
+                est.theta = vee(&(est.q.matrix() - Matrix3::identity()))
+                    .dot(&geo.n)
+                    .atan2(0.5 * (est.q.matrix().trace() - 1.0));
+            }
+        }
     }
 
     /// `A`, `A^-1 C` and `I_eff` at `Q`.
@@ -496,9 +836,8 @@ impl Controller {
         });
         let n = joint.geo.n;
         let state = ControllerState {
-            gap: 1,
-            bob_q: So3::exp(&(params.model.theta0 * n)),
-            bob_theta: params.model.theta0,
+            joint: JointEstimate::at_rest(params.model.theta0, &n),
+            motion: JointEstimate::at_rest(params.model.theta0, &n),
             ..Default::default()
         };
         let r_d = params.desired();
@@ -559,12 +898,10 @@ impl Controller {
         self.state.fired
     }
 
-    /// `Q` of the joint estimate (revolute: `exp(theta_est hat n)`).
-    fn bob_rotation(&self) -> So3 {
-        match self.joint.geo.joint {
-            JointKind::Spherical => self.state.bob_q,
-            _ => self.joint.geo.joint_rotation(self.state.bob_theta),
-        }
+    /// The nominal model's body rate at zero momentum along the motion estimate:
+    /// `-A^-1 C omega_rel`.
+    fn model_body_rate(&self) -> Vector3<f64> {
+        self.joint.body_rate(&self.state.motion)
     }
 
     /// The allocation at the current joint estimate, and the locked inertia there.
@@ -572,7 +909,7 @@ impl Controller {
         let p = &self.params;
         let kind = self.joint.geo.joint;
         let n = self.joint.geo.n;
-        let blocks = self.joint.blocks(&self.bob_rotation());
+        let blocks = self.joint.blocks(&self.joint.rotation(&self.state.joint));
         let (rho, a) = if p.rho_schedule {
             let rho = n.dot(&(blocks.ratio * n)).max(p.rho_min);
             // Floor the symmetric part's eigenvalues (spherical): A -> A + max(0, rho_min -
@@ -628,6 +965,12 @@ impl Controller {
     }
 
     /// One sample: measurement in, command out (held by the plant until the next sample).
+    ///
+    /// The control law acts on the body's attitude and rate at the instant the command will
+    /// apply, `time + delay`: the last distinct valid attitude dead-reckoned over the commands
+    /// already scheduled to apply in between (nothing to predict when the sample is new and the
+    /// delay 0). A sample that repeats the last raw attitude bit for bit is no new measurement:
+    /// the rate estimate is held and the prediction starts from that attitude's own time.
     pub fn step(&mut self, meas: &Measurement) -> ControllerOutput {
         self.state.samples += 1;
         let h = self.params.h;
@@ -636,20 +979,91 @@ impl Controller {
         } else {
             None
         };
+        let timing = meas.time.is_finite()
+            && meas.delay.is_finite()
+            && (0.0..=meas.delay).contains(&meas.delay_min);
         let accepted = self
             .accept(&meas.r)
-            .filter(|_| !self.params.use_rate_input || rate_input.is_some());
-        let Some(r_m) = accepted else {
-            return self.hold_on_fault();
+            .filter(|_| timing && (!self.params.use_rate_input || rate_input.is_some()));
+        let Some(r_new) = accepted else {
+            return self.hold_on_fault(meas);
         };
-        // 1. Body rate.
-        let w_m = match (rate_input, self.state.r_last) {
-            (Some(w), _) => w,
-            (None, Some(r_last)) => (r_last.transpose() * r_m).log() / (h * self.state.gap as f64),
-            (None, None) => Vector3::zeros(),
+        // 1. Measurement: a new attitude (the rate over the true time since the last one), or
+        // a repeat of the last (no new information: rate held).
+        let repeat = self.state.r_raw_last == Some(meas.r);
+        let (r_m, t_m, w_meas, t_w) = match self.state.r_last {
+            None => (
+                r_new,
+                meas.time,
+                rate_input.unwrap_or_else(Vector3::zeros),
+                meas.time,
+            ),
+            Some(r_last) if repeat => match rate_input {
+                Some(w) => (r_last, self.state.t_last, w, meas.time),
+                None => (
+                    r_last,
+                    self.state.t_last,
+                    self.state.w_last,
+                    self.state.t_w_last,
+                ),
+            },
+            Some(r_last) => {
+                let dt = meas.time - self.state.t_last;
+                if dt.is_nan() || dt <= 0.0 {
+                    return self.hold_on_fault(meas);
+                }
+                match rate_input {
+                    Some(w) => (r_new, meas.time, w, meas.time),
+                    None => (
+                        r_new,
+                        meas.time,
+                        (r_last.transpose() * r_new).log() / dt,
+                        meas.time - 0.5 * dt,
+                    ),
+                }
+            }
         };
+        // The loop delay: the caller's, or of two candidates the one identified.
+        let (delay, delay_min) = match self.state.delay_id.short {
+            Some(short) if meas.delay_min < meas.delay => {
+                let d = if short { meas.delay_min } else { meas.delay };
+                (d, d)
+            }
+            _ => (meas.delay, meas.delay_min),
+        };
+        // The state when the command applies: predicted over the loop delay (and the age of a
+        // repeated attitude), at most `ModelTrack::LEN` samples.
+        let t_apply = meas.time + delay;
+        self.state.track.push(t_apply, self.model_body_rate());
+        if delay_min < delay && !repeat && rate_input.is_none() && self.state.r_last.is_some() {
+            let dw = w_meas - self.state.w_last;
+            self.state.delay_id.update(
+                &self.state.track,
+                delay - delay_min,
+                (self.state.t_w_last, t_w),
+                &dw,
+            );
+        }
+        let horizon = ModelTrack::LEN as f64 * h;
+        let state_at = |t: f64| {
+            let t = t.min(t_m + horizon);
+            if t > t_m {
+                let (phi, w) = self.state.track.predict(t_w, &w_meas, t_m, t);
+                (r_m * So3::exp(&phi), w)
+            } else {
+                (r_m, w_meas)
+            }
+        };
+        let (r_p, w_m) = state_at(t_apply);
+        // The earliest instant the command may apply, when it differs: constraints and trigger
+        // hold there too.
+        // The governor's angle and eq. 4 constraints and the trigger hold for the predicted state
+        // and, when there is a prediction, for the measured one: the command may apply at once
+        // (a master whose delay is not known yet), and what the controller measured is what an
+        // observer of the loop sees.
+        let early = (t_apply > t_m).then_some((r_m, w_meas));
         // 3. Governor.
-        let gamma_prev = self.state.gamma.unwrap_or(r_m);
+        let gamma_prev = self.state.gamma.unwrap_or(r_p);
         let (alloc, locked) = self.allocation();
         let j_mv = if self.params.gov_mv_locked {
             locked
@@ -660,12 +1074,18 @@ impl Controller {
         let k_omega = self.params.k_omega;
         let h_mv = self.params.gov_mv_factor * h;
         let predict = |g: &So3| {
-            let u = -k_omega * w_m - self.attitude_error(g, &r_m);
+            let u = -k_omega * w_m - self.attitude_error(g, &r_p);
             let cmd = alloc.command(&(w_c + h * alloc.project(&u)), &u);
+            let mut angle = g.angle_to(&r_p);
+            let mut mv_margin = existence_margin(&j_mv, h_mv, &(j_mv * (w_m + h * u)));
+            if let Some((r_e, w_e)) = &early {
+                angle = angle.max(g.angle_to(r_e));
+                mv_margin = mv_margin.min(existence_margin(&j_mv, h_mv, &(j_mv * (w_e + h * u))));
+            }
             Prediction {
-                angle: g.angle_to(&r_m),
+                angle,
                 cmd_norm: cmd.norm(),
-                mv_margin: existence_margin(&j_mv, h_mv, &(j_mv * (w_m + h * u))),
+                mv_margin,
             }
         };
         let (gamma, report) = if self.params.gov_enable {
@@ -674,7 +1094,7 @@ impl Controller {
             // measured rate.
             let brakes = [existence_brake_direction(&j_mv, h_mv, &w_m), w_c, w_m];
             self.governor
-                .step(&gamma_prev, &self.r_d, &r_m, &brakes, predict)
+                .step(&gamma_prev, &self.r_d, &r_p, &brakes, predict)
         } else {
             let p = predict(&self.r_d);
             (
@@ -690,7 +1110,7 @@ impl Controller {
             )
         };
         // 4. Control law.
-        let u = -k_omega * w_m - self.attitude_error(&gamma, &r_m);
+        let u = -k_omega * w_m - self.attitude_error(&gamma, &r_p);
         // 5. Allocation, clamp, anti-windup.
         let mut w_c_new = w_c + h * alloc.project(&u);
         let raw = alloc.command(&w_c_new, &u);
@@ -704,12 +1124,18 @@ impl Controller {
         if clamped {
             w_c_new = alloc.body_rate(&omega_cmd, &u);
         }
-        // 6. Trigger.
-        let c = 0.5 * ((self.r_d.transpose() * r_m).matrix().trace() - 1.0);
-        let theta_err = c.clamp(-1.0, 1.0).acos();
+        // 6. Trigger, on the attitude and rate when the command (and the fire latch) apply.
+        let error_to_target = |r: &So3| {
+            let c = 0.5 * ((self.r_d.transpose() * *r).matrix().trace() - 1.0);
+            c.clamp(-1.0, 1.0).acos()
+        };
+        let theta_err = error_to_target(&r_p);
+        let within = |err: f64, w: &Vector3<f64>| {
+            err <= self.params.fire_angle && w.norm() <= self.params.fire_rate_max
+        };
         if meas.arm
-            && theta_err <= self.params.fire_angle
-            && w_m.norm() <= self.params.fire_rate_max
+            && within(theta_err, &w_m)
+            && early.is_none_or(|(r_e, w_e)| within(error_to_target(&r_e), &w_e))
         {
             self.state.fired = true;
         }
@@ -726,29 +1152,44 @@ impl Controller {
             ref_q: gamma.to_quaternion(),
             fault: false,
             omega_m: w_m,
-            theta_est: self.state.bob_theta,
+            attitude: r_p,
+            delay,
+            delay_known: delay_min == delay,
+            theta_est: self.state.joint.theta,
             rho_used,
             governor: report,
         };
         self.state.gamma = Some(gamma);
         self.state.w_c = w_c_new;
-        self.state.r_last = Some(r_m);
-        self.state.gap = 1;
+        if !repeat {
+            self.state.r_last = Some(r_m);
+            self.state.r_raw_last = Some(meas.r);
+            self.state.t_last = t_m;
+            self.state.w_last = w_meas;
+            self.state.t_w_last = t_w;
+        }
         self.state.last = out;
         self.propagate_joint(&omega_cmd);
         out
     }
 
     /// A refused sample: hold the command, raise the fault, fire nothing new.
-    fn hold_on_fault(&mut self) -> ControllerOutput {
+    fn hold_on_fault(&mut self, meas: &Measurement) -> ControllerOutput {
         self.state.faults += 1;
-        self.state.gap = self.state.gap.saturating_add(1);
+        let delay = match self.state.delay_id.short {
+            Some(true) => meas.delay_min,
+            _ => meas.delay,
+        };
+        let t_apply = meas.time + delay;
+        if t_apply.is_finite() {
+            self.state.track.push(t_apply, self.model_body_rate());
+        }
         let out = ControllerOutput {
             fault: true,
             u: Vector3::zeros(),
             alpha: 0.0,
             fire: self.state.fired,
-            theta_est: self.state.bob_theta,
+            theta_est: self.state.joint.theta,
             governor: GovernorReport {
                 alpha: 0.0,
                 feasible: true,
@@ -763,65 +1204,14 @@ impl Controller {
         out
     }
 
-    /// Dead-reckons the joint over one sample with `cmd` held: through the nominal rate servo
-    /// (semi-implicit sub-steps of at most 1 ms) or by integrating the command.
+    /// Dead-reckons both joint estimates over one sample with `cmd` held.
     fn propagate_joint(&mut self, cmd: &Vector3<f64>) {
-        let h = self.params.h;
-        let geo = &self.joint.geo;
-        let m = &self.params.model;
-        let kind = geo.joint;
-        if kind == JointKind::Locked {
-            return;
-        }
-        let n_sub = (h / 1e-3).ceil().max(1.0) as usize;
-        let dt = h / n_sub as f64;
-        let kv = m.servo_kv;
-        let cmd = match kind {
-            JointKind::Revolute => {
-                (geo.n.dot(cmd)).clamp(-m.servo_rate_max, m.servo_rate_max) * geo.n
-            }
-            _ => clamp_norm(*cmd, m.servo_rate_max).0,
-        };
-        for _ in 0..n_sub {
-            let rate = if self.params.bob_servo_model {
-                match kind {
-                    JointKind::Revolute => {
-                        // The mass matrix is positive definite for a validated model; should
-                        // it not be, the appendage's own inertia about the axis stands in.
-                        let i = geo
-                            .revolute_joint_inertia(self.state.bob_theta)
-                            .unwrap_or_else(|| geo.n.dot(&(geo.m_aa * geo.n)))
-                            .max(1e-12);
-                        let w = geo.n.dot(&self.state.bob_rate);
-                        let tau = (kv * (geo.n.dot(&cmd) - w) / (1.0 + kv * dt / i))
-                            .clamp(-m.servo_tau_max, m.servo_tau_max);
-                        (w + dt * tau / i) * geo.n
-                    }
-                    _ => {
-                        let i_eff = self.joint.blocks(&self.bob_rotation()).eff_inertia;
-                        let i_inv = i_eff.try_inverse().unwrap_or_else(Matrix3::zeros);
-                        let lin = (Matrix3::identity() + kv * dt * i_inv)
-                            .try_inverse()
-                            .map(|mi| mi * (kv * (cmd - self.state.bob_rate)))
-                            .unwrap_or_else(Vector3::zeros);
-                        let (tau, _) = clamp_norm(lin, m.servo_tau_max);
-                        self.state.bob_rate + dt * (i_inv * tau)
-                    }
-                }
-            } else {
-                cmd
-            };
-            self.state.bob_rate = rate;
-            match kind {
-                JointKind::Revolute => self.state.bob_theta += dt * geo.n.dot(&rate),
-                _ => {
-                    self.state.bob_q = So3::exp(&(dt * rate)) * self.state.bob_q;
-                    self.state.bob_theta = vee(&(self.state.bob_q.matrix() - Matrix3::identity()))
-                        .dot(&geo.n)
-                        .atan2(0.5 * (self.state.bob_q.matrix().trace() - 1.0))
-                }
-            }
-        }
+        let (p, h) = (&self.params, self.params.h);
+        let servo = p.bob_servo_model;
+        self.joint
+            .advance(&mut self.state.joint, &p.model, cmd, h, servo, false);
+        self.joint
+            .advance(&mut self.state.motion, &p.model, cmd, h, servo, true);
     }
 }
 
@@ -899,12 +1289,111 @@ mod tests {
     }
 
     #[test]
+    fn model_track_is_piecewise_linear_and_a_newer_point_replaces_later_ones() {
+        let mut t = ModelTrack::default();
+        assert_eq!(t.rate_at(1.0), Vector3::zeros());
+        let v = |y: f64| Vector3::new(0.0, y, 0.0);
+        t.push(0.0, v(0.0));
+        t.push(1.0, v(2.0));
+        t.push(2.0, v(2.0));
+        assert_eq!(t.rate_at(-1.0), v(0.0));
+        assert_eq!(t.rate_at(0.5), v(1.0));
+        assert_eq!(t.rate_at(5.0), v(2.0));
+        // Trapezoids: 1 (0..1) + 2 (1..2) + 2 (2..3, held).
+        assert!((t.integral(0.0, 3.0) - v(5.0)).norm() < 1e-15);
+        assert!((t.integral(0.5, 1.5) - v(1.75)).norm() < 1e-15);
+        // Prediction: measured 1 rad/s at 0.5 (the model 1), attitude at 1, to 2.
+        let (phi, w) = t.predict(0.5, &v(1.0), 1.0, 2.0);
+        assert!((w - v(2.0)).norm() < 1e-15, "{w:?}");
+        assert!((phi - v(2.0)).norm() < 1e-15, "{phi:?}");
+        // A point at or before the last replaces it.
+        t.push(1.5, v(-1.0));
+        assert_eq!(t.points().count(), 3);
+        assert_eq!(t.rate_at(3.0), v(-1.0));
+        for k in 0..20 {
+            t.push(3.0 + k as f64, v(k as f64));
+        }
+        assert_eq!(t.points().count(), ModelTrack::LEN);
+        assert_eq!(t.points().next().unwrap().0, 3.0 + 12.0);
+    }
+
+    #[test]
+    fn delay_identification_takes_the_candidate_the_rate_follows_only_when_decisive() {
+        // The model's rate ramps up from t = 1 (track times: the long candidate's).
+        let mut track = ModelTrack::default();
+        for k in 0..8 {
+            let t = k as f64;
+            track.push(t, Vector3::new(0.0, (t - 1.0).max(0.0), 0.0));
+        }
+        let measured = |shift: f64, t: f64| (t + shift - 1.0).max(0.0);
+        for (shift, short) in [(0.0, false), (1.0, true)] {
+            let mut id = DelayIdentification::default();
+            for k in 1..6 {
+                let (t0, t1) = (k as f64 - 0.5, k as f64 + 0.5);
+                let dw = Vector3::new(0.0, measured(shift, t1) - measured(shift, t0), 0.0);
+                id.update(&track, 1.0, (t0, t1), &dw);
+            }
+            assert_eq!(id.short, Some(short), "shift {shift}: {id:?}");
+        }
+        // No excitation, no decision.
+        let mut id = DelayIdentification::default();
+        for k in 1..6 {
+            let t = k as f64 + 10.0;
+            id.update(&track, 1.0, (t, t + 1.0), &Vector3::zeros());
+        }
+        assert_eq!(id.short, None);
+        // Both candidates equally wrong: no decision either.
+        let mut id = DelayIdentification::default();
+        for k in 1..6 {
+            let (t0, t1) = (k as f64 - 0.5, k as f64 + 0.5);
+            id.update(&track, 1.0, (t0, t1), &Vector3::new(3.0, 0.0, 0.0));
+        }
+        assert_eq!(id.short, None, "{id:?}");
+    }
+
+    #[test]
+    fn feedthrough_samples_predict_nothing_and_late_ones_hold_their_bounds_at_both_ends() {
+        let r = Matrix3::identity();
+        let mut now = Controller::new(ControllerParams::default()).unwrap();
+        let out = now.step(&Measurement::attitude(r, 0.0));
+        assert!(out.delay_known && out.delay == 0.0);
+        assert_eq!(out.attitude, So3::identity());
+        let mut late = Controller::new(ControllerParams::default()).unwrap();
+        let h = late.params().h;
+        let ambiguous = Measurement {
+            delay: h,
+            delay_min: 0.0,
+            ..Measurement::attitude(r, 0.0)
+        };
+        let out = late.step(&ambiguous);
+        assert!(!out.delay_known && out.delay == h);
+        // At rest the first prediction is the measurement; the governor's angle bound holds for
+        // both.
+        assert!(out.governor.prediction.angle <= late.params().gov_theta_max);
+        // Timing that makes no sense is a fault, not a panic.
+        for (delay, delay_min) in [(-h, -h), (h, 2.0 * h), (f64::NAN, 0.0)] {
+            let bad = late.step(&Measurement {
+                delay,
+                delay_min,
+                ..Measurement::attitude(r, h)
+            });
+            assert!(bad.fault, "{delay} {delay_min}");
+        }
+        let t_bad = late.step(&Measurement::attitude(r, f64::INFINITY));
+        assert!(t_bad.fault);
+        // A distinct attitude at a time that does not advance is refused too.
+        let mut c = Controller::new(ControllerParams::default()).unwrap();
+        c.step(&Measurement::attitude(r, 0.01));
+        let back = c.step(&Measurement::attitude(*So3::rx(0.01).matrix(), 0.005));
+        assert!(back.fault);
+    }
+
+    #[test]
     fn first_sample_has_zero_rate_and_the_reference_starts_at_the_measurement() {
         let mut c = Controller::new(ControllerParams::default()).unwrap();
         let out = c.step(&Measurement {
-            r: Matrix3::identity(),
-            omega: None,
             arm: false,
+            ..Measurement::attitude(Matrix3::identity(), 0.0)
         });
         assert_eq!(out.omega_m, Vector3::zeros());
         assert!(!out.fault && !out.fire);

@@ -94,6 +94,17 @@ impl RevoluteMassTrig {
         let side = self.side[0] + c * self.side[1] + s * self.side[2];
         (top, side, self.corner)
     }
+
+    /// The derivatives of `top` and `side` with respect to the joint angle at `(cos, sin)`.
+    fn slope(&self, c: f64, s: f64) -> (Matrix3<f64>, Vector3<f64>) {
+        let t = &self.top;
+        let top = -s * t[1]
+            + c * t[2]
+            + (-2.0 * c * s) * t[3]
+            + (2.0 * s * c) * t[4]
+            + (c * c - s * s) * t[5];
+        (top, -s * self.side[1] + c * self.side[2])
+    }
 }
 
 /// `J_d = tr(J)/2 I - J`.
@@ -231,6 +242,30 @@ impl Geometry {
         crate::bordered::Bordered3::new_spd(&top, &side, corner).map(|f| f.schur_complement())
     }
 
+    /// [`Geometry::revolute_joint_inertia`] and its slope `dI/dtheta`: with `x = top^-1 side`,
+    /// `dI/dtheta = x^T top' x - 2 side'^T x`. The slope carries the velocity-product term of the
+    /// joint's motion at zero momentum, `I theta'' = tau - 1/2 dI/dtheta theta'^2`.
+    pub fn revolute_joint_inertia_slope(&self, theta: f64) -> Option<(f64, f64)> {
+        let (s, c) = theta.sin_cos();
+        let (top, side, corner) = self.revolute_trig.eval(c, s);
+        let f = crate::bordered::Bordered3::new_spd(&top, &side, corner)?;
+        let (dtop, dside) = self.revolute_trig.slope(c, s);
+        let x = f.a_inv_b();
+        Some((
+            f.schur_complement(),
+            x.dot(&(dtop * x)) - 2.0 * dside.dot(x),
+        ))
+    }
+
+    /// The body rate per unit joint rate at zero momentum (body frame), at angle `theta`:
+    /// `-top^-1 side` of the revolute mass matrix (its component along `n` is
+    /// [`Geometry::body_rate_per_joint_rate`]).
+    pub fn revolute_body_rate_per_joint_rate(&self, theta: f64) -> Option<Vector3<f64>> {
+        let (s, c) = theta.sin_cos();
+        let (top, side, corner) = self.revolute_trig.eval(c, s);
+        crate::bordered::Bordered3::new_spd(&top, &side, corner).map(|f| -*f.a_inv_b())
+    }
+
     /// Locked inertia about the system COM, body frame:
     /// `J_b + E J_a E^T + mu (|c|^2 I - c c^T)`, `c = E d_a - d_b`.
     pub fn locked_inertia(&self, theta: f64) -> Matrix3<f64> {
@@ -352,6 +387,40 @@ mod tests {
                 (i * inv[(3, 3)] - 1.0).abs() < 1e-13,
                 "{theta}: {i:e} vs {:e}",
                 1.0 / inv[(3, 3)]
+            );
+        }
+    }
+
+    #[test]
+    fn revolute_joint_inertia_slope_matches_central_differences() {
+        let g = Geometry::new(&PlantParams::harpoon_v2()).unwrap();
+        for theta in [0.0, 0.4, 1.3, 2.0, 3.1, -2.5, 7.0] {
+            let (i, di) = g.revolute_joint_inertia_slope(theta).unwrap();
+            assert_eq!(i, g.revolute_joint_inertia(theta).unwrap());
+            let d = 1e-5;
+            let fd = (g.revolute_joint_inertia(theta + d).unwrap()
+                - g.revolute_joint_inertia(theta - d).unwrap())
+                / (2.0 * d);
+            assert!(
+                (di - fd).abs() <= 1e-7 * i,
+                "{theta}: {di:e} vs {fd:e} (I = {i:e})"
+            );
+        }
+    }
+
+    #[test]
+    fn revolute_body_rate_per_joint_rate_is_the_zero_momentum_exchange() {
+        let g = Geometry::new(&PlantParams::harpoon_v2()).unwrap();
+        for theta in [0.0, 0.9, 2.2, 3.1, -1.4] {
+            let w = g.revolute_body_rate_per_joint_rate(theta).unwrap();
+            assert!((w.dot(&g.n) - g.body_rate_per_joint_rate(theta)).abs() < 1e-14);
+            // Zero total momentum: M4 (W_b, theta') = (0, p_theta) has no body part.
+            let m4 = g.revolute_mass_matrix(theta);
+            let v = Vector4::new(w.x, w.y, w.z, 1.0);
+            let p = m4 * v;
+            assert!(
+                p.fixed_rows::<3>(0).norm() < 1e-12 * m4.norm(),
+                "{theta}: {p:?}"
             );
         }
     }

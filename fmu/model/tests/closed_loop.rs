@@ -1,7 +1,9 @@
 //! Closed-loop acceptance of issue 3: the controller at 200 Hz on the LGVI plant (h_max = 1 ms),
 //! measuring attitude only, its command held over each 5 ms step, the gear fired with
 //! `plant.fire()` when the controller's latch goes true. Every closed-loop run with the governor
-//! checks its constraints at every step, recomputed independently from the outputs.
+//! checks its constraints at every step, recomputed independently from the outputs; the loop
+//! timings of the co-simulation masters (issue 9) are checked against the plant's own
+//! trajectory.
 //!
 //! `cargo test --release -p harpoon-model --test closed_loop -- --nocapture` prints the numbers.
 
@@ -19,26 +21,75 @@ const DEG: f64 = std::f64::consts::PI / 180.0;
 /// Measurement imperfections.
 #[derive(Clone, Copy, Default)]
 struct Sensor {
-    /// Samples of delay (1 = 5 ms).
+    /// Samples the measurement is late, unknown to the controller (1 = 5 ms).
     delay: usize,
     /// Per-axis attitude noise, standard deviation (rad).
     noise: f64,
     seed: u64,
 }
 
+/// When the plant applies a command, and what the controller is told about it: the timings the
+/// co-simulation masters produce.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Timing {
+    /// The command applies over the step that starts at its sample, and the controller knows
+    /// (a master that sets the attitude and reads the command at the same point).
+    Feedthrough,
+    /// It applies one step later (Jacobi: the command is read after the step); the controller
+    /// is told "0 or 1 step".
+    Jacobi,
+    /// It applies at once (Gauss-Seidel: read after the step, applied over it); the
+    /// controller is told "0 or 1 step".
+    GaussSeidel,
+    /// It applies one step later and the controller is told so.
+    KnownDelay,
+}
+
+impl Timing {
+    /// Samples between a command's sample and its application.
+    fn actual(self) -> usize {
+        match self {
+            Timing::Feedthrough | Timing::GaussSeidel => 0,
+            Timing::Jacobi | Timing::KnownDelay => 1,
+        }
+    }
+
+    /// `(delay, delay_min)` the controller is told, in samples.
+    fn told(self) -> (usize, usize) {
+        match self {
+            Timing::Feedthrough => (0, 0),
+            Timing::Jacobi | Timing::GaussSeidel => (1, 0),
+            Timing::KnownDelay => (1, 1),
+        }
+    }
+}
+
 /// What a run measured.
 #[derive(Debug, Default)]
 struct Run {
     t_fire: Option<f64>,
+    /// Error of the true attitude when the gear left (rad).
     err_at_fire: f64,
     hit: bool,
     hit_angle: f64,
+    /// Largest norm of the commands the plant applied (rad/s).
     max_cmd: f64,
-    /// (time, theta_err) per sample.
+    /// (time, error of the true attitude) per sample.
     errors: Vec<(f64, f64)>,
     outputs: Vec<ControllerOutput>,
     /// Samples where the governor could not keep its own margins (only the constraints).
     margin_misses: usize,
+    /// Largest angle between the reference of a command and the plant's attitude when it
+    /// started to apply (rad).
+    max_ref_angle_applied: f64,
+    /// Smallest eq. 4 margin at the step `h` of the momentum the governor predicted for an
+    /// applied command, `J_b (W_b + h u)`, with the plant's body rate `W_b` when it started to
+    /// apply; relative to `4 |J_d|^2`.
+    min_mv_margin: f64,
+    /// First sample at which the controller's delay became known (identified), if it did.
+    delay_known_at: Option<f64>,
+    /// The delay it then used (s).
+    delay_used: f64,
 }
 
 impl Run {
@@ -51,7 +102,6 @@ impl Run {
             .fold(0.0, f64::max)
     }
 }
-
 fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
     // Box-Muller.
     let u1: f64 = rng.gen_range(f64::MIN_POSITIVE..1.0);
@@ -124,6 +174,18 @@ fn simulate(
     t_end: f64,
     margins: bool,
 ) -> Run {
+    simulate_timed(pp, cp, sensor, Timing::Feedthrough, t_end, margins)
+}
+
+/// [`simulate`] with the loop timing of a co-simulation master.
+fn simulate_timed(
+    pp: PlantParams,
+    cp: ControllerParams,
+    sensor: Sensor,
+    timing: Timing,
+    t_end: f64,
+    margins: bool,
+) -> Run {
     let mut plant = Plant::new(pp).unwrap();
     let mut ctl = Controller::new(cp.clone()).unwrap();
     let mv_body = MoserVeselov::new(ctl.joint_model().geometry().j_b).unwrap();
@@ -131,8 +193,16 @@ fn simulate(
     let mut history: Vec<Matrix3<f64>> = Vec::new();
     let h = cp.h;
     let n = (t_end / h).round() as usize;
-    let mut run = Run::default();
-    for _ in 0..n {
+    let (told, told_min) = timing.told();
+    let lag = timing.actual();
+    let mut run = Run {
+        min_mv_margin: f64::INFINITY,
+        ..Run::default()
+    };
+    // The plant applies the command computed `lag` samples back; before the first ones, the
+    // initial output (zero command, no fire).
+    let initial = *ctl.output();
+    for k in 0..n {
         let t = plant.time();
         let mut r = *plant.r_body().matrix();
         if sensor.noise > 0.0 {
@@ -143,26 +213,59 @@ fn simulate(
         history.push(r);
         let r_meas = history[history.len().saturating_sub(1 + sensor.delay)];
         let out = ctl.step(&Measurement {
-            r: r_meas,
-            omega: None,
-            arm: true,
+            delay: told as f64 * h,
+            delay_min: told_min as f64 * h,
+            ..Measurement::attitude(r_meas, t)
         });
         assert!(out.omega_cmd.norm() <= cp.omega_max + 1e-9);
         assert!(!out.fault, "t = {t}: valid measurement refused");
+        if told == 0 && sensor.delay == 0 && sensor.noise == 0.0 {
+            let r = So3::nearest(&r_meas).unwrap();
+            assert_eq!(out.attitude, r, "nothing to predict");
+        }
         if cp.gov_enable {
+            // At the measurement and at the prediction the command was computed for.
             assert_governor_constraints(&cp, &mv_body, &r_meas, &out, t, margins);
+            assert_governor_constraints(&cp, &mv_body, out.attitude.matrix(), &out, t, margins);
             run.margin_misses += usize::from(!out.governor.feasible);
         }
-        if out.fire && run.t_fire.is_none() {
+        if out.delay_known && run.delay_known_at.is_none() && told != told_min {
+            run.delay_known_at = Some(t);
+            run.delay_used = out.delay;
+        }
+        run.outputs.push(out);
+        let applied = if k >= lag {
+            run.outputs[k - lag]
+        } else {
+            initial
+        };
+        // The governor's bound held for the state the plant was in when the command applied.
+        if k >= lag && cp.gov_enable {
+            let gamma = So3::from_quaternion(applied.ref_q).unwrap();
+            run.max_ref_angle_applied = run
+                .max_ref_angle_applied
+                .max(gamma.angle_to(plant.r_body()));
+        }
+        // Eq. 4 for the momentum the governor predicted, J_b (W + h u), with the plant's own
+        // rate when the command started to apply in place of the controller's estimate.
+        if k >= lag && cp.gov_enable {
+            let w_b = Vector3::from(plant.outputs().omega_b);
+            let j_b = *mv_body.inertia();
+            let scale = 4.0 * mv_body.j_d().norm_squared();
+            let pi = j_b * (w_b + h * applied.u);
+            run.min_mv_margin = run
+                .min_mv_margin
+                .min(mv_body.existence_margin(h, &pi) / scale);
+        }
+        let err_now = ctl.desired().angle_to(plant.r_body());
+        if applied.fire && run.t_fire.is_none() {
             run.t_fire = Some(t);
-            run.err_at_fire = out.theta_err;
+            run.err_at_fire = err_now;
             plant.fire();
         }
-        run.max_cmd = run.max_cmd.max(out.omega_cmd.norm());
-        // Error of the true attitude (the measured one may be noisy or delayed).
-        run.errors.push((t, ctl.desired().angle_to(plant.r_body())));
-        run.outputs.push(out);
-        plant.set_command(out.omega_cmd);
+        run.max_cmd = run.max_cmd.max(applied.omega_cmd.norm());
+        run.errors.push((t, err_now));
+        plant.set_command(applied.omega_cmd);
         plant.do_step(h).unwrap();
     }
     let o = plant.outputs();
@@ -352,11 +455,7 @@ fn bad_measurements_hold_the_command_raise_a_fault_never_fire_and_recover() {
         } else {
             truth
         };
-        let out = ctl.step(&Measurement {
-            r,
-            omega: None,
-            arm: true,
-        });
+        let out = ctl.step(&Measurement::attitude(r, t));
         if bad {
             faults += 1;
             if err_now < 5.0 * DEG {
@@ -404,16 +503,17 @@ fn bad_measurements_hold_the_command_raise_a_fault_never_fire_and_recover() {
     })
     .unwrap();
     let ok = ctl.step(&Measurement {
-        r: Matrix3::identity(),
         omega: Some(Vector3::zeros()),
-        arm: true,
+        ..Measurement::attitude(Matrix3::identity(), 0.0)
     });
     assert!(!ok.fault);
-    for omega in [None, Some(Vector3::new(f64::NAN, 0.0, 0.0))] {
+    for (k, omega) in [None, Some(Vector3::new(f64::NAN, 0.0, 0.0))]
+        .into_iter()
+        .enumerate()
+    {
         let out = ctl.step(&Measurement {
-            r: Matrix3::identity(),
             omega,
-            arm: true,
+            ..Measurement::attitude(Matrix3::identity(), (k + 1) as f64 * 0.005)
         });
         assert!(out.fault && !out.fire && out.omega_cmd == ok.omega_cmd);
     }
@@ -427,11 +527,10 @@ fn state_save_and_restore_is_bit_exact() {
     let drive = |ctl: &mut Controller, plant: &mut Plant, n: usize| {
         let mut outs = Vec::new();
         for _ in 0..n {
-            let out = ctl.step(&Measurement {
-                r: *plant.r_body().matrix(),
-                omega: None,
-                arm: true,
-            });
+            let out = ctl.step(&Measurement::attitude(
+                *plant.r_body().matrix(),
+                plant.time(),
+            ));
             plant.set_command(out.omega_cmd);
             plant.do_step(cp.h).unwrap();
             outs.push(out);
@@ -455,4 +554,162 @@ fn state_save_and_restore_is_bit_exact() {
     plant.set_state(saved_plant);
     let c = drive(&mut ctl, &mut plant, 40);
     assert_eq!(a, c, "set_state restore not bit-exact");
+}
+
+#[test]
+fn every_master_timing_flies_every_case_and_keeps_the_governor_bounds_on_the_plant() {
+    // The timings the masters of issue 9 produce: feedthrough (the bench's ordered exchange, a
+    // set-then-read FMPy loop), Jacobi (libcosim, FMU containers in parallel, an FMPy loop that
+    // reads after doStep), Gauss-Seidel (either order, containers in sequence), and a delay the
+    // controller is told. The cases' acceptance of issue 9, on the plant's own trajectory.
+    let cases = [
+        ("180", JointKind::Revolute, 0.0, 180.0),
+        ("120", JointKind::Revolute, 0.0, 120.0),
+        ("roll -20 / pitch 60", JointKind::Spherical, -20.0, 60.0),
+    ];
+    for (name, joint, roll, pitch) in cases {
+        for timing in [
+            Timing::Feedthrough,
+            Timing::Jacobi,
+            Timing::GaussSeidel,
+            Timing::KnownDelay,
+        ] {
+            let mut pp = PlantParams::harpoon_v2();
+            pp.joint_type = joint;
+            let mut cp = ControllerParams {
+                roll_d: roll * DEG,
+                pitch_d: pitch * DEG,
+                ..ControllerParams::default()
+            };
+            cp.model.joint_type = joint;
+            let run = simulate_timed(pp, cp.clone(), Sensor::default(), timing, 1.0, false);
+            let settle = run.max_err_from(0.5);
+            println!(
+                "{name:>19} {timing:?}: fired {:?} s at {:.2} deg, gear hit {}, error from 0.5 s \
+                 {:.2} deg, max |omega_cmd| {:.1} rad/s, max angle(Gamma, R) when applied \
+                 {:.2} deg, min eq. 4 margin {:.3e}, delay known at {:?} s ({:.3} s)",
+                run.t_fire,
+                run.err_at_fire / DEG,
+                run.hit,
+                settle / DEG,
+                run.max_cmd,
+                run.max_ref_angle_applied / DEG,
+                run.min_mv_margin,
+                run.delay_known_at,
+                run.delay_used
+            );
+            let bound = cp.gov_rate_margin * cp.omega_max;
+            assert!(run.max_cmd <= bound + 1e-9, "{name} {timing:?}: command");
+            assert!(
+                run.max_ref_angle_applied <= cp.gov_theta_max + 1e-9,
+                "{name} {timing:?}: angle(Gamma, R) {} deg",
+                run.max_ref_angle_applied / DEG
+            );
+            assert!(run.min_mv_margin >= 0.0, "{name} {timing:?}: eq. 4");
+            if name == "180" {
+                let t_fire = run.t_fire.expect("the 180 deg flip fires");
+                assert!(t_fire <= 0.30 + 1e-9, "{timing:?}: fired at {t_fire} s");
+                assert!(run.err_at_fire <= 3.0 * DEG, "{timing:?}: error at fire");
+                assert!(run.hit, "{timing:?}: gear missed");
+                assert!(settle <= 5.0 * DEG, "{timing:?}: {} deg", settle / DEG);
+            } else {
+                assert!(
+                    settle <= 3.0 * DEG,
+                    "{name} {timing:?}: {} deg",
+                    settle / DEG
+                );
+            }
+            // Told "0 or 1 step", the controller finds which while the body swings (revolute:
+            // the model's body rate is exact enough to tell them apart by 50 ms); it never
+            // takes the wrong one. The spherical model is too coarse to decide (residual ratio
+            // about 0.3): the constraints then keep holding for both.
+            if matches!(timing, Timing::Jacobi | Timing::GaussSeidel) {
+                let want = timing.actual() as f64 * cp.h;
+                if let Some(at) = run.delay_known_at {
+                    assert!((run.delay_used - want).abs() < 1e-12, "{name} {timing:?}");
+                    assert!(at <= 0.1, "{name} {timing:?}: identified at {at} s");
+                }
+                if joint == JointKind::Revolute {
+                    assert!(run.delay_known_at.is_some(), "{name} {timing:?}");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn a_repeated_attitude_is_no_new_sample() {
+    // A stream whose attitude changes every 10 ms while the controller samples every 5 ms:
+    // every other attitude repeats the last one (a plant stepped at twice the controller's
+    // interval). At a distinct attitude the rate divides by the 10 ms that passed; at a repeat
+    // it is held (never 0) and the attitude acted on is the held one dead-reckoned 5 ms on.
+    let mut ctl = Controller::new(flip(180.0)).unwrap();
+    let w = Vector3::new(0.0, 2.0, 0.0);
+    for k in 0..8 {
+        let taken = So3::exp(&((k / 2) as f64 * 0.010 * w));
+        let out = ctl.step(&Measurement::attitude(*taken.matrix(), k as f64 * 0.005));
+        if k == 0 {
+            assert_eq!(out.omega_m, Vector3::zeros(), "released at rest");
+        } else if k % 2 == 0 {
+            assert!(
+                (out.omega_m - w).norm() < 1e-9,
+                "k = {k}: {:?}",
+                out.omega_m
+            );
+            assert!(out.attitude.angle_to(&taken) < 1e-12, "k = {k}");
+        } else if k > 1 {
+            // (k = 1 repeats the release at rest: its held rate is 0, rightly.)
+            assert!(out.omega_m.norm() > 1.0, "k = {k}: {:?}", out.omega_m);
+            let advanced = taken.angle_to(&out.attitude);
+            assert!(
+                advanced > 0.0 && advanced < 0.05,
+                "k = {k}: advanced {advanced} rad"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_plant_stepped_every_other_sample_still_flies() {
+    // The controller at 5 ms on a plant whose attitude is refreshed every 10 ms (a multirate
+    // master): each attitude is used once, with its own time.
+    let cp = flip(180.0);
+    let mut plant = Plant::new(PlantParams::harpoon_v2()).unwrap();
+    let mut ctl = Controller::new(cp.clone()).unwrap();
+    let mut r = *plant.r_body().matrix();
+    let (mut t_fire, mut err_fire) = (None, 0.0);
+    let mut errors = Vec::new();
+    for k in 0..200 {
+        let t = k as f64 * cp.h;
+        if k % 2 == 0 {
+            r = *plant.r_body().matrix();
+        }
+        let out = ctl.step(&Measurement::attitude(r, t));
+        if k > 0 {
+            assert!(out.omega_m.norm() > 0.0, "k = {k}: zero rate");
+        }
+        if out.fire && t_fire.is_none() {
+            t_fire = Some(t);
+            err_fire = ctl.desired().angle_to(plant.r_body());
+            plant.fire();
+        }
+        errors.push((t, ctl.desired().angle_to(plant.r_body())));
+        plant.set_command(out.omega_cmd);
+        plant.do_step(cp.h).unwrap();
+    }
+    let settle = errors
+        .iter()
+        .filter(|(t, _)| *t >= 0.5)
+        .map(|(_, e)| *e)
+        .fold(0.0, f64::max);
+    let o = plant.outputs();
+    println!(
+        "attitude every 10 ms: fired at {t_fire:?} s, error {:.2} deg, gear hit {}, error from \
+         0.5 s {:.2} deg",
+        err_fire / DEG,
+        o.gear_hit,
+        settle / DEG
+    );
+    assert!(t_fire.is_some_and(|t| t <= 0.35), "{t_fire:?}");
+    assert!(err_fire <= 5.0 * DEG && o.gear_hit && settle <= 5.0 * DEG);
 }

@@ -58,6 +58,11 @@ impl PlantFmu {
         self.outputs.as_ref().map(f)
     }
 
+    /// Component `i` of the command the last step held.
+    fn applied(&self, i: usize) -> Option<f64> {
+        self.plant.as_ref().map(|p| p.state().cmd[i])
+    }
+
     fn refresh(&mut self) {
         self.outputs = self.plant.as_ref().map(Plant::outputs);
         self.outputs_stale = false;
@@ -253,6 +258,11 @@ pub static VARIABLES: &[Variable<PlantFmu>] = &[
     real_output!(P, "gear_p_z", 142, Continuous, Some("m"), "Gear position, world z", m => m.out(|o| o.gear_p[2])),
     real_output!(P, "gear_hit_angle", 143, Discrete, Some("rad"), "Angle between the gear axis and +Z at firing (0 until fired)", m => m.out(|o| o.gear_hit_angle)),
     real_output!(P, "t_hit", 144, Discrete, Some("s"), "Time the gear hit the ceiling (0 until it has)", m => m.out(|o| if o.gear_hit { o.t_hit + m.start_time } else { 0.0 })),
+    // What the plant applied, whatever the master's call order: the record of a co-simulation.
+    real_output!(P, "cmd_applied_x", 145, Discrete, Some("rad/s"), "Joint-rate command held over the last step (the input at its fmi2DoStep; 0 before the first), body x", m => m.applied(0)),
+    real_output!(P, "cmd_applied_y", 146, Discrete, Some("rad/s"), "Joint-rate command held over the last step, body y", m => m.applied(1)),
+    real_output!(P, "cmd_applied_z", 147, Discrete, Some("rad/s"), "Joint-rate command held over the last step, body z", m => m.applied(2)),
+    real_output!(P, "t_fired", 148, Discrete, Some("s"), "Time the gear was fired: the start of the step whose fire input was true (0 until fired)", m => m.plant.as_ref().map(|p| p.gear().flight().map_or(0.0, |f| f.t_fire + m.start_time))),
     // Parameters.
     integer_parameter!(P, "joint_type", 200, 0, 2, "Joint: 0 locked, 1 revolute (Harpoon), 2 spherical",
         m => m.params.joint_type.code(),
@@ -313,7 +323,8 @@ pub static INFO: ModelInfo<PlantFmu> = ModelInfo::new(
         step_size: 0.005,
     },
     VARIABLES,
-    false,
+    &[],
+    "",
 );
 
 harpoon_fmi2::export_fmi2!(crate::PlantFmu);

@@ -140,6 +140,10 @@ fn open_loop_at_1ms_is_bit_for_bit_the_library_plant() {
             o.gear_p[2],
             o.gear_hit_angle,
             if o.gear_hit { o.t_hit } else { 0.0 },
+            0.0,
+            cmd,
+            0.0,
+            plant.gear().flight().map_or(0.0, |f| f.t_fire),
         ];
         assert_eq!(got.len(), want.len());
         for (i, (a, b)) in got.iter().zip(want).enumerate() {

@@ -26,11 +26,7 @@ pub fn record(
     for _ in 0..n {
         let r = *plant.r_body().matrix();
         rs.push(r);
-        let out = ctl.step(&Measurement {
-            r,
-            omega: None,
-            arm: true,
-        });
+        let out = ctl.step(&Measurement::attitude(r, plant.time()));
         if out.fire {
             plant.fire();
         }
@@ -40,11 +36,7 @@ pub fn record(
     (rs, cp)
 }
 
-/// An armed attitude-only measurement.
-pub fn meas(r: Matrix3<f64>) -> Measurement {
-    Measurement {
-        r,
-        omega: None,
-        arm: true,
-    }
+/// The `k`-th armed attitude-only measurement of a recording sampled at `h`.
+pub fn meas(r: Matrix3<f64>, k: usize, h: f64) -> Measurement {
+    Measurement::attitude(r, k as f64 * h)
 }
