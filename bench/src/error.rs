@@ -184,6 +184,14 @@ pub enum Error {
         /// What is wrong.
         detail: String,
     },
+    /// Results cannot be written (output directory or file).
+    #[error("cannot write results to {path}: {detail}; give a writable --out or --output")]
+    Output {
+        /// The directory or file.
+        path: PathBuf,
+        /// What the OS said.
+        detail: String,
+    },
     /// A unit kind that this build cannot provide.
     #[error("unit '{unit}': {detail}")]
     UnitUnavailable {
@@ -207,7 +215,7 @@ pub enum Error {
 
 impl Error {
     /// The process exit code for this error: 3 bad FMU file, 4 bad system/CSV input, 5 FMU call
-    /// failure, 6 simulation problem (loop, non-finite value, discard).
+    /// failure, 6 simulation problem (loop, non-finite value, discard), 7 results not writable.
     pub fn exit_code(&self) -> i32 {
         match self {
             Error::Io { .. }
@@ -232,6 +240,7 @@ impl Error {
             | Error::FmiCall { .. }
             | Error::LengthMismatch { .. } => 5,
             Error::AlgebraicLoop { .. } | Error::NonFinite { .. } | Error::Discarded { .. } => 6,
+            Error::Output { .. } => 7,
         }
     }
 

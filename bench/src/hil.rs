@@ -20,12 +20,11 @@ use harpoon_hil::emu::{self, EmulatorConfig, EmulatorHandle};
 use harpoon_hil::faults::Faults;
 use harpoon_hil::natnet::UpAxis;
 use harpoon_hil::plant_unit::{HilPlant, INPUTS, OUTPUTS};
-use harpoon_hil::session::{SessionConfig, SessionError, SessionReport};
+use harpoon_hil::session::{AbortReason, SessionConfig, SessionError, SessionReport, SessionState};
 use serde::Deserialize;
 use std::net::{Ipv4Addr, SocketAddr};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 /// Outputs only the emulator can provide (its plant's ground truth), after the session's own.
@@ -102,19 +101,6 @@ fn default_up() -> String {
 }
 fn default_rate() -> f64 {
     200.0
-}
-
-/// Operator-stop flags of the running HIL units, raised by the CLI's Ctrl-C handler.
-static OPERATOR_STOPS: Mutex<Vec<Arc<AtomicBool>>> = Mutex::new(Vec::new());
-
-/// Asks every running HIL session to stop (Ctrl-C): each aborts cleanly with reason
-/// `Operator` at its next step (motor stop commanded, log flushed). False if none is running.
-pub fn request_operator_stop() -> bool {
-    let flags = OPERATOR_STOPS.lock().unwrap_or_else(|e| e.into_inner());
-    for f in flags.iter() {
-        f.store(true, Ordering::SeqCst);
-    }
-    !flags.is_empty()
 }
 
 /// The HIL plant unit.
@@ -356,8 +342,23 @@ impl HilUnit {
         Some(v)
     }
 
+    /// Ends the session: a SIGINT or SIGTERM ([`crate::stop`]) is an operator stop (motor stop
+    /// sent, abort logged), otherwise it finishes normally.
     fn close(&mut self) {
-        if let Some(plant) = self.plant.take() {
+        if let Some(mut plant) = self.plant.take() {
+            if let Some(signal) = crate::stop::requested() {
+                let session = plant.session();
+                if !matches!(session.state(), SessionState::Done | SessionState::Aborted) {
+                    session.abort(AbortReason::Operator);
+                    if self.abort.is_none() {
+                        self.abort = Some(format!(
+                            "session aborted by the operator ({}): {:?}",
+                            signal.name(),
+                            AbortReason::Operator
+                        ));
+                    }
+                }
+            }
             match plant.finish() {
                 Ok(r) => self.report = Some(r),
                 Err(e) => {
@@ -391,11 +392,7 @@ impl SimulationUnit for HilUnit {
     /// Connects, arms and releases the robot: the run starts at the release.
     fn exit_initialization(&mut self) -> Result<()> {
         let cfg = self.session_config()?;
-        let mut plant = HilPlant::start(cfg).map_err(|e| bad(&self.name, e.to_string()))?;
-        OPERATOR_STOPS
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .push(plant.session().operator_stop_flag());
+        let plant = HilPlant::start(cfg).map_err(|e| bad(&self.name, e.to_string()))?;
         self.plant = Some(plant);
         Ok(())
     }
@@ -404,6 +401,13 @@ impl SimulationUnit for HilUnit {
         let Some(plant) = self.plant.as_mut() else {
             return Err(bad(&self.name, "do_step before the session started"));
         };
+        if crate::stop::requested().is_some() {
+            // SIGINT / SIGTERM: the operator stop; the session aborts at this step.
+            plant
+                .session()
+                .operator_stop_flag()
+                .store(true, Ordering::SeqCst);
+        }
         for (i, n) in INPUTS.iter().enumerate() {
             plant.set_input(n, self.inputs[i]);
         }

@@ -11,6 +11,7 @@ pub mod master;
 pub mod observer;
 pub mod run;
 pub mod ssp;
+pub mod stop;
 pub mod sweep;
 pub mod system;
 pub mod unit;

@@ -225,9 +225,9 @@ fn execute(cli: Cli) -> Result<(), Error> {
                 input,
                 record,
                 logging: log,
+                output: Some(output.clone()),
             };
-            let (rec, report) = simulate_fmu(&fmu, &opts)?;
-            rec.write_csv(&output)?;
+            let (_, report) = simulate_fmu(&fmu, &opts)?;
             if let Some(reason) = &report.ended_early {
                 eprintln!("harpoon-bench: note: {reason}");
             }
@@ -255,7 +255,7 @@ fn execute(cli: Cli) -> Result<(), Error> {
                     .map_err(|e| Error::Usage(format!("--jobs: {e}")))?;
             }
             let count = match shard {
-                Some(s) => (0..samples).filter(|i| i % s.n == s.k - 1).count() as u64,
+                Some(s) => samples.saturating_sub(s.k - 1).div_ceil(s.n),
                 None => samples,
             };
             let bar = indicatif::ProgressBar::new(count);
@@ -265,40 +265,20 @@ fn execute(cli: Cli) -> Result<(), Error> {
                 )
                 .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
             );
-            let results = run_sweep(&system, samples, shard, &|| bar.inc(1))?;
+            let report = run_sweep(&system, samples, shard, &out, &|| bar.inc(1))?;
             bar.finish_and_clear();
-            let file = bench::system::SystemFile::read(&system)?;
-            let header = samples_header(&file);
-            let rows: Vec<String> = results.iter().map(sample_row).collect();
-            std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
-            write_samples(&out.join("samples.csv"), &header, &rows)?;
-            let agg = aggregate(&header, &rows)?;
-            write_aggregate(&out, &agg)?;
-            print!("{}", aggregate_table(&agg));
+            print!("{}", report_table(&report));
+            if let Some(why) = &report.incomplete {
+                eprintln!("harpoon-bench: note: {why}");
+            }
             Ok(())
         }
         Command::Merge { inputs, out } => {
-            use bench::sweep::*;
-            if inputs.is_empty() {
-                return Err(Error::Usage("merge: name at least one shard output".into()));
+            let report = bench::sweep::merge(&inputs, &out)?;
+            print!("{}", bench::sweep::report_table(&report));
+            if let Some(why) = &report.incomplete {
+                eprintln!("harpoon-bench: warning: INCOMPLETE merge: {why}");
             }
-            let files: Vec<PathBuf> = inputs
-                .iter()
-                .map(|p| {
-                    if p.is_dir() {
-                        p.join("samples.csv")
-                    } else {
-                        p.clone()
-                    }
-                })
-                .collect();
-            let refs: Vec<&std::path::Path> = files.iter().map(PathBuf::as_path).collect();
-            let (header, rows) = merge_samples(&refs)?;
-            std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
-            write_samples(&out.join("samples.csv"), &header, &rows)?;
-            let agg = aggregate(&header, &rows)?;
-            write_aggregate(&out, &agg)?;
-            print!("{}", aggregate_table(&agg));
             Ok(())
         }
         Command::ExportSsp { system, out } => {
@@ -340,13 +320,11 @@ impl log::Log for StderrLogger {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    // Ctrl-C: a running HIL session aborts cleanly (motor stop, log complete, summary written);
-    // without one, the process ends as usual.
-    let _ = ctrlc::set_handler(|| {
-        if !bench::hil::request_operator_stop() {
-            std::process::exit(130);
-        }
-    });
+    // SIGINT / SIGTERM: every command stops at its next step, writes what it computed and exits
+    // 130 / 143 (a HIL session sends the motor stop first); a second signal exits at once.
+    if let Err(e) = bench::stop::install() {
+        eprintln!("harpoon-bench: warning: signals cannot be handled ({e}); Ctrl-C will kill");
+    }
     let fmu_logging = matches!(cli.command, Command::Simulate { log: true, .. });
     let level = match std::env::var("HARPOON_BENCH_LOG").as_deref() {
         Ok("debug") => log::LevelFilter::Debug,
@@ -360,7 +338,10 @@ fn main() -> ExitCode {
         log::set_max_level(level);
     }
     match execute(cli) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(()) => match bench::stop::requested() {
+            Some(signal) => ExitCode::from(signal.exit_code()),
+            None => ExitCode::SUCCESS,
+        },
         Err(e) => {
             eprintln!("harpoon-bench: error: {e}");
             ExitCode::from(e.exit_code() as u8)

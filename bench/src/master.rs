@@ -101,6 +101,8 @@ pub struct RunReport {
     pub ended_early: Option<String>,
     /// Number of rolled-back (retried) steps.
     pub rollbacks: u64,
+    /// The signal that stopped the run, if one did ([`crate::stop`]).
+    pub stopped: Option<crate::stop::Signal>,
 }
 
 /// One batch of values moved from one source unit to one destination unit.
@@ -505,6 +507,7 @@ impl CoSimMaster {
             end_time: start_time,
             ended_early: None,
             rollbacks: 0,
+            stopped: None,
         };
         for m in manipulators.iter_mut() {
             m.apply(start_time, &mut self.units)?;
@@ -515,6 +518,16 @@ impl CoSimMaster {
         }
         for k in 0..n_steps {
             let t = start_time + k as f64 * step_size;
+            if let Some(signal) = crate::stop::requested() {
+                report.stopped = Some(signal);
+                report.ended_early = Some(format!(
+                    "stopped by {} at t = {t} s after {} steps; the results hold what was \
+                     computed",
+                    signal.name(),
+                    report.steps
+                ));
+                break;
+            }
             let t_next = (start_time + (k + 1) as f64 * step_size).min(stop_time);
             let h = t_next - t;
             let discard = self.step_with_rollback(t, h, 0, &mut report)?;

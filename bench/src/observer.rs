@@ -4,6 +4,7 @@
 //! - [`FlipSummary`]: the perching-flip summary (`summary.json`).
 //! - [`write_plots`]: PNG line plots of recorded columns.
 
+use std::fmt::Write as _;
 use std::io::Write;
 use std::path::Path;
 
@@ -39,21 +40,45 @@ pub struct Column {
     pub data: ColumnData,
 }
 
-/// Samples variables at every communication point.
-#[derive(Debug, Clone, Default)]
+/// Samples variables at every communication point: streams every row to a CSV file as it is
+/// taken ([`TimeSeriesRecorder::stream_to`]) and keeps a bounded, evenly decimated copy in
+/// memory for plots and callers: at most [`TimeSeriesRecorder::RETAINED`] samples, every
+/// `stride`-th one (the stride doubles each time the copy fills), so memory does not grow with
+/// the length of a run.
+#[derive(Debug, Default)]
 pub struct TimeSeriesRecorder {
-    /// Sample times.
+    /// Retained sample times.
     pub time: Vec<f64>,
-    /// Columns.
+    /// Columns (retained samples).
     pub columns: Vec<Column>,
     /// Real columns read in one `get_real` per unit: (unit, vrs, column indices, buffer).
     real_groups: Vec<RealGroup>,
+    /// Samples taken so far.
+    taken: u64,
+    /// One retained sample every `stride` taken.
+    stride: u64,
+    /// The CSV file rows are written to, if any.
+    sink: Option<CsvSink>,
+    /// The current row's values, in column order.
+    row: Vec<f64>,
+    row_text: Vec<String>,
+}
+
+/// A CSV file written row by row.
+#[derive(Debug)]
+struct CsvSink {
+    path: std::path::PathBuf,
+    out: std::io::BufWriter<std::fs::File>,
+    line: String,
 }
 
 /// Real columns of one unit: (unit, value references, column indices, read buffer).
 type RealGroup = (usize, Vec<u32>, Vec<usize>, Vec<f64>);
 
 impl TimeSeriesRecorder {
+    /// Samples kept in memory at most (per column).
+    pub const RETAINED: usize = 20_000;
+
     /// Records `specs` (`unit.variable` or `unit.*` for all its outputs); empty: all outputs of
     /// all units. With `qualify` false the headers omit the unit name (single-FMU runs).
     pub fn new(
@@ -126,14 +151,57 @@ impl TimeSeriesRecorder {
                 None => real_groups.push((c.unit, vec![c.vr], vec![i], vec![0.0])),
             }
         }
+        let n = columns.len();
         Ok(TimeSeriesRecorder {
             time: Vec::new(),
             columns,
             real_groups,
+            taken: 0,
+            stride: 1,
+            sink: None,
+            row: vec![0.0; n],
+            row_text: vec![String::new(); n],
         })
     }
 
-    /// The numeric samples of a column by header name.
+    /// Writes every sample from now on to the CSV file `path` (first column `time`, then one per
+    /// recorded variable; Booleans 0/1, reals in shortest round-trip form), created now: an
+    /// unwritable path fails before the run starts.
+    pub fn stream_to(&mut self, path: &Path) -> Result<()> {
+        let file = std::fs::File::create(path).map_err(|e| Error::Output {
+            path: path.to_path_buf(),
+            detail: e.to_string(),
+        })?;
+        let mut out = std::io::BufWriter::new(file);
+        let mut header = String::from("time");
+        for c in &self.columns {
+            header.push(',');
+            header.push_str(&csv_field(&c.name));
+        }
+        writeln!(out, "{header}").map_err(|e| Error::io(path, e))?;
+        self.sink = Some(CsvSink {
+            path: path.to_path_buf(),
+            out,
+            line: String::new(),
+        });
+        Ok(())
+    }
+
+    /// Flushes the CSV file (rows written as they were taken; also done on drop, where an I/O
+    /// error cannot be reported).
+    pub fn finish(&mut self) -> Result<()> {
+        if let Some(s) = self.sink.as_mut() {
+            s.out.flush().map_err(|e| Error::io(&s.path, e))?;
+        }
+        Ok(())
+    }
+
+    /// Samples taken (rows written).
+    pub fn samples_taken(&self) -> u64 {
+        self.taken
+    }
+
+    /// The retained numeric samples of a column by header name.
     pub fn numeric(&self, name: &str) -> Option<&[f64]> {
         self.columns
             .iter()
@@ -144,34 +212,58 @@ impl TimeSeriesRecorder {
             })
     }
 
-    /// Writes the CSV (first column `time`, Booleans 0/1, reals in shortest round-trip form).
-    pub fn write_csv(&self, path: &Path) -> Result<()> {
-        let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
-        let mut w = std::io::BufWriter::new(file);
-        let io = |e| Error::io(path, e);
-        let mut header = String::from("time");
-        for c in &self.columns {
-            header.push(',');
-            header.push_str(&csv_field(&c.name));
-        }
-        writeln!(w, "{header}").map_err(io)?;
-        let mut line = String::new();
-        for (k, t) in self.time.iter().enumerate() {
-            line.clear();
-            line.push_str(&format_real(*t));
-            for c in &self.columns {
-                line.push(',');
-                match &c.data {
-                    ColumnData::Numeric(v) => match c.kind {
-                        VariableType::Real => line.push_str(&format_real(v[k])),
-                        _ => line.push_str(&format!("{}", v[k] as i64)),
-                    },
-                    ColumnData::Text(v) => line.push_str(&csv_field(&v[k])),
+    /// Writes the current row to the sink.
+    fn write_row(&mut self, t: f64) -> Result<()> {
+        let Some(sink) = self.sink.as_mut() else {
+            return Ok(());
+        };
+        let line = &mut sink.line;
+        line.clear();
+        line.push_str(&format_real(t));
+        for (k, c) in self.columns.iter().enumerate() {
+            line.push(',');
+            match (&c.data, c.kind) {
+                (ColumnData::Text(_), _) => line.push_str(&csv_field(&self.row_text[k])),
+                (_, VariableType::Real) => line.push_str(&format_real(self.row[k])),
+                _ => {
+                    let _ = write!(line, "{}", self.row[k] as i64);
                 }
             }
-            writeln!(w, "{line}").map_err(io)?;
         }
-        w.flush().map_err(io)
+        line.push('\n');
+        sink.out
+            .write_all(line.as_bytes())
+            .map_err(|e| Error::io(&sink.path, e))
+    }
+
+    /// Keeps the current row if it falls on the stride, halving the retained copy when full.
+    fn retain_row(&mut self, t: f64) {
+        let keep = self.taken % self.stride == 0;
+        self.taken += 1;
+        if !keep {
+            return;
+        }
+        self.time.push(t);
+        for (k, c) in self.columns.iter_mut().enumerate() {
+            match &mut c.data {
+                ColumnData::Numeric(v) => v.push(self.row[k]),
+                ColumnData::Text(v) => v.push(std::mem::take(&mut self.row_text[k])),
+            }
+        }
+        if self.time.len() >= Self::RETAINED {
+            fn every_other<T: Clone>(v: &mut Vec<T>) {
+                let kept: Vec<T> = v.iter().step_by(2).cloned().collect();
+                *v = kept;
+            }
+            every_other(&mut self.time);
+            for c in &mut self.columns {
+                match &mut c.data {
+                    ColumnData::Numeric(v) => every_other(v),
+                    ColumnData::Text(v) => every_other(v),
+                }
+            }
+            self.stride *= 2;
+        }
     }
 }
 
@@ -185,45 +277,44 @@ fn csv_field(s: &str) -> String {
 
 impl Observer for TimeSeriesRecorder {
     fn observe(&mut self, t: f64, units: &mut [Box<dyn SimulationUnit>]) -> Result<()> {
-        self.time.push(t);
         for (u, vrs, cols, buf) in &mut self.real_groups {
             let unit = &mut units[*u];
             unit.get_real(vrs, buf)?;
             for (&x, &ci) in buf.iter().zip(cols.iter()) {
-                let c = &mut self.columns[ci];
                 if !x.is_finite() {
+                    // The rows before are written; the run ends with this error.
                     return Err(Error::NonFinite {
                         unit: unit.name().into(),
-                        variable: c.variable.clone(),
+                        variable: self.columns[ci].variable.clone(),
                         value: x,
                         time: t,
                     });
                 }
-                if let ColumnData::Numeric(v) = &mut c.data {
-                    v.push(x);
-                }
+                self.row[ci] = x;
             }
         }
-        for c in &mut self.columns {
+        for (k, c) in self.columns.iter().enumerate() {
             let unit = &mut units[c.unit];
-            match (&mut c.data, c.kind) {
+            match (&c.data, c.kind) {
                 (ColumnData::Numeric(_), VariableType::Real) => {}
-                (ColumnData::Numeric(v), VariableType::Integer) => {
+                (ColumnData::Numeric(_), VariableType::Integer) => {
                     let mut x = [0];
                     unit.get_integer(&[c.vr], &mut x)?;
-                    v.push(x[0] as f64);
+                    self.row[k] = x[0] as f64;
                 }
-                (ColumnData::Numeric(v), VariableType::Boolean) => {
+                (ColumnData::Numeric(_), VariableType::Boolean) => {
                     let mut x = [false];
                     unit.get_boolean(&[c.vr], &mut x)?;
-                    v.push(x[0] as i32 as f64);
+                    self.row[k] = x[0] as i32 as f64;
                 }
-                (ColumnData::Text(v), _) => {
-                    v.push(unit.get_string(&[c.vr])?.pop().unwrap_or_default())
+                (ColumnData::Text(_), _) => {
+                    self.row_text[k] = unit.get_string(&[c.vr])?.pop().unwrap_or_default();
                 }
                 (ColumnData::Numeric(_), _) => {}
             }
         }
+        self.write_row(t)?;
+        self.retain_row(t);
         Ok(())
     }
 }
@@ -631,15 +722,18 @@ pub fn write_plot(
 }
 
 /// Draws a histogram PNG of `values` (20 bins) with `label` on the x axis.
-pub fn write_histogram(values: &[f64], label: &str, path: &Path) -> Result<()> {
+pub fn write_histogram(values: &[(f64, u64)], label: &str, path: &Path) -> Result<()> {
     use plotters::prelude::*;
     register_font();
-    let plot_err = |e: String| Error::io(path, std::io::Error::other(e));
+    let plot_err = |e: String| Error::Output {
+        path: path.to_path_buf(),
+        detail: e,
+    };
     let root = BitMapBackend::new(path, (800, 450)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| plot_err(e.to_string()))?;
     let (mut lo, mut hi) = values
         .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &(x, _)| {
             (a.min(x), b.max(x))
         });
     if values.is_empty() {
@@ -652,20 +746,18 @@ pub fn write_histogram(values: &[f64], label: &str, path: &Path) -> Result<()> {
     }
     const BINS: usize = 20;
     let w = (hi - lo) / BINS as f64;
-    let mut counts = [0u32; BINS];
-    for &x in values {
-        counts[(((x - lo) / w) as usize).min(BINS - 1)] += 1;
+    let mut counts = [0u64; BINS];
+    for &(x, c) in values {
+        counts[(((x - lo) / w) as usize).min(BINS - 1)] += c;
     }
+    let total: u64 = counts.iter().sum();
     let top = counts.iter().copied().max().unwrap_or(1).max(1);
     let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!("{label}: {} samples", values.len()),
-            ("sans-serif", 20),
-        )
+        .caption(format!("{label}: {total} samples"), ("sans-serif", 20))
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(50)
-        .build_cartesian_2d(lo..hi, 0u32..top + top / 10 + 1)
+        .build_cartesian_2d(lo..hi, 0u64..top + top / 10 + 1)
         .map_err(|e| plot_err(e.to_string()))?;
     chart
         .configure_mesh()

@@ -12,7 +12,7 @@ use crate::system::{LoadedSystem, SystemFile};
 use crate::unit::{FmuUnit, SimulationUnit, Value};
 
 /// The result of a system run.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct SystemOutcome {
     /// How the master's run ended.
     pub report: RunReport,
@@ -51,6 +51,15 @@ pub fn run_system(
         fmus,
     } = LoadedSystem::load_with_hil(path, file, overrides, out.unwrap_or(Path::new(".")))?;
     let mut recorder = TimeSeriesRecorder::new(master.units(), &file.record, true)?;
+    if let Some(dir) = out {
+        // Rows go to disk as they are taken; the directory must be writable before a (real)
+        // run starts.
+        std::fs::create_dir_all(dir).map_err(|e| Error::Output {
+            path: dir.to_path_buf(),
+            detail: e.to_string(),
+        })?;
+        recorder.stream_to(&dir.join("results.csv"))?;
+    }
     let mut flip = match file.summary.as_deref() {
         Some("flip") => Some(FlipSummaryObserver::new(
             master.units(),
@@ -95,12 +104,14 @@ pub fn run_system(
     }
     drop(master);
     drop(fmus);
+    recorder.finish()?;
     if let Some(dir) = out {
-        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-        recorder.write_csv(&dir.join("results.csv"))?;
         let summary_path = dir.join("summary.json");
         let text = serde_json::to_string_pretty(&summary_json).unwrap_or_default();
-        std::fs::write(&summary_path, text + "\n").map_err(|e| Error::io(&summary_path, e))?;
+        std::fs::write(&summary_path, text + "\n").map_err(|e| Error::Output {
+            path: summary_path.clone(),
+            detail: e.to_string(),
+        })?;
         if plots {
             write_system_plots(&file, &recorder, dir)?;
         }
@@ -259,6 +270,8 @@ pub struct SimulateOptions {
     pub record: Vec<String>,
     /// Ask the FMU to log.
     pub logging: bool,
+    /// The CSV the rows are streamed to as they are taken, if any.
+    pub output: Option<PathBuf>,
 }
 
 /// Simulates one FMU and returns the recorded series and report.
@@ -305,6 +318,9 @@ pub fn simulate_fmu(
     master.initialize()?;
     let specs: Vec<String> = opts.record.iter().map(|r| format!("{name}.{r}")).collect();
     let mut recorder = TimeSeriesRecorder::new(master.units(), &specs, false)?;
+    if let Some(path) = &opts.output {
+        recorder.stream_to(path)?;
+    }
     let mut input = match &opts.input {
         Some(p) => Some(CsvInput::read(p, master.units(), 0)?),
         None => None,
@@ -316,5 +332,6 @@ pub fn simulate_fmu(
         }
         master.run(&mut [&mut recorder], &mut manipulators)?
     };
+    recorder.finish()?;
     Ok((recorder, report))
 }

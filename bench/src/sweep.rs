@@ -1,9 +1,19 @@
 //! Monte Carlo sweeps of a flip system over the spreads of its `[sweep]` table, on all cores
 //! (rayon), with deterministic per-sample seeds so that shards (`--shard K/N`, one per machine
-//! of a Slurm or Kubernetes job array) merged with [`merge_samples`] give exactly the
-//! single-machine result.
+//! of a Slurm or Kubernetes job array) merged with [`merge`] give exactly the single-machine
+//! result.
+//!
+//! Memory does not grow with the number of samples: samples run in chunks, each chunk's rows go
+//! to `samples.csv` in index order as it completes, and the statistics are kept in a bounded,
+//! mergeable form ([`Aggregate`]: counts, Welford moments in index order, extremes, and a
+//! log-linear histogram whose quantiles are within 2^-10 relative of the exact ones). `merge`
+//! streams the shards' files (each sorted by index) through a k-way merge. Every output carries
+//! the sweep's provenance ([`Provenance`]: the system file's SHA-256, seed, N, shard, bench
+//! version, FMU GUIDs) in `sweep.json`; `merge` refuses shards whose provenance differs, gaps,
+//! duplicates and interrupted shards, and marks a set of shards that misses some as incomplete.
 
-use std::path::Path;
+use std::io::{BufRead, Write};
+use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
 
@@ -185,14 +195,90 @@ fn run_sample(
     }
 }
 
-/// Runs the samples of `shard` (all when None) of a sweep of `samples` samples in parallel.
-/// `progress` is called after each finished sample.
+/// Samples run per chunk: each chunk runs in parallel, then its rows are written.
+const CHUNK: usize = 512;
+
+/// Where a sweep's numbers come from: two sweeps with the same provenance computed the same
+/// samples.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Provenance {
+    /// The system file's name.
+    pub system: String,
+    /// SHA-256 of the system file's bytes (hex).
+    pub system_sha256: String,
+    /// The base seed of `[sweep]`.
+    pub seed: u64,
+    /// Samples of the whole sweep (all shards together).
+    pub samples: u64,
+    /// The shard `[K, N]` this output holds; none for the whole sweep (a full merge too).
+    pub shard: Option<[u64; 2]>,
+    /// `harpoon-bench`'s version.
+    pub bench_version: String,
+    /// Each unit's FMU: `unit: GUID`.
+    pub fmus: std::collections::BTreeMap<String, String>,
+}
+
+/// What a sweep or merge produced.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SweepReport {
+    /// Provenance.
+    pub provenance: Provenance,
+    /// Whether every sample of the shard (or sweep) is in the output.
+    pub complete: bool,
+    /// Why not, when it is not (a signal, missing shards).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub incomplete: Option<String>,
+    /// The statistics.
+    pub aggregate: AggregateSummary,
+}
+
+/// The provenance of the sweep of `file` at `path` with these FMUs.
+pub fn provenance(
+    path: &Path,
+    file: &SystemFile,
+    fmus: &[ImportedFmu],
+    samples: u64,
+    shard: Option<Shard>,
+) -> Result<Provenance> {
+    use sha2::Digest;
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let digest = sha2::Sha256::digest(&bytes);
+    Ok(Provenance {
+        system: path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+        system_sha256: digest.iter().map(|b| format!("{b:02x}")).collect(),
+        seed: file.sweep.as_ref().map(|s| s.seed).unwrap_or(0),
+        samples,
+        shard: shard.map(|s| [s.k, s.n]),
+        bench_version: env!("CARGO_PKG_VERSION").to_string(),
+        fmus: file
+            .units
+            .iter()
+            .zip(fmus)
+            .map(|(u, f)| (u.name.clone(), f.model_description().guid.clone()))
+            .collect(),
+    })
+}
+
+/// The indices of `shard` (all when None) among `samples`, lazily.
+fn shard_indices(samples: u64, shard: Option<Shard>) -> impl Iterator<Item = u64> {
+    let (first, step) = shard.map_or((0, 1), |s| (s.k - 1, s.n));
+    (first..samples).step_by(step as usize)
+}
+
+/// Runs the samples of `shard` (all when None) of a sweep of `samples` samples in parallel and
+/// writes `samples.csv`, `sweep.json`, `table.txt` and the histograms into `out` as it goes.
+/// `progress` is called after each finished sample. A SIGINT or SIGTERM ([`crate::stop`]) stops
+/// the sweep after the samples running then; what was computed is written, marked incomplete.
 pub fn run_sweep(
     path: &Path,
     samples: u64,
     shard: Option<Shard>,
+    out: &Path,
     progress: &(dyn Fn() + Sync),
-) -> Result<Vec<SampleResult>> {
+) -> Result<SweepReport> {
     let file = SystemFile::read(path)?;
     if file.summary.as_deref() != Some("flip") {
         return Err(Error::SystemFile {
@@ -200,24 +286,62 @@ pub fn run_sweep(
             detail: "sweeps need summary = \"flip\" (units plant and controller)".into(),
         });
     }
+    if samples == 0 {
+        return Err(Error::Usage(
+            "--samples 0: a sweep needs at least one sample".into(),
+        ));
+    }
     let base_seed = file.sweep.as_ref().map(|s| s.seed).unwrap_or(0);
     let fmus = import_fmus(path, &file)?;
     let nominal = nominal_values(&file, &fmus)?;
-    let indices: Vec<u64> = (0..samples)
-        .filter(|i| shard.is_none_or(|s| i % s.n == s.k - 1))
-        .collect();
-    let mut results: Vec<SampleResult> = indices
-        .par_iter()
-        .map(|&i| {
-            let seed = sample_seed(base_seed, i);
-            let values = draw(&file, &nominal, seed);
-            let r = run_sample(path, &file, &fmus, i, seed, values);
-            progress();
-            r
-        })
-        .collect();
-    results.sort_by_key(|r| r.index);
-    Ok(results)
+    let provenance = provenance(path, &file, &fmus, samples, shard)?;
+    let mut writer = SamplesWriter::create(out, &samples_header(&file))?;
+    let mut aggregate = Aggregate::default();
+    let mut indices = shard_indices(samples, shard);
+    let mut stopped = None;
+    loop {
+        let chunk: Vec<u64> = indices.by_ref().take(CHUNK).collect();
+        if chunk.is_empty() {
+            break;
+        }
+        let results: Vec<Option<SampleResult>> = chunk
+            .par_iter()
+            .map(|&i| {
+                if crate::stop::requested().is_some() {
+                    return None;
+                }
+                let seed = sample_seed(base_seed, i);
+                let values = draw(&file, &nominal, seed);
+                let r = run_sample(path, &file, &fmus, i, seed, values);
+                progress();
+                Some(r)
+            })
+            .collect();
+        for r in results.iter().flatten() {
+            let row = sample_row(r);
+            writer.row(&row)?;
+            aggregate.add_row(&writer.columns, &row);
+        }
+        if let Some(signal) = crate::stop::requested() {
+            stopped = Some(signal);
+            break;
+        }
+    }
+    writer.finish()?;
+    let report = SweepReport {
+        provenance,
+        complete: stopped.is_none(),
+        incomplete: stopped.map(|s| {
+            format!(
+                "stopped by {} after {} samples; samples.csv holds those",
+                s.name(),
+                aggregate.samples
+            )
+        }),
+        aggregate: aggregate.summary(),
+    };
+    write_outputs(out, &report, &aggregate)?;
+    Ok(report)
 }
 
 fn opt(x: Option<f64>) -> String {
@@ -258,65 +382,224 @@ pub fn sample_row(r: &SampleResult) -> String {
     row
 }
 
-/// Writes `samples.csv`.
-pub fn write_samples(path: &Path, header: &str, rows: &[String]) -> Result<()> {
-    let mut text = String::with_capacity(rows.len() * 120);
-    text.push_str(header);
-    text.push('\n');
-    for r in rows {
-        text.push_str(r);
-        text.push('\n');
-    }
-    std::fs::write(path, text).map_err(|e| Error::io(path, e))
+/// The columns of `samples.csv` the statistics read.
+#[derive(Debug, Clone, Copy)]
+pub struct SampleColumns {
+    fired: usize,
+    hit: usize,
+    error: usize,
+    /// t_fire, theta_err_at_fire, gear_hit_angle, max_abs_omega_cmd.
+    quantities: [usize; 4],
 }
 
-/// Merges shard `samples.csv` files: same header, no duplicate sample, sorted by sample.
-/// Returns the header and the rows.
-pub fn merge_samples(files: &[&Path]) -> Result<(String, Vec<String>)> {
-    let mut header: Option<String> = None;
-    let mut rows: Vec<(u64, String)> = Vec::new();
-    for f in files {
-        let text = std::fs::read_to_string(f).map_err(|e| Error::io(*f, e))?;
-        let mut lines = text.lines();
-        let h = lines.next().unwrap_or_default().to_string();
-        match &header {
-            None => header = Some(h),
-            Some(prev) if *prev != h => {
-                return Err(Error::Usage(format!(
-                    "{}: header differs from the first file's; shards must come from the same system file",
-                    f.display()
-                )))
+impl SampleColumns {
+    /// Finds the columns in a header.
+    pub fn of(header: &str) -> Result<SampleColumns> {
+        let cols: Vec<&str> = header.split(',').collect();
+        let col = |name: &str| {
+            cols.iter().position(|c| *c == name).ok_or_else(|| {
+                Error::Usage(format!(
+                    "samples.csv lacks column '{name}' (header: {header})"
+                ))
+            })
+        };
+        Ok(SampleColumns {
+            fired: col("fired")?,
+            hit: col("gear_hit")?,
+            error: col("error")?,
+            quantities: [
+                col("t_fire")?,
+                col("theta_err_at_fire")?,
+                col("gear_hit_angle")?,
+                col("max_abs_omega_cmd")?,
+            ],
+        })
+    }
+}
+
+/// `samples.csv`, written row by row.
+struct SamplesWriter {
+    path: PathBuf,
+    out: std::io::BufWriter<std::fs::File>,
+    columns: SampleColumns,
+}
+
+impl SamplesWriter {
+    fn create(dir: &Path, header: &str) -> Result<SamplesWriter> {
+        let output = |p: &Path, e: std::io::Error| Error::Output {
+            path: p.to_path_buf(),
+            detail: e.to_string(),
+        };
+        std::fs::create_dir_all(dir).map_err(|e| output(dir, e))?;
+        let path = dir.join("samples.csv");
+        let file = std::fs::File::create(&path).map_err(|e| output(&path, e))?;
+        let mut out = std::io::BufWriter::new(file);
+        writeln!(out, "{header}").map_err(|e| output(&path, e))?;
+        Ok(SamplesWriter {
+            columns: SampleColumns::of(header)?,
+            path,
+            out,
+        })
+    }
+
+    fn row(&mut self, row: &str) -> Result<()> {
+        writeln!(self.out, "{row}").map_err(|e| Error::io(&self.path, e))
+    }
+
+    fn finish(&mut self) -> Result<()> {
+        self.out.flush().map_err(|e| Error::io(&self.path, e))
+    }
+}
+
+/// A log-linear histogram of non-negative and negative values: a value's bin is its sign,
+/// exponent and top [`Sketch::MANTISSA_BITS`] mantissa bits, so a quantile read from it is
+/// within `2^-MANTISSA_BITS` relative of the exact one; counts add, so shards merge exactly.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Sketch {
+    bins: std::collections::BTreeMap<i64, u64>,
+}
+
+impl Sketch {
+    /// Mantissa bits kept per bin.
+    pub const MANTISSA_BITS: u32 = 10;
+
+    /// A monotonic integer image of `x` (the order of `f64::total_cmp`), truncated to the bin.
+    fn key(x: f64) -> i64 {
+        let b = x.to_bits() as i64;
+        let ordered = if b < 0 { b ^ i64::MAX } else { b };
+        ordered >> (52 - Self::MANTISSA_BITS)
+    }
+
+    /// The midpoint of bin `key`.
+    fn value(key: i64) -> f64 {
+        let shift = 52 - Self::MANTISSA_BITS;
+        let ordered = (key << shift) + (1i64 << (shift - 1));
+        let b = if ordered < 0 {
+            ordered ^ i64::MAX
+        } else {
+            ordered
+        };
+        f64::from_bits(b as u64)
+    }
+
+    /// Adds a finite value.
+    pub fn add(&mut self, x: f64) {
+        *self.bins.entry(Self::key(x)).or_insert(0) += 1;
+    }
+
+    /// The `p`-quantile (nearest rank), as the bin's midpoint clamped to `[min, max]`.
+    pub fn quantile(&self, p: f64, n: u64, min: f64, max: f64) -> f64 {
+        if n == 0 {
+            return 0.0;
+        }
+        let rank = ((p * (n - 1) as f64).round() as u64).min(n - 1);
+        let mut seen = 0;
+        for (&k, &c) in &self.bins {
+            seen += c;
+            if seen > rank {
+                return Self::value(k).clamp(min, max);
             }
-            _ => {}
         }
-        for l in lines.filter(|l| !l.is_empty()) {
-            let i: u64 = l
-                .split(',')
-                .next()
-                .and_then(|s| s.parse().ok())
-                .ok_or_else(|| {
-                    Error::Usage(format!("{}: row '{l}' has no sample index", f.display()))
-                })?;
-            rows.push((i, l.to_string()));
+        max
+    }
+
+    /// `(bin midpoint, count)`, in increasing order.
+    pub fn bins(&self) -> impl Iterator<Item = (f64, u64)> + '_ {
+        self.bins.iter().map(|(&k, &c)| (Self::value(k), c))
+    }
+}
+
+/// The statistics of one quantity, kept in bounded memory.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct QuantityStats {
+    n: u64,
+    mean: f64,
+    m2: f64,
+    min: f64,
+    max: f64,
+    sketch: Sketch,
+}
+
+impl QuantityStats {
+    fn add(&mut self, x: f64) {
+        self.n += 1;
+        if self.n == 1 {
+            (self.min, self.max) = (x, x);
+        } else {
+            self.min = self.min.min(x);
+            self.max = self.max.max(x);
+        }
+        // Welford, in index order (the same sequence for a sweep and its merged shards).
+        let d = x - self.mean;
+        self.mean += d / self.n as f64;
+        self.m2 += d * (x - self.mean);
+        self.sketch.add(x);
+    }
+
+    fn summary(&self) -> ColumnStats {
+        if self.n == 0 {
+            return ColumnStats::default();
+        }
+        ColumnStats {
+            n: self.n as usize,
+            mean: self.mean,
+            sd: (self.m2 / (self.n.max(2) - 1) as f64).sqrt(),
+            min: self.min,
+            p50: self.sketch.quantile(0.5, self.n, self.min, self.max),
+            p95: self.sketch.quantile(0.95, self.n, self.min, self.max),
+            max: self.max,
         }
     }
-    rows.sort_by_key(|(i, _)| *i);
-    for w in rows.windows(2) {
-        if w[0].0 == w[1].0 {
-            return Err(Error::Usage(format!(
-                "sample {} appears twice; were shards overlapping?",
-                w[0].0
-            )));
+}
+
+/// The statistics of a sweep as rows arrive in index order.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Aggregate {
+    samples: u64,
+    failed: u64,
+    fired: u64,
+    hit: u64,
+    quantities: [QuantityStats; 4],
+}
+
+impl Aggregate {
+    /// Takes one `samples.csv` row.
+    pub fn add_row(&mut self, cols: &SampleColumns, row: &str) {
+        let c: Vec<&str> = row.split(',').collect();
+        self.samples += 1;
+        if c.get(cols.error).is_some_and(|s| !s.is_empty()) {
+            self.failed += 1;
+            return;
+        }
+        self.fired += u64::from(c.get(cols.fired) == Some(&"1"));
+        self.hit += u64::from(c.get(cols.hit) == Some(&"1"));
+        for (q, &i) in self.quantities.iter_mut().zip(&cols.quantities) {
+            if let Some(x) = c.get(i).and_then(|s| s.parse::<f64>().ok()) {
+                if x.is_finite() {
+                    q.add(x);
+                }
+            }
         }
     }
-    Ok((
-        header.unwrap_or_default(),
-        rows.into_iter().map(|(_, r)| r).collect(),
-    ))
+
+    /// The summary written to `sweep.json` and `table.txt`.
+    pub fn summary(&self) -> AggregateSummary {
+        let n = self.samples.max(1) as f64;
+        AggregateSummary {
+            samples: self.samples as usize,
+            failed: self.failed as usize,
+            fired_fraction: self.fired as f64 / n,
+            gear_hit_fraction: self.hit as f64 / n,
+            t_fire: self.quantities[0].summary(),
+            theta_err_at_fire: self.quantities[1].summary(),
+            gear_hit_angle: self.quantities[2].summary(),
+            max_abs_omega_cmd: self.quantities[3].summary(),
+        }
+    }
 }
 
 /// Statistics of one column.
-#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ColumnStats {
     /// Samples with a value.
     pub n: usize,
@@ -326,37 +609,17 @@ pub struct ColumnStats {
     pub sd: f64,
     /// Minimum.
     pub min: f64,
-    /// Median.
+    /// Median (within 2^-10 relative: [`Sketch`]).
     pub p50: f64,
-    /// 95th percentile.
+    /// 95th percentile (within 2^-10 relative).
     pub p95: f64,
     /// Maximum.
     pub max: f64,
 }
 
-fn stats(mut v: Vec<f64>) -> ColumnStats {
-    if v.is_empty() {
-        return ColumnStats::default();
-    }
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    let mean = v.iter().sum::<f64>() / n as f64;
-    let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n.max(2) - 1) as f64;
-    let q = |p: f64| v[((p * (n - 1) as f64).round() as usize).min(n - 1)];
-    ColumnStats {
-        n,
-        mean,
-        sd: var.sqrt(),
-        min: v[0],
-        p50: q(0.5),
-        p95: q(0.95),
-        max: v[n - 1],
-    }
-}
-
 /// The aggregate of a sweep, computed from `samples.csv` rows only.
-#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
-pub struct SweepAggregate {
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct AggregateSummary {
     /// Samples.
     pub samples: usize,
     /// Failed samples.
@@ -373,71 +636,29 @@ pub struct SweepAggregate {
     pub gear_hit_angle: ColumnStats,
     /// Peak command (rad/s).
     pub max_abs_omega_cmd: ColumnStats,
-    /// Fire times (s), for histograms.
-    #[serde(skip)]
-    pub t_fire_values: Vec<f64>,
-    /// Hit angles (rad), for histograms.
-    #[serde(skip)]
-    pub gear_hit_angle_values: Vec<f64>,
 }
 
-/// Aggregates `samples.csv` rows.
-pub fn aggregate(header: &str, rows: &[String]) -> Result<SweepAggregate> {
-    let cols: Vec<&str> = header.split(',').collect();
-    let col = |name: &str| {
-        cols.iter()
-            .position(|c| *c == name)
-            .ok_or_else(|| Error::Usage(format!("samples.csv lacks column '{name}'")))
-    };
-    let (fired, t_fire, err, hit, angle, cmd, error) = (
-        col("fired")?,
-        col("t_fire")?,
-        col("theta_err_at_fire")?,
-        col("gear_hit")?,
-        col("gear_hit_angle")?,
-        col("max_abs_omega_cmd")?,
-        col("error")?,
-    );
-    let mut a = SweepAggregate {
-        samples: rows.len(),
-        ..Default::default()
-    };
-    let (mut tf, mut te, mut ga, mut mc) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let (mut n_fired, mut n_hit) = (0usize, 0usize);
-    for r in rows {
-        let c: Vec<&str> = r.split(',').collect();
-        let num = |i: usize| c.get(i).and_then(|s| s.parse::<f64>().ok());
-        if c.get(error).is_some_and(|s| !s.is_empty()) {
-            a.failed += 1;
-            continue;
-        }
-        if c.get(fired) == Some(&"1") {
-            n_fired += 1;
-        }
-        if c.get(hit) == Some(&"1") {
-            n_hit += 1;
-        }
-        tf.extend(num(t_fire));
-        te.extend(num(err));
-        ga.extend(num(angle));
-        mc.extend(num(cmd));
-    }
-    let n = rows.len().max(1) as f64;
-    a.fired_fraction = n_fired as f64 / n;
-    a.gear_hit_fraction = n_hit as f64 / n;
-    a.t_fire_values = tf.clone();
-    a.gear_hit_angle_values = ga.clone();
-    a.t_fire = stats(tf);
-    a.theta_err_at_fire = stats(te);
-    a.gear_hit_angle = stats(ga);
-    a.max_abs_omega_cmd = stats(mc);
-    Ok(a)
-}
-
-/// The aggregate as a text table (angles in degrees).
-pub fn aggregate_table(a: &SweepAggregate) -> String {
+/// The report as a text table (angles in degrees), with its provenance.
+pub fn report_table(r: &SweepReport) -> String {
+    let a = &r.aggregate;
+    let p = &r.provenance;
     let deg = 180.0 / std::f64::consts::PI;
-    let mut t = format!(
+    let mut t = String::new();
+    if let Some(why) = &r.incomplete {
+        t.push_str(&format!("INCOMPLETE: {why}\n"));
+    }
+    t.push_str(&format!(
+        "{} (sha256 {}), seed {}, {} samples{}, bench {}\n",
+        p.system,
+        &p.system_sha256[..p.system_sha256.len().min(12)],
+        p.seed,
+        p.samples,
+        p.shard
+            .map(|[k, n]| format!(", shard {k}/{n}"))
+            .unwrap_or_default(),
+        p.bench_version
+    ));
+    t.push_str(&format!(
         "samples {}  failed {}  fired {:.1} %  gear hit {:.1} %\n{:<24} {:>6} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10}\n",
         a.samples,
         a.failed,
@@ -451,7 +672,7 @@ pub fn aggregate_table(a: &SweepAggregate) -> String {
         "p50",
         "p95",
         "max"
-    );
+    ));
     for (name, s, k) in [
         ("t_fire (s)", &a.t_fire, 1.0),
         ("theta_err_at_fire (deg)", &a.theta_err_at_fire, deg),
@@ -474,26 +695,292 @@ pub fn aggregate_table(a: &SweepAggregate) -> String {
 }
 
 /// Writes `sweep.json`, `table.txt` and the histograms `t_fire.png`, `gear_hit_angle.png`.
-pub fn write_aggregate(dir: &Path, a: &SweepAggregate) -> Result<()> {
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+fn write_outputs(dir: &Path, r: &SweepReport, a: &Aggregate) -> Result<()> {
+    let output = |p: &Path, e: std::io::Error| Error::Output {
+        path: p.to_path_buf(),
+        detail: e.to_string(),
+    };
+    std::fs::create_dir_all(dir).map_err(|e| output(dir, e))?;
     let json = dir.join("sweep.json");
     std::fs::write(
         &json,
-        serde_json::to_string_pretty(a).unwrap_or_default() + "\n",
+        serde_json::to_string_pretty(r).unwrap_or_default() + "\n",
     )
-    .map_err(|e| Error::io(&json, e))?;
+    .map_err(|e| output(&json, e))?;
     let table = dir.join("table.txt");
-    std::fs::write(&table, aggregate_table(a)).map_err(|e| Error::io(&table, e))?;
-    let deg: Vec<f64> = a
-        .gear_hit_angle_values
-        .iter()
-        .map(|x| x.to_degrees())
+    std::fs::write(&table, report_table(r)).map_err(|e| output(&table, e))?;
+    let t_fire: Vec<(f64, u64)> = a.quantities[0].sketch.bins().collect();
+    let angle: Vec<(f64, u64)> = a.quantities[2]
+        .sketch
+        .bins()
+        .map(|(x, c)| (x.to_degrees(), c))
         .collect();
-    crate::observer::write_histogram(&a.t_fire_values, "fire time (s)", &dir.join("t_fire.png"))?;
+    crate::observer::write_histogram(&t_fire, "fire time (s)", &dir.join("t_fire.png"))?;
     crate::observer::write_histogram(
-        &deg,
+        &angle,
         "gear hit angle (deg)",
         &dir.join("gear_hit_angle.png"),
     )?;
     Ok(())
+}
+
+/// One shard output read back: its report and its `samples.csv` rows, streamed.
+struct ShardInput {
+    dir: PathBuf,
+    report: SweepReport,
+    header: String,
+    lines: std::io::Lines<std::io::BufReader<std::fs::File>>,
+    next: Option<(u64, String)>,
+}
+
+impl ShardInput {
+    fn open(input: &Path) -> Result<ShardInput> {
+        let dir = if input.is_dir() {
+            input.to_path_buf()
+        } else {
+            input.parent().map(Path::to_path_buf).unwrap_or_default()
+        };
+        let bad = |detail: String| Error::SystemFile {
+            path: input.to_path_buf(),
+            detail,
+        };
+        let json = dir.join("sweep.json");
+        let text = std::fs::read_to_string(&json).map_err(|e| {
+            bad(format!(
+                "no readable sweep.json beside samples.csv ({e}): merge takes the output \
+                 directories of `harpoon-bench sweep`"
+            ))
+        })?;
+        let report: SweepReport = serde_json::from_str(&text).map_err(|e| {
+            bad(format!(
+                "sweep.json has no provenance this bench reads ({e}); was it written by an \
+                 older harpoon-bench? Re-run the shard"
+            ))
+        })?;
+        let csv = dir.join("samples.csv");
+        let file = std::fs::File::open(&csv).map_err(|e| Error::io(&csv, e))?;
+        let mut lines = std::io::BufReader::new(file).lines();
+        let header = lines
+            .next()
+            .transpose()
+            .map_err(|e| Error::io(&csv, e))?
+            .ok_or_else(|| bad("samples.csv is empty".into()))?;
+        let mut s = ShardInput {
+            dir,
+            report,
+            header,
+            lines,
+            next: None,
+        };
+        s.advance()?;
+        Ok(s)
+    }
+
+    /// Reads the next row (skipping blank lines).
+    fn advance(&mut self) -> Result<()> {
+        self.next = None;
+        for line in self.lines.by_ref() {
+            let line = line.map_err(|e| Error::io(self.dir.join("samples.csv"), e))?;
+            if line.is_empty() {
+                continue;
+            }
+            let i = line
+                .split(',')
+                .next()
+                .and_then(|s| s.parse().ok())
+                .ok_or_else(|| Error::SystemFile {
+                    path: self.dir.join("samples.csv"),
+                    detail: format!("row '{line}' has no sample index"),
+                })?;
+            self.next = Some((i, line));
+            break;
+        }
+        Ok(())
+    }
+}
+
+/// Merges shard outputs (their directories, or their `samples.csv`) into `out`: the same
+/// provenance but the shard, each shard complete, every index exactly once and where its shard
+/// puts it. A set that misses shards is merged and marked incomplete.
+pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<SweepReport> {
+    if inputs.is_empty() {
+        return Err(Error::Usage("merge: name at least one shard output".into()));
+    }
+    let mut shards: Vec<ShardInput> = inputs
+        .iter()
+        .map(|p| ShardInput::open(p))
+        .collect::<Result<_>>()?;
+    let refuse = |s: &ShardInput, detail: String| Error::SystemFile {
+        path: s.dir.clone(),
+        detail,
+    };
+    let first = shards[0].report.provenance.clone();
+    let Some([_, n]) = first.shard else {
+        return Err(refuse(
+            &shards[0],
+            "is a whole sweep, not a shard (--shard K/N): there is nothing to merge it with".into(),
+        ));
+    };
+    let mut seen_k = std::collections::BTreeSet::new();
+    for s in &shards {
+        let p = &s.report.provenance;
+        let differs = |what: &str, a: &dyn std::fmt::Debug, b: &dyn std::fmt::Debug| {
+            refuse(
+                s,
+                format!(
+                    "{what} is {a:?} here but {b:?} in {}: shards must come from one sweep",
+                    shards[0].dir.display()
+                ),
+            )
+        };
+        if p.system_sha256 != first.system_sha256 {
+            return Err(differs(
+                "the system file (SHA-256)",
+                &p.system_sha256,
+                &first.system_sha256,
+            ));
+        }
+        if p.seed != first.seed {
+            return Err(differs("the seed", &p.seed, &first.seed));
+        }
+        if p.samples != first.samples {
+            return Err(differs("the number of samples", &p.samples, &first.samples));
+        }
+        if p.fmus != first.fmus {
+            return Err(differs("the FMUs (GUIDs)", &p.fmus, &first.fmus));
+        }
+        if p.bench_version != first.bench_version {
+            return Err(differs(
+                "the bench version",
+                &p.bench_version,
+                &first.bench_version,
+            ));
+        }
+        if s.header != shards[0].header {
+            return Err(differs(
+                "the samples.csv header",
+                &s.header,
+                &shards[0].header,
+            ));
+        }
+        let Some([k, nk]) = p.shard else {
+            return Err(refuse(s, "is a whole sweep, not a shard".into()));
+        };
+        if nk != n {
+            return Err(differs("the shard count N", &nk, &n));
+        }
+        if !seen_k.insert(k) {
+            return Err(refuse(s, format!("shard {k}/{n} is given twice")));
+        }
+        if !s.report.complete {
+            return Err(refuse(
+                s,
+                format!(
+                    "shard {k}/{n} is incomplete ({}): re-run it",
+                    s.report.incomplete.as_deref().unwrap_or("interrupted")
+                ),
+            ));
+        }
+    }
+    let missing: Vec<u64> = (1..=n).filter(|k| !seen_k.contains(k)).collect();
+    let mut writer = SamplesWriter::create(out, &shards[0].header)?;
+    let mut aggregate = Aggregate::default();
+    // Each shard k holds k-1, k-1+n, ...: check that as the rows go by, in index order.
+    let mut expected: Vec<u64> = shards
+        .iter()
+        .map(|s| s.report.provenance.shard.map_or(0, |[k, _]| k - 1))
+        .collect();
+    while let Some(pick) = (0..shards.len())
+        .filter(|&j| shards[j].next.is_some())
+        .min_by_key(|&j| shards[j].next.as_ref().map(|(i, _)| *i))
+    {
+        let (i, row) = shards[pick].next.take().unwrap_or_default();
+        if i != expected[pick] {
+            let [k, _] = shards[pick].report.provenance.shard.unwrap_or([0, 0]);
+            let detail = if i < expected[pick] {
+                format!("sample {i} appears twice or out of order in shard {k}/{n}")
+            } else if expected[pick] >= first.samples {
+                format!("sample {i} is beyond the sweep's {} samples", first.samples)
+            } else {
+                format!(
+                    "sample {} is missing in shard {k}/{n} (a gap before sample {i}): re-run it",
+                    expected[pick]
+                )
+            };
+            return Err(refuse(&shards[pick], detail));
+        }
+        expected[pick] += n;
+        writer.row(&row)?;
+        aggregate.add_row(&writer.columns, &row);
+        shards[pick].advance()?;
+    }
+    for (s, e) in shards.iter().zip(&expected) {
+        if *e < first.samples {
+            let [k, _] = s.report.provenance.shard.unwrap_or([0, 0]);
+            return Err(refuse(
+                s,
+                format!("shard {k}/{n} ends before sample {e}: its samples.csv is truncated"),
+            ));
+        }
+    }
+    writer.finish()?;
+    let report = SweepReport {
+        provenance: Provenance {
+            shard: None,
+            ..first.clone()
+        },
+        complete: missing.is_empty(),
+        incomplete: (!missing.is_empty()).then(|| {
+            format!(
+                "shards {} of {n} are missing",
+                missing
+                    .iter()
+                    .map(u64::to_string)
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        }),
+        aggregate: aggregate.summary(),
+    };
+    // Partial merges keep the shard count, so they are told apart from the whole sweep.
+    let report = if report.complete {
+        report
+    } else {
+        SweepReport {
+            provenance: Provenance {
+                shard: first.shard,
+                ..report.provenance.clone()
+            },
+            ..report
+        }
+    };
+    write_outputs(out, &report, &aggregate)?;
+    Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sketch_quantiles_are_within_the_bin_width_and_order_preserving() {
+        let mut sk = Sketch::default();
+        let mut v: Vec<f64> = (0..5000)
+            .map(|i| ((i * 7919) % 5000) as f64 * 1e-3 - 1.2)
+            .collect();
+        for &x in &v {
+            sk.add(x);
+        }
+        v.sort_by(f64::total_cmp);
+        let (min, max) = (v[0], v[v.len() - 1]);
+        for p in [0.0, 0.1, 0.5, 0.95, 1.0] {
+            let exact = v[((p * (v.len() - 1) as f64).round() as usize).min(v.len() - 1)];
+            let got = sk.quantile(p, v.len() as u64, min, max);
+            let tol = exact.abs() * 2f64.powi(-(Sketch::MANTISSA_BITS as i32)) + 1e-300;
+            assert!((got - exact).abs() <= tol, "p {p}: {got} vs {exact}");
+        }
+        let mids: Vec<f64> = sk.bins().map(|(x, _)| x).collect();
+        assert!(mids.windows(2).all(|w| w[0] < w[1]));
+        assert_eq!(sk.bins().map(|(_, c)| c).sum::<u64>(), 5000);
+    }
 }

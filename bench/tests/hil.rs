@@ -1,6 +1,6 @@
 //! The flip flown in the loop: `systems/hil-emulated.toml` (the controller FMU against the
 //! Harpoon emulator on loopback through NatNet and the robot link) against the simulated
-//! `systems/flip180.toml`; a mocap dropout mid-flip and an operator stop (SIGINT) mid-flight,
+//! `systems/flip180.toml`; a mocap dropout mid-flip and an operator stop (SIGINT, SIGTERM) mid-flight,
 //! both through `harpoon-bench run`. Each run takes about a second of real time. (The other
 //! session faults are tested on the session itself, `hil/tests/loopback.rs`.)
 
@@ -125,59 +125,81 @@ fn a_mocap_dropout_mid_flip_aborts_the_run_without_firing() {
 }
 
 #[test]
-fn ctrl_c_mid_flight_aborts_cleanly_with_the_operator_reason() {
+fn sigint_and_sigterm_mid_flight_are_operator_stops() {
     let Some(fmu_dir) = common::harpoon_fmu_dir() else {
         common::skip("project FMUs not built (scripts/build-fmus)");
         return;
     };
-    let out = common::scratch().join("hil-ctrl-c");
-    let mut child = Command::new(common::bench_bin())
-        .args([
-            "run",
-            root().join("systems/hil-emulated.toml").to_str().unwrap(),
-            "--out",
-        ])
-        .arg(&out)
-        .arg("--no-plots")
-        .env("HARPOON_FMU_DIR", &fmu_dir)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    // Wait until the robot flies (the session log grows), then interrupt as Ctrl-C does.
-    let started = Instant::now();
-    let log = out.join("session.csv");
-    while std::fs::read_to_string(&log)
-        .map(|t| t.lines().count())
-        .unwrap_or(0)
-        < 60
-    {
-        assert!(
-            started.elapsed() < Duration::from_secs(10),
-            "session never started"
-        );
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    let sigint = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(sigint.success());
-    let t_int = Instant::now();
-    let status = loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            break s;
+    for (signal, code) in [("INT", 130), ("TERM", 143)] {
+        let out = common::scratch().join(format!("hil-sig{signal}"));
+        let _ = std::fs::remove_dir_all(&out);
+        let mut child = Command::new(common::bench_bin())
+            .args([
+                "run",
+                root().join("systems/hil-emulated.toml").to_str().unwrap(),
+                "--out",
+            ])
+            .arg(&out)
+            .arg("--no-plots")
+            .env("HARPOON_FMU_DIR", &fmu_dir)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        // Wait until the robot flies (the session log grows), then signal.
+        let started = Instant::now();
+        let log = out.join("session.csv");
+        while std::fs::read_to_string(&log)
+            .map(|t| t.lines().count())
+            .unwrap_or(0)
+            < 60
+        {
+            assert!(
+                started.elapsed() < Duration::from_secs(10),
+                "session never started"
+            );
+            std::thread::sleep(Duration::from_millis(5));
         }
-        assert!(
-            t_int.elapsed() < Duration::from_secs(5),
-            "no exit after SIGINT"
+        let sent = Command::new("kill")
+            .args([&format!("-{signal}"), &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(sent.success());
+        let t_sig = Instant::now();
+        let status = loop {
+            if let Some(s) = child.try_wait().unwrap() {
+                break s;
+            }
+            assert!(
+                t_sig.elapsed() < Duration::from_secs(5),
+                "no exit after SIG{signal}"
+            );
+            std::thread::sleep(Duration::from_millis(5));
+        };
+        assert_eq!(status.code(), Some(code), "SIG{signal}");
+        let s = summary(&out);
+        let abort = s["plant"]["abort"].as_str().unwrap_or_default().to_string();
+        println!(
+            "SIG{signal}: exited {code} after {:?}; {abort}",
+            t_sig.elapsed()
         );
-        std::thread::sleep(Duration::from_millis(5));
-    };
-    assert!(status.success(), "exit {status:?}");
-    let s = summary(&out);
-    let abort = s["plant"]["abort"].as_str().unwrap_or_default().to_string();
-    println!("Ctrl-C: exited {:?} after SIGINT; {abort}", t_int.elapsed());
-    assert!(abort.contains("Operator"), "{s}");
-    assert!(s["ended_early"].is_string(), "{s}");
+        assert!(abort.contains("Operator"), "{s}");
+        assert!(s["ended_early"].is_string(), "{s}");
+        // The session log has the motor stop sent (repeated), then the abort.
+        let text = std::fs::read_to_string(&log).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        let abort_line = lines
+            .iter()
+            .position(|l| l.contains(",session,abort,") && l.contains("operator stop"))
+            .unwrap_or_else(|| panic!("SIG{signal}: no operator abort in the session log"));
+        assert!(
+            lines[..abort_line]
+                .iter()
+                .rev()
+                .take(5)
+                .any(|l| l.contains(",out,link,stop,") && l.contains(",sent,")),
+            "SIG{signal}: no motor stop sent with the abort"
+        );
+        assert!(out.join("results.csv").is_file());
+    }
 }

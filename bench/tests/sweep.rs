@@ -89,11 +89,107 @@ fn merged_shards_equal_the_single_machine_sweep() {
         );
     }
     assert!(d.join("merged/t_fire.png").is_file() && d.join("merged/gear_hit_angle.png").is_file());
-    // Overlapping shards are refused.
+    // Every output carries its provenance.
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("s1/sweep.json")).unwrap()).unwrap();
+    let p = &json["provenance"];
+    assert_eq!(p["system"], "flip180.toml");
+    assert_eq!(p["system_sha256"].as_str().unwrap().len(), 64);
+    assert_eq!(
+        (p["samples"].as_u64(), p["seed"].as_u64()),
+        (Some(6), Some(2026))
+    );
+    assert_eq!(p["shard"], serde_json::json!([1, 2]));
+    assert!(p["fmus"]["plant"].as_str().unwrap().starts_with('{'));
+    assert_eq!(json["complete"], true);
+    let table = std::fs::read_to_string(d.join("s1/table.txt")).unwrap();
+    assert!(
+        table.contains("shard 1/2") && table.contains("seed 2026"),
+        "{table}"
+    );
+
+    let refused = |inputs: &[String], want: &[&str]| {
+        let mut args = vec!["merge".to_string()];
+        args.extend(inputs.iter().cloned());
+        args.extend(["--out".to_string(), dir("bad")]);
+        let out = Command::new(common::bench_bin())
+            .args(&args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(4), "{args:?}: {err}");
+        for w in want {
+            assert!(err.contains(w), "{args:?}: {err}");
+        }
+    };
+    // The same shard twice.
+    refused(&[dir("s1"), dir("s1")], &["s1", "shard 1/2 is given twice"]);
+    // Another system (flip120), the same shard layout.
+    let other = Path::new(env!("CARGO_MANIFEST_DIR")).join("../systems/flip120.toml");
+    sweep(
+        &[
+            "sweep",
+            other.to_str().unwrap(),
+            "--samples",
+            "6",
+            "--shard",
+            "2/2",
+            "--out",
+            &dir("o2"),
+        ],
+        &fmu_dir,
+    );
+    refused(&[dir("s1"), dir("o2")], &["o2", "system file (SHA-256)"]);
+    // Another sample count.
+    sweep(
+        &[
+            "sweep",
+            s,
+            "--samples",
+            "8",
+            "--shard",
+            "2/2",
+            "--out",
+            &dir("n8"),
+        ],
+        &fmu_dir,
+    );
+    refused(&[dir("s1"), dir("n8")], &["n8", "number of samples"]);
+    // A whole sweep is not a shard.
+    refused(&[dir("all"), dir("s1")], &["all", "not a shard"]);
+    // A gap: a row removed from a shard's samples.csv.
+    let gap = d.join("gap");
+    std::fs::create_dir_all(&gap).unwrap();
+    std::fs::copy(d.join("s2/sweep.json"), gap.join("sweep.json")).unwrap();
+    let rows = std::fs::read_to_string(d.join("s2/samples.csv")).unwrap();
+    let kept: Vec<&str> = rows
+        .lines()
+        .enumerate()
+        .filter(|(i, _)| *i != 2)
+        .map(|(_, l)| l)
+        .collect();
+    std::fs::write(gap.join("samples.csv"), kept.join("\n") + "\n").unwrap();
+    refused(
+        &[dir("s1"), dir("gap")],
+        &["gap", "sample 3 is missing in shard 2/2"],
+    );
+    // Not a sweep output at all.
+    refused(
+        &[dir("s1"), d.to_str().unwrap().to_string()],
+        &["no readable sweep.json"],
+    );
+    // A lone shard merges, marked incomplete.
     let out = Command::new(common::bench_bin())
-        .args(["merge", &dir("s1"), &dir("s1"), "--out", &dir("bad")])
+        .args(["merge", &dir("s1"), "--out", &dir("lone")])
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(4));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("appears twice"));
+    assert!(out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr)
+        .contains("INCOMPLETE merge: shards 2 of 2 are missing"));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("lone/sweep.json")).unwrap()).unwrap();
+    assert_eq!(json["complete"], false);
+    assert!(std::fs::read_to_string(d.join("lone/table.txt"))
+        .unwrap()
+        .starts_with("INCOMPLETE"));
 }
