@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="harpoon_controller" guid="{45c36d21-defc-0212-0f7c-3a986d52867f}" description="Harpoon discrete geometric attitude controller: reference governor, momentum-exchange allocation to the appendage and landing-gear trigger, sampled at h (default 5 ms)." version="0.1.0" generationTool="harpoon-fmi2 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="harpoon_controller" guid="{95b1ab91-5722-5e2b-180c-4a0dc70b797a}" description="Harpoon discrete geometric attitude controller: reference governor, momentum-exchange allocation to the appendage and landing-gear trigger, sampled at h (default 5 ms)." version="0.1.0" generationTool="harpoon-fmi2 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="harpoon_controller" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="rad"><BaseUnit rad="1"/></Unit>
@@ -271,35 +271,35 @@
     </ScalarVariable>
     <!-- index 62 -->
     <ScalarVariable name="model_m_body" valueReference="227" description="Nominal model: body mass" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="kg" start="0.0252"/>
+      <Real unit="kg" min="0" start="0.0252"/>
     </ScalarVariable>
     <!-- index 63 -->
     <ScalarVariable name="model_m_app" valueReference="228" description="Nominal model: appendage mass" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="kg" start="0.0048"/>
+      <Real unit="kg" min="0" start="0.0048"/>
     </ScalarVariable>
     <!-- index 64 -->
     <ScalarVariable name="model_J_body_xx" valueReference="229" description="Nominal model: body principal inertia, x" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="kg.m2" start="7.662899999999999e-6"/>
+      <Real unit="kg.m2" min="0" start="7.662899999999999e-6"/>
     </ScalarVariable>
     <!-- index 65 -->
     <ScalarVariable name="model_J_body_yy" valueReference="230" description="Nominal model: body principal inertia, y" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="kg.m2" start="9.45e-6"/>
+      <Real unit="kg.m2" min="0" start="9.45e-6"/>
     </ScalarVariable>
     <!-- index 66 -->
     <ScalarVariable name="model_J_body_zz" valueReference="231" description="Nominal model: body principal inertia, z" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="kg.m2" start="1.9929e-6"/>
+      <Real unit="kg.m2" min="0" start="1.9929e-6"/>
     </ScalarVariable>
     <!-- index 67 -->
     <ScalarVariable name="model_J_app_xx" valueReference="232" description="Nominal model: appendage principal inertia, x" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="kg.m2" start="1.324492947954526e-7"/>
+      <Real unit="kg.m2" min="0" start="1.324492947954526e-7"/>
     </ScalarVariable>
     <!-- index 68 -->
     <ScalarVariable name="model_J_app_yy" valueReference="233" description="Nominal model: appendage principal inertia, y" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="kg.m2" start="1.324492947954526e-7"/>
+      <Real unit="kg.m2" min="0" start="1.324492947954526e-7"/>
     </ScalarVariable>
     <!-- index 69 -->
     <ScalarVariable name="model_J_app_zz" valueReference="234" description="Nominal model: appendage principal inertia, z" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="kg.m2" start="1.324492947954526e-7"/>
+      <Real unit="kg.m2" min="0" start="1.324492947954526e-7"/>
     </ScalarVariable>
     <!-- index 70 -->
     <ScalarVariable name="model_d_body_x" valueReference="235" description="Nominal model: body COM to joint, body x" causality="parameter" variability="fixed" initial="exact">
@@ -339,15 +339,15 @@
     </ScalarVariable>
     <!-- index 79 -->
     <ScalarVariable name="model_servo_kv" valueReference="244" description="Nominal model: rate-servo gain k_v" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="N.m.s/rad" start="0.0002"/>
+      <Real unit="N.m.s/rad" min="0" start="0.0002"/>
     </ScalarVariable>
     <!-- index 80 -->
     <ScalarVariable name="model_servo_tau_max" valueReference="245" description="Nominal model: servo torque limit" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="N.m" start="0.005"/>
+      <Real unit="N.m" min="0" start="0.005"/>
     </ScalarVariable>
     <!-- index 81 -->
     <ScalarVariable name="model_servo_rate_max" valueReference="246" description="Nominal model: servo command limit" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="rad/s" start="150"/>
+      <Real unit="rad/s" min="0" start="150"/>
     </ScalarVariable>
     <!-- index 82 -->
     <ScalarVariable name="model_theta0" valueReference="247" description="Nominal model: joint angle at release (start of the joint estimate)" causality="parameter" variability="fixed" initial="exact">

@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="harpoon_plant" guid="{1c6a5d02-bb6f-97ef-ff46-b1e7db1c7116}" description="Harpoon 30 g self-flipping robot: body and appendage integrated by a Lie group variational integrator, with rate servo, free-fall COM and landing gear (harpoon-v2 defaults)." version="0.1.0" generationTool="harpoon-fmi2 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="harpoon_plant" guid="{58d7a460-5515-21be-8820-57b956f36fb5}" description="Harpoon 30 g self-flipping robot: body and appendage integrated by a Lie group variational integrator, with rate servo, free-fall COM and landing gear (harpoon-v2 defaults)." version="0.1.0" generationTool="harpoon-fmi2 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="harpoon_plant" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="rad"><BaseUnit rad="1"/></Unit>
@@ -244,35 +244,35 @@
     </ScalarVariable>
     <!-- index 55 -->
     <ScalarVariable name="m_body" valueReference="201" description="Body mass" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="kg" start="0.0252"/>
+      <Real unit="kg" min="0" start="0.0252"/>
     </ScalarVariable>
     <!-- index 56 -->
     <ScalarVariable name="m_app" valueReference="202" description="Appendage mass" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="kg" start="0.0048"/>
+      <Real unit="kg" min="0" start="0.0048"/>
     </ScalarVariable>
     <!-- index 57 -->
     <ScalarVariable name="J_body_xx" valueReference="203" description="Body principal inertia about its COM, body x" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="kg.m2" start="7.662899999999999e-6"/>
+      <Real unit="kg.m2" min="0" start="7.662899999999999e-6"/>
     </ScalarVariable>
     <!-- index 58 -->
     <ScalarVariable name="J_body_yy" valueReference="204" description="Body principal inertia, body y" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="kg.m2" start="9.45e-6"/>
+      <Real unit="kg.m2" min="0" start="9.45e-6"/>
     </ScalarVariable>
     <!-- index 59 -->
     <ScalarVariable name="J_body_zz" valueReference="205" description="Body principal inertia, body z" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="kg.m2" start="1.9929e-6"/>
+      <Real unit="kg.m2" min="0" start="1.9929e-6"/>
     </ScalarVariable>
     <!-- index 60 -->
     <ScalarVariable name="J_app_xx" valueReference="206" description="Appendage principal inertia about its COM, appendage x" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="kg.m2" start="1.324492947954526e-7"/>
+      <Real unit="kg.m2" min="0" start="1.324492947954526e-7"/>
     </ScalarVariable>
     <!-- index 61 -->
     <ScalarVariable name="J_app_yy" valueReference="207" description="Appendage principal inertia, appendage y" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="kg.m2" start="1.324492947954526e-7"/>
+      <Real unit="kg.m2" min="0" start="1.324492947954526e-7"/>
     </ScalarVariable>
     <!-- index 62 -->
     <ScalarVariable name="J_app_zz" valueReference="208" description="Appendage principal inertia, appendage z" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="kg.m2" start="1.324492947954526e-7"/>
+      <Real unit="kg.m2" min="0" start="1.324492947954526e-7"/>
     </ScalarVariable>
     <!-- index 63 -->
     <ScalarVariable name="d_body_x" valueReference="209" description="Body COM to joint, body x" causality="parameter" variability="fixed" initial="exact">
@@ -312,15 +312,15 @@
     </ScalarVariable>
     <!-- index 72 -->
     <ScalarVariable name="servo_kv" valueReference="218" description="Rate-servo gain k_v (0: motor off)" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="N.m.s/rad" start="0.0002"/>
+      <Real unit="N.m.s/rad" min="0" start="0.0002"/>
     </ScalarVariable>
     <!-- index 73 -->
     <ScalarVariable name="servo_tau_max" valueReference="219" description="Servo torque limit" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="N.m" start="0.005"/>
+      <Real unit="N.m" min="0" start="0.005"/>
     </ScalarVariable>
     <!-- index 74 -->
     <ScalarVariable name="servo_rate_max" valueReference="220" description="Servo command limit" causality="parameter" variability="fixed" initial="exact">
-      <Real unit="rad/s" start="150"/>
+      <Real unit="rad/s" min="0" start="150"/>
     </ScalarVariable>
     <!-- index 75 -->
     <ScalarVariable name="roll0" valueReference="221" description="Release roll (ZYX)" causality="parameter" variability="fixed" initial="exact">

@@ -14,6 +14,14 @@ pub enum Error {
         /// The OS error.
         source: std::io::Error,
     },
+    /// The FMU file cannot be opened.
+    #[error("{path}: cannot open the FMU: {source}")]
+    FmuUnreadable {
+        /// The FMU file.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
     /// The FMU is not a readable zip archive.
     #[error("{path}: not a valid FMU archive (zip): {detail}; an FMU is a zip file with modelDescription.xml at its root")]
     NotAZip {
@@ -39,6 +47,14 @@ pub enum Error {
     /// `modelDescription.xml` is malformed.
     #[error("modelDescription.xml: {0}")]
     ModelDescription(String),
+    /// An error about one FMU's model description, with the FMU it is in.
+    #[error("{}: {source}", path.display())]
+    InFmu {
+        /// The FMU file.
+        path: PathBuf,
+        /// What is wrong with its model description.
+        source: Box<Error>,
+    },
     /// The FMU is of an FMI version the bench does not import.
     #[error("modelDescription.xml: fmiVersion=\"{version}\" is not supported: the bench imports FMI 2.0 Co-Simulation FMUs only{hint}")]
     UnsupportedFmiVersion {
@@ -148,6 +164,16 @@ pub enum Error {
         /// The variable's type.
         kind: String,
     },
+    /// A start value the model description does not allow (not settable, or out of range).
+    #[error("{unit}.{variable}: bad start value: {detail}")]
+    BadStart {
+        /// The unit.
+        unit: String,
+        /// The variable.
+        variable: String,
+        /// What is wrong.
+        detail: String,
+    },
     /// A connection joins variables of different types, or has wrong causalities.
     #[error("connection {from} -> {to}: {detail}")]
     BadConnection {
@@ -203,6 +229,16 @@ pub enum Error {
     /// Bad CLI input not caught by the argument parser.
     #[error("{0}")]
     Usage(String),
+    /// A HIL session could not start or ended by an abort (motor stop was sent).
+    #[error("{unit}: {kind}: {detail}")]
+    Hil {
+        /// The HIL unit.
+        unit: String,
+        /// What kind of failure (decides the exit code).
+        kind: HilFailure,
+        /// The reason, as the session logged it.
+        detail: String,
+    },
     /// A step was discarded and could not be retried.
     #[error("{unit}: fmi2DoStep at t = {time} s returned fmi2Discard and the unit cannot roll back; enable rollback in the system (needs canGetAndSetFMUstate) or reduce the step")]
     Discarded {
@@ -213,12 +249,56 @@ pub enum Error {
     },
 }
 
+/// Kinds of HIL failure, each with its own exit code (8 to 11, signals 130/143; the README's
+/// table).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HilFailure {
+    /// No answer from the NatNet server or the robot, the rigid body not streamed, or a socket
+    /// error before the release (8).
+    Connect,
+    /// Motion capture stale or lost during the flight (9).
+    MocapLost,
+    /// The robot link lost, or the robot reports its motor stopped (10).
+    RobotLink,
+    /// The pose before the release is not the expected release attitude: not released (11).
+    PoseRefused,
+    /// An operator stop: a signal, so the process exits with the signal's code (SIGINT 130,
+    /// SIGTERM 143); 130 if the stop came another way.
+    Operator,
+}
+
+impl HilFailure {
+    /// The process exit code.
+    pub fn exit_code(self) -> i32 {
+        match self {
+            HilFailure::Connect => 8,
+            HilFailure::MocapLost => 9,
+            HilFailure::RobotLink => 10,
+            HilFailure::PoseRefused => 11,
+            HilFailure::Operator => 130,
+        }
+    }
+}
+
+impl std::fmt::Display for HilFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            HilFailure::Connect => "HIL connection failed",
+            HilFailure::MocapLost => "HIL aborted, motion capture lost",
+            HilFailure::RobotLink => "HIL aborted, robot link",
+            HilFailure::PoseRefused => "HIL release refused",
+            HilFailure::Operator => "HIL aborted by the operator",
+        })
+    }
+}
+
 impl Error {
-    /// The process exit code for this error: 3 bad FMU file, 4 bad system/CSV input, 5 FMU call
-    /// failure, 6 simulation problem (loop, non-finite value, discard), 7 results not writable.
+    /// The process exit code for this error: 2 usage, 3 bad FMU file, 4 bad system/CSV input,
+    /// 5 FMU call failure, 6 simulation problem (loop, non-finite value, discard), 7 results not
+    /// writable, 8-11 HIL failures by kind ([`HilFailure::exit_code`]).
     pub fn exit_code(&self) -> i32 {
         match self {
-            Error::Io { .. }
+            Error::FmuUnreadable { .. }
             | Error::NotAZip { .. }
             | Error::UnsafeEntry { .. }
             | Error::MissingModelDescription { .. }
@@ -229,18 +309,30 @@ impl Error {
             | Error::LoadLibrary { .. }
             | Error::MissingSymbol { .. }
             | Error::BinaryMismatch { .. } => 3,
-            Error::UnknownVariable { .. }
+            Error::Io { .. }
+            | Error::UnknownVariable { .. }
             | Error::UnknownUnit { .. }
             | Error::BadValue { .. }
+            | Error::BadStart { .. }
             | Error::BadConnection { .. }
             | Error::SystemFile { .. }
-            | Error::UnitUnavailable { .. }
-            | Error::Usage(_) => 4,
+            | Error::UnitUnavailable { .. } => 4,
+            Error::Usage(_) => 2,
             Error::InstantiateFailed { .. }
             | Error::FmiCall { .. }
             | Error::LengthMismatch { .. } => 5,
             Error::AlgebraicLoop { .. } | Error::NonFinite { .. } | Error::Discarded { .. } => 6,
             Error::Output { .. } => 7,
+            Error::InFmu { source, .. } => source.exit_code(),
+            Error::Hil { kind, .. } => kind.exit_code(),
+        }
+    }
+
+    /// A write to `path` failed (exit 7).
+    pub fn output(path: impl Into<PathBuf>, e: std::io::Error) -> Error {
+        Error::Output {
+            path: path.into(),
+            detail: e.to_string(),
         }
     }
 

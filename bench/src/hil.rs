@@ -4,28 +4,39 @@
 //! `fmu = "harpoon_plant.fmu"` for `kind = "hil"` and nothing else changes.
 //!
 //! The loop is paced by the motion capture: `do_step` sends the command and waits for the next
-//! pose (the step size should be the mocap period). A stale or missing pose (> 50 ms), a lost
-//! link or an operator stop (Ctrl-C) aborts the session: the motor stop is commanded, the gear is
-//! never fired on stale data, and the run ends early with the reason, its log complete.
+//! pose (the step size should be the mocap period). The unit's time is the motion capture's:
+//! the NatNet frame timestamp of the pose it holds minus the release frame's, plus the start
+//! time ([`SimulationUnit::paced_time`]); the master ends every other unit's step there, so a
+//! lost frame makes a longer step for the controller, and the times of `results.csv` and
+//! `summary.json` are those of the session log's `t_hil_s` column.
+//!
+//! Before the release the pose must be the expected release attitude (`release_attitude_deg`,
+//! within `release_tolerance_deg`), else the robot is neither armed nor released. A stale or
+//! missing pose (> 50 ms), a lost link, a stopped robot or an operator stop (Ctrl-C) aborts the
+//! session: the motor stop is commanded, the gear is never fired on stale data, and the run ends
+//! early with the reason, its log complete; the results are written, and [`failure_of`] gives
+//! the CLI its error ([`HilFailure`], exit codes 8 to 12; signals keep 130 / 143).
 //!
 //! With `emulate = true` the unit starts `harpoon-emu`'s emulator in-process on loopback; the
 //! gear and momentum outputs (`gear_hit`, `gear_hit_angle`, `t_hit`, `L_x/y/z`) are then the
-//! emulator's ground truth. A real robot has no such sensors: they read false / NaN.
+//! emulator's ground truth (`t_hit` on the HIL time axis). A real robot has no such sensors: they
+//! read false / NaN, and summaries report them as null ([`SimulationUnit::measures`]).
 
-use crate::error::{Error, Result};
+use crate::error::{Error, HilFailure, Result};
 use crate::fmi2::model_description::{Causality, VariableType};
 use crate::fmi2::StepStatus;
 use crate::unit::{SimulationUnit, UnitVariable};
 use harpoon_hil::emu::{self, EmulatorConfig, EmulatorHandle};
-use harpoon_hil::faults::Faults;
+use harpoon_hil::faults::{FaultSettings, Faults};
 use harpoon_hil::natnet::UpAxis;
 use harpoon_hil::plant_unit::{HilPlant, INPUTS, OUTPUTS};
-use harpoon_hil::session::{AbortReason, SessionConfig, SessionError, SessionReport, SessionState};
+use harpoon_hil::session::{
+    AbortReason, ReleaseCheck, SessionConfig, SessionError, SessionReport, SessionState,
+};
 use serde::Deserialize;
 use std::net::{Ipv4Addr, SocketAddr};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::Ordering;
-use std::time::Duration;
 
 /// Outputs only the emulator can provide (its plant's ground truth), after the session's own.
 const GROUND_TRUTH: [&str; 6] = ["gear_hit", "gear_hit_angle", "t_hit", "L_x", "L_y", "L_z"];
@@ -70,6 +81,15 @@ pub struct HilSpec {
     /// Fault injection of the emulator.
     #[serde(default)]
     pub emulator: EmulatorSpec,
+    /// The attitude expected before the release, `[roll, pitch, yaw]` (deg, ZYX, world Z up).
+    /// Default upright, `[0, 0, 0]`: the harpoon-v2 release (DESIGN section 6). With `emulate`
+    /// the emulator's robot starts there.
+    #[serde(default)]
+    pub release_attitude_deg: [f64; 3],
+    /// Largest angle (deg) between the pose before the release and `release_attitude_deg`;
+    /// beyond it the robot is neither armed nor released (default 30).
+    #[serde(default = "default_release_tolerance")]
+    pub release_tolerance_deg: f64,
 }
 
 /// Fault injection of the in-process emulator (`[unit.hil.emulator]`).
@@ -88,9 +108,29 @@ pub struct EmulatorSpec {
     /// Mocap dropout windows `[start, end]` in seconds after the release.
     #[serde(default)]
     pub dropouts: Vec<[f64; 2]>,
+    /// Robot-link dropout windows `[start, end]` in seconds after the release: the host's
+    /// frames are lost and no status is sent (the robot's watchdog then stops the motor).
+    #[serde(default)]
+    pub link_dropouts: Vec<[f64; 2]>,
     /// Fault generator seed.
     #[serde(default)]
     pub seed: u64,
+}
+
+impl EmulatorSpec {
+    /// The settings in `harpoon_hil`'s form, for its one validation
+    /// ([`FaultSettings::validate`], shared with `harpoon-emu`).
+    pub fn settings(&self) -> FaultSettings {
+        let windows = |w: &[[f64; 2]]| w.iter().map(|w| (w[0], w[1])).collect();
+        FaultSettings {
+            loss: self.loss,
+            corrupt: self.corrupt,
+            jitter_ms: self.jitter_ms,
+            dropouts: windows(&self.dropouts),
+            link_dropouts: windows(&self.link_dropouts),
+            ..FaultSettings::default()
+        }
+    }
 }
 
 fn default_rigid_body() -> i32 {
@@ -102,6 +142,99 @@ fn default_up() -> String {
 fn default_rate() -> f64 {
     200.0
 }
+fn default_release_tolerance() -> f64 {
+    30.0
+}
+
+/// Why a session ended badly: the CLI's error (kind, reason) and the signal, if one stopped it.
+#[derive(Debug, Clone)]
+struct Failure {
+    kind: HilFailure,
+    detail: String,
+    signal: Option<crate::stop::Signal>,
+}
+
+/// The name of a failure kind in `summary.json`.
+fn kind_name(kind: HilFailure) -> &'static str {
+    match kind {
+        HilFailure::Connect => "connect",
+        HilFailure::MocapLost => "mocap_lost",
+        HilFailure::RobotLink => "robot_link",
+        HilFailure::PoseRefused => "pose_refused",
+        HilFailure::Operator => "operator",
+    }
+}
+
+fn kind_from_name(name: &str) -> Option<HilFailure> {
+    [
+        HilFailure::Connect,
+        HilFailure::MocapLost,
+        HilFailure::RobotLink,
+        HilFailure::PoseRefused,
+        HilFailure::Operator,
+    ]
+    .into_iter()
+    .find(|k| kind_name(*k) == name)
+}
+
+/// The failure kind of a session abort.
+fn abort_kind(reason: &AbortReason) -> HilFailure {
+    match reason {
+        AbortReason::MocapStale { .. } => HilFailure::MocapLost,
+        AbortReason::LinkLost { .. } | AbortReason::RobotStopped { .. } | AbortReason::Io(_) => {
+            HilFailure::RobotLink
+        }
+        AbortReason::Operator => HilFailure::Operator,
+        AbortReason::PoseRefused { .. } => HilFailure::PoseRefused,
+    }
+}
+
+/// The reason of an abort at run time `at` (none: before the release), for the headline.
+fn abort_detail(
+    reason: &AbortReason,
+    at: Option<f64>,
+    signal: Option<crate::stop::Signal>,
+) -> String {
+    let at = at.map(|t| format!(" at t = {t:.3} s")).unwrap_or_default();
+    let what = match reason {
+        AbortReason::PoseRefused { .. } => return reason.to_string(),
+        AbortReason::MocapStale { age } => format!(
+            "no fresh tracked pose for {:.1} ms",
+            age.as_secs_f64() * 1e3
+        ),
+        AbortReason::LinkLost { age } => {
+            format!("no robot status for {:.1} ms", age.as_secs_f64() * 1e3)
+        }
+        AbortReason::RobotStopped { flags } => format!(
+            "the robot reports its motor stopped (flags {flags:#04x}{})",
+            if flags & harpoon_hil::link::status_flags::WATCHDOG_TRIPPED != 0 {
+                ": its watchdog tripped, commands stopped reaching it"
+            } else {
+                ""
+            }
+        ),
+        AbortReason::Operator => match signal {
+            Some(s) => format!("operator stop by {}", s.name()),
+            None => "operator stop".into(),
+        },
+        AbortReason::Io(e) => format!("socket error: {e}"),
+    };
+    format!("{what}{at}; motor stop commanded")
+}
+
+/// The CLI's error for a HIL session that ended badly, from a run's `summary.json` value: the
+/// `failure` a HIL unit's report holds (kind and reason), if any. Signals are the caller's
+/// (exit 130 / 143).
+pub fn failure_of(summary: &serde_json::Value) -> Option<Error> {
+    summary.as_object()?.iter().find_map(|(unit, v)| {
+        let f = v.get("failure")?;
+        Some(Error::Hil {
+            unit: unit.clone(),
+            kind: kind_from_name(f.get("kind")?.as_str()?)?,
+            detail: f.get("detail")?.as_str()?.to_string(),
+        })
+    })
+}
 
 /// The HIL plant unit.
 pub struct HilUnit {
@@ -112,9 +245,15 @@ pub struct HilUnit {
     inputs: [f64; 4],
     emulator: Option<EmulatorHandle>,
     plant: Option<HilPlant>,
-    abort: Option<String>,
+    failure: Option<Failure>,
+    close_error: Option<String>,
     report: Option<SessionReport>,
+    /// The run's start time: HIL time 0 (the release frame).
+    start_time: f64,
+    /// The time of the pose held: start time + HIL time.
     time: f64,
+    /// NatNet timestamp of the release frame.
+    release_timestamp: Option<f64>,
 }
 
 fn bad(unit: &str, detail: impl Into<String>) -> Error {
@@ -162,6 +301,30 @@ impl HilUnit {
                 ),
             ));
         }
+        if spec.release_attitude_deg.iter().any(|a| !a.is_finite()) {
+            return Err(bad(
+                name,
+                format!(
+                    "[unit.hil] release_attitude_deg = {:?} must be finite [roll, pitch, yaw] in deg",
+                    spec.release_attitude_deg
+                ),
+            ));
+        }
+        if !(spec.release_tolerance_deg > 0.0 && spec.release_tolerance_deg <= 180.0) {
+            return Err(bad(
+                name,
+                format!(
+                    "[unit.hil] release_tolerance_deg = {} must be in (0, 180] deg",
+                    spec.release_tolerance_deg
+                ),
+            ));
+        }
+        spec.emulator.settings().validate().map_err(|e| {
+            bad(
+                name,
+                format!("[unit.hil.emulator] {e}; fix the setting in the system file"),
+            )
+        })?;
         let mut vars = Vec::new();
         let mut push = |n: &str, causality: Causality| {
             let kind = if BOOLEANS.contains(&n) {
@@ -193,9 +356,12 @@ impl HilUnit {
             inputs: [0.0; 4],
             emulator: None,
             plant: None,
-            abort: None,
+            failure: None,
+            close_error: None,
             report: None,
+            start_time: 0.0,
             time: 0.0,
+            release_timestamp: None,
         })
     }
 
@@ -208,25 +374,33 @@ impl HilUnit {
     }
 
     fn session_config(&mut self) -> Result<SessionConfig> {
+        let release = self.spec.release_attitude_deg.map(f64::to_radians);
         let (server, robot) = if self.spec.emulate {
-            let e = &self.spec.emulator;
+            let settings = self.spec.emulator.settings();
+            let checked = settings
+                .faults()
+                .map_err(|e| bad(&self.name, format!("[unit.hil.emulator] {e}")))?;
             let faults = Faults {
-                loss: e.loss,
-                corrupt: e.corrupt,
+                loss: checked.loss,
+                corrupt: checked.corrupt,
                 ..Faults::NONE
             };
+            let mut plant = EmulatorConfig::default().plant;
+            [plant.roll0, plant.pitch0, plant.yaw0] = release;
             let config = EmulatorConfig {
                 mocap_rate_hz: self.spec.mocap_rate_hz,
                 up_axis: self.up_axis(),
                 rigid_body_id: self.spec.rigid_body_id,
                 mocap_faults: Faults {
-                    jitter: Duration::from_secs_f64(e.jitter_ms.max(0.0) / 1e3),
+                    jitter: checked.jitter,
                     ..faults
                 },
                 command_faults: faults,
                 status_faults: faults,
-                dropouts: e.dropouts.iter().map(|w| (w[0], w[1])).collect(),
-                seed: e.seed,
+                dropouts: settings.dropouts,
+                link_dropouts: settings.link_dropouts,
+                plant,
+                seed: self.spec.emulator.seed,
                 ..EmulatorConfig::default()
             };
             let handle = emu::start(config)
@@ -264,6 +438,10 @@ impl HilUnit {
         cfg.rigid_body_id = self.spec.rigid_body_id;
         cfg.up_axis = self.up_axis();
         cfg.mocap_rate_hz = self.spec.mocap_rate_hz;
+        cfg.release_check = Some(ReleaseCheck {
+            attitude: release,
+            tolerance: self.spec.release_tolerance_deg.to_radians(),
+        });
         if let Some(dir) = self.log_path.parent() {
             std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
         }
@@ -271,16 +449,27 @@ impl HilUnit {
         Ok(cfg)
     }
 
-    /// The [`GROUND_TRUTH`] outputs, in that order, from one emulator snapshot.
+    /// The [`GROUND_TRUTH`] outputs, in that order, from one emulator snapshot; `t_hit` on
+    /// the run's time axis (the emulator's plant counts from the instant it was released, the
+    /// run from the release frame).
     fn ground_truth(&self) -> [f64; GROUND_TRUTH.len()] {
         let Some(e) = &self.emulator else {
             return [0.0, f64::NAN, f64::NAN, f64::NAN, f64::NAN, f64::NAN];
         };
-        let o = e.snapshot().outputs;
+        let snap = e.snapshot();
+        let o = snap.outputs;
+        let offset = match (snap.events.released_at_timestamp, self.release_timestamp) {
+            (Some(released), Some(frame)) => released - frame,
+            _ => 0.0,
+        };
         [
             f64::from(u8::from(o.gear_hit)),
             o.gear_hit_angle,
-            o.t_hit,
+            if o.gear_hit {
+                self.start_time + o.t_hit + offset
+            } else {
+                o.t_hit
+            },
             o.l[0],
             o.l[1],
             o.l[2],
@@ -327,45 +516,135 @@ impl HilUnit {
         Ok(())
     }
 
-    /// The session's report as JSON (timing, counts, abort reason), once the run has ended.
+    /// The error the CLI reports for the failure, if the session failed.
+    fn failure_error(&self) -> Option<Error> {
+        self.failure.as_ref().map(|f| Error::Hil {
+            unit: self.name.clone(),
+            kind: f.kind,
+            detail: f.detail.clone(),
+        })
+    }
+
+    /// The session's report as JSON (timing, counts, abort reason and time, the failure), once
+    /// the run has ended. Times are on the run's axis (start time + HIL time).
     pub fn report_json(&self) -> Option<serde_json::Value> {
         let mut v = self.report.as_ref()?.to_json();
-        if let (Some(obj), Some(e)) = (v.as_object_mut(), &self.emulator) {
-            let counts = format!("{:?}", e.snapshot().counts);
-            obj.insert("emulator_counts".into(), counts.into());
+        let obj = v.as_object_mut()?;
+        obj.insert(
+            "time".into(),
+            "motion capture: NatNet frame timestamp minus the release frame's, plus the start \
+             time (the session log's t_hil_s plus the start time)"
+                .into(),
+        );
+        let abort_time = self
+            .report
+            .as_ref()
+            .and_then(|r| r.abort_time)
+            .map(|t| self.start_time + t);
+        obj.insert("abort_time_s".into(), abort_time.into());
+        if let Some(e) = &self.emulator {
+            let snap = e.snapshot();
+            let [mocap, command, status] = snap.fault_counts;
+            obj.insert(
+                "emulator_counts".into(),
+                serde_json::to_value(snap.counts).unwrap_or_default(),
+            );
+            obj.insert(
+                "emulator_fault_counts".into(),
+                serde_json::json!({ "mocap": mocap, "command": command, "status": status }),
+            );
         }
-        if let (Some(obj), Some(a)) = (v.as_object_mut(), &self.abort) {
-            obj.insert("abort".into(), a.clone().into());
+        let abort = self
+            .failure_error()
+            .map(|e| e.to_string())
+            .or_else(|| self.close_error.clone());
+        if let Some(a) = abort {
+            obj.insert("abort".into(), a.into());
         }
-        v.as_object_mut()
-            .map(|o| o.insert("log".into(), self.log_path.display().to_string().into()));
+        if let Some(f) = &self.failure {
+            obj.insert(
+                "failure".into(),
+                serde_json::json!({
+                    "kind": kind_name(f.kind),
+                    "exit_code": match f.signal {
+                        Some(s) => i32::from(s.exit_code()),
+                        None => f.kind.exit_code(),
+                    },
+                    "detail": f.detail,
+                    "signal": f.signal.map(|s| s.name()),
+                }),
+            );
+        }
+        obj.insert("log".into(), self.log_path.display().to_string().into());
         Some(v)
+    }
+
+    /// Records an abort of the running session (once).
+    fn record_abort(&mut self, reason: &AbortReason) {
+        if self.failure.is_some() {
+            return;
+        }
+        let at = self
+            .plant
+            .as_mut()
+            .and_then(|p| p.session().abort_time())
+            .map(|t| self.start_time + t);
+        let signal = crate::stop::requested().filter(|_| *reason == AbortReason::Operator);
+        self.failure = Some(Failure {
+            kind: abort_kind(reason),
+            detail: abort_detail(reason, at, signal),
+            signal,
+        });
+    }
+
+    /// The error for a session that could not start (connect, first pose, arm, release).
+    fn start_error(&mut self, e: SessionError) -> Error {
+        let (kind, detail) = match e {
+            SessionError::Aborted(reason) => {
+                let signal = crate::stop::requested().filter(|_| reason == AbortReason::Operator);
+                let kind = abort_kind(&reason);
+                (kind, abort_detail(&reason, None, signal))
+            }
+            SessionError::Log { path, source } => {
+                return Error::Output {
+                    path,
+                    detail: source.to_string(),
+                }
+            }
+            other => {
+                let text = other.to_string();
+                let text = text.strip_prefix("HIL session: ").unwrap_or(&text);
+                (HilFailure::Connect, text.to_string())
+            }
+        };
+        Error::Hil {
+            unit: self.name.clone(),
+            kind,
+            detail,
+        }
     }
 
     /// Ends the session: a SIGINT or SIGTERM ([`crate::stop`]) is an operator stop (motor stop
     /// sent, abort logged), otherwise it finishes normally.
     fn close(&mut self) {
-        if let Some(mut plant) = self.plant.take() {
-            if let Some(signal) = crate::stop::requested() {
-                let session = plant.session();
-                if !matches!(session.state(), SessionState::Done | SessionState::Aborted) {
+        if crate::stop::requested().is_some() {
+            let aborted = self.plant.as_mut().is_some_and(|p| {
+                let session = p.session();
+                if matches!(session.state(), SessionState::Done | SessionState::Aborted) {
+                    false
+                } else {
                     session.abort(AbortReason::Operator);
-                    if self.abort.is_none() {
-                        self.abort = Some(format!(
-                            "session aborted by the operator ({}): {:?}",
-                            signal.name(),
-                            AbortReason::Operator
-                        ));
-                    }
+                    true
                 }
+            });
+            if aborted {
+                self.record_abort(&AbortReason::Operator);
             }
+        }
+        if let Some(plant) = self.plant.take() {
             match plant.finish() {
                 Ok(r) => self.report = Some(r),
-                Err(e) => {
-                    if self.abort.is_none() {
-                        self.abort = Some(format!("closing the session failed: {e}"));
-                    }
-                }
+                Err(e) => self.close_error = Some(format!("closing the session failed: {e}")),
             }
         }
     }
@@ -381,6 +660,7 @@ impl SimulationUnit for HilUnit {
     }
 
     fn setup(&mut self, start_time: f64, _stop_time: Option<f64>) -> Result<()> {
+        self.start_time = start_time;
         self.time = start_time;
         Ok(())
     }
@@ -389,10 +669,14 @@ impl SimulationUnit for HilUnit {
         Ok(())
     }
 
-    /// Connects, arms and releases the robot: the run starts at the release.
+    /// Connects, checks the release attitude, arms and releases the robot: the run starts at
+    /// the release frame. Failures are [`Error::Hil`]: connect (8), pose refused (11), no pose
+    /// after the release (9).
     fn exit_initialization(&mut self) -> Result<()> {
         let cfg = self.session_config()?;
-        let plant = HilPlant::start(cfg).map_err(|e| bad(&self.name, e.to_string()))?;
+        let mut plant = HilPlant::start(cfg).map_err(|e| self.start_error(e))?;
+        self.release_timestamp = plant.session().release_timestamp();
+        self.time = self.start_time + plant.time();
         self.plant = Some(plant);
         Ok(())
     }
@@ -413,11 +697,11 @@ impl SimulationUnit for HilUnit {
         }
         match plant.do_step(dt) {
             Ok(()) => {
-                self.time = t + dt;
+                self.time = self.start_time + plant.time();
                 Ok(StepStatus::Completed)
             }
             Err(SessionError::Aborted(reason)) => {
-                self.abort = Some(format!("session aborted at t = {t} s: {reason:?}"));
+                self.record_abort(&reason);
                 self.close();
                 Ok(StepStatus::Discarded {
                     terminated: true,
@@ -494,6 +778,20 @@ impl SimulationUnit for HilUnit {
 
     fn run_report(&self) -> Option<serde_json::Value> {
         self.report_json()
+    }
+
+    /// The time of the pose held (module docs).
+    fn paced_time(&self) -> Option<f64> {
+        Some(self.time)
+    }
+
+    fn end_reason(&self) -> Option<String> {
+        self.failure_error().map(|e| e.to_string())
+    }
+
+    /// Against a real robot the gear's ceiling contact and the momentum are not measured.
+    fn measures(&self, name: &str) -> bool {
+        self.emulator.is_some() || !GROUND_TRUTH.contains(&name)
     }
 }
 

@@ -17,6 +17,15 @@
 //! rollback enabled and every unit able to save its state, is retried from the saved state in
 //! two halves (up to [`MAX_HALVINGS`] times). The master writes nothing itself: [`Observer`]s
 //! sample the units at every communication point, after its exchange.
+//!
+//! Paced runs: when a unit reports a [`SimulationUnit::paced_time`] (the HIL unit: the motion
+//! capture's time of the pose it holds), the communication points are its times, not multiples
+//! of the step. Each macro step from `t` steps that unit first (with the nominal step size; it
+//! waits for the next pose), takes its paced time as `t + h`, then steps every other unit from
+//! `t` by that `h`, in the algorithm's order (under Gauss-Seidel the pacing unit must be first in
+//! `order`). Units are given no stop time (the last pose may fall just after it), and the run
+//! ends at the first paced time at or after the stop time. Runs without such a unit are
+//! unchanged.
 
 use crate::error::{Error, Result};
 use crate::fmi2::model_description::{Causality, VariableType};
@@ -128,10 +137,26 @@ pub struct CoSimMaster {
     exchange_order: Vec<usize>,
     /// Unit-level cycle without an algebraic loop: exchange twice.
     exchange_twice: bool,
+    /// The unit that paces the run, if one does ([`SimulationUnit::paced_time`]).
+    pacer: Option<usize>,
 }
 
 fn qualified(units: &[Box<dyn SimulationUnit>], (u, v): (usize, usize)) -> String {
     format!("{}.{}", units[u].name(), units[u].variables()[v].name)
+}
+
+/// Whether SIGINT / SIGTERM asked to stop; if so, notes it (signal, time, steps) in the report.
+fn stopped_by_signal(report: &mut RunReport, t: f64) -> bool {
+    let Some(signal) = crate::stop::requested() else {
+        return false;
+    };
+    report.stopped = Some(signal);
+    report.ended_early = Some(format!(
+        "stopped by {} at t = {t} s after {} steps; the results hold what was computed",
+        signal.name(),
+        report.steps
+    ));
+    true
 }
 
 impl CoSimMaster {
@@ -214,6 +239,32 @@ impl CoSimMaster {
                 )));
             }
         }
+        let pacers: Vec<usize> = (0..n)
+            .filter(|&u| units[u].paced_time().is_some())
+            .collect();
+        if pacers.len() > 1 {
+            let names: Vec<&str> = pacers.iter().map(|&u| units[u].name()).collect();
+            return Err(Error::UnitUnavailable {
+                unit: units[pacers[1]].name().into(),
+                detail: format!(
+                    "units {} all pace the run (HIL); a system can have one",
+                    names.join(", ")
+                ),
+            });
+        }
+        let pacer = pacers.first().copied();
+        if let Some(p) = pacer {
+            if experiment.algorithm == Algorithm::GaussSeidel
+                && experiment.order.first() != Some(&p)
+            {
+                return Err(Error::UnitUnavailable {
+                    unit: units[p].name().into(),
+                    detail: "paces the run (HIL: its time is the motion capture's) and must step \
+                             first under gauss-seidel: put it first in `order`"
+                        .into(),
+                });
+            }
+        }
         if experiment.algorithm == Algorithm::Feedthrough {
             // Parallel and Gauss-Seidel never read an output computed from an input set at the
             // same point before it: a feedthrough cycle is no loop for them.
@@ -267,6 +318,7 @@ impl CoSimMaster {
             inputs,
             exchange_order,
             exchange_twice,
+            pacer,
         })
     }
 
@@ -290,11 +342,13 @@ impl CoSimMaster {
         self.units
     }
 
-    /// Set-up of every unit (call before setting start values).
+    /// Set-up of every unit (call before setting start values). In a paced run no unit is
+    /// given a stop time (module docs).
     pub fn setup(&mut self) -> Result<()> {
         let (t0, t1) = (self.experiment.start_time, self.experiment.stop_time);
+        let stop = if self.pacer.is_some() { None } else { Some(t1) };
         for u in &mut self.units {
-            u.setup(t0, Some(t1))?;
+            u.setup(t0, stop)?;
         }
         Ok(())
     }
@@ -437,12 +491,164 @@ impl CoSimMaster {
         Ok(None)
     }
 
+    /// One paced macro step from `t`: the pacing unit first (nominal step `h`), then every
+    /// other unit to its paced time. Returns the discarding unit and its status, if any, and
+    /// the step's end.
+    fn step_paced(
+        &mut self,
+        pacer: usize,
+        t: f64,
+        h: f64,
+    ) -> Result<(Option<(usize, StepStatus)>, f64)> {
+        let gauss_seidel = self.experiment.algorithm == Algorithm::GaussSeidel;
+        if gauss_seidel {
+            self.transfer_into(pacer, t)?;
+        }
+        let s = self.units[pacer].do_step(t, h)?;
+        if s != StepStatus::Completed {
+            return Ok((Some((pacer, s)), t));
+        }
+        let t_next = self.units[pacer].paced_time().unwrap_or(t + h);
+        if !(t_next.is_finite() && t_next > t) {
+            return Err(Error::UnitUnavailable {
+                unit: self.units[pacer].name().into(),
+                detail: format!(
+                    "paced the step from t = {t} s to t = {t_next} s; a paced time must be \
+                     finite and after the step's start"
+                ),
+            });
+        }
+        let h = t_next - t;
+        let order: Vec<usize> = if gauss_seidel {
+            self.experiment.order.clone()
+        } else {
+            (0..self.units.len()).collect()
+        };
+        for u in order.into_iter().filter(|&u| u != pacer) {
+            if gauss_seidel {
+                self.transfer_into(u, t)?;
+            }
+            let s = self.units[u].do_step(t, h)?;
+            if s != StepStatus::Completed {
+                return Ok((Some((u, s)), t_next));
+            }
+        }
+        Ok((None, t_next))
+    }
+
+    /// The start point of a run: inputs, exchange and the first sample; the empty report.
+    fn first_point(
+        &mut self,
+        start_time: f64,
+        observers: &mut [&mut dyn Observer],
+        manipulators: &mut [&mut dyn Manipulator],
+    ) -> Result<RunReport> {
+        for m in manipulators.iter_mut() {
+            m.apply(start_time, &mut self.units)?;
+        }
+        self.exchange(start_time)?;
+        for o in observers.iter_mut() {
+            o.observe(start_time, &mut self.units)?;
+        }
+        Ok(RunReport {
+            steps: 0,
+            end_time: start_time,
+            ended_early: None,
+            rollbacks: 0,
+            stopped: None,
+        })
+    }
+
+    /// [`CoSimMaster::run`] for a paced run (module docs).
+    fn run_paced(
+        &mut self,
+        pacer: usize,
+        observers: &mut [&mut dyn Observer],
+        manipulators: &mut [&mut dyn Manipulator],
+    ) -> Result<RunReport> {
+        let Experiment {
+            start_time,
+            stop_time,
+            step_size,
+            ..
+        } = self.experiment.clone();
+        let mut report = self.first_point(start_time, observers, manipulators)?;
+        let mut t = start_time;
+        // As the fixed-step loop: a step is taken while more than 1e-9 of a step is left.
+        while (stop_time - t) / step_size > 1e-9 {
+            if stopped_by_signal(&mut report, t) {
+                break;
+            }
+            let (discard, t_next) = self.step_paced(pacer, t, step_size)?;
+            if let Some((
+                u,
+                StepStatus::Discarded {
+                    terminated,
+                    last_successful_time,
+                },
+            )) = discard
+            {
+                self.end_by_discard(u, t, terminated, last_successful_time, &mut report)?;
+                break;
+            }
+            report.steps += 1;
+            report.end_time = t_next;
+            for m in manipulators.iter_mut() {
+                m.apply(t_next, &mut self.units)?;
+            }
+            self.exchange(t_next)?;
+            for o in observers.iter_mut() {
+                o.observe(t_next, &mut self.units)?;
+            }
+            t = t_next;
+        }
+        for u in &mut self.units {
+            u.terminate()?;
+        }
+        Ok(report)
+    }
+
     fn can_roll_back(&self) -> bool {
         self.experiment.rollback
             && self
                 .units
                 .iter()
                 .all(|u| u.can_save_state() && u.can_vary_step())
+    }
+
+    /// A discard at `t` by unit `u` ends the run: an error when it could have been retried
+    /// (not terminated, rollback on), else the report's end time and reason (the unit's own,
+    /// e.g. a HIL abort, or the FMI one). Returns the end time.
+    fn end_by_discard(
+        &self,
+        u: usize,
+        t: f64,
+        terminated: bool,
+        last_successful_time: Option<f64>,
+        report: &mut RunReport,
+    ) -> Result<f64> {
+        let unit = &self.units[u];
+        if !terminated && self.experiment.rollback {
+            return Err(Error::Discarded {
+                unit: unit.name().into(),
+                time: t,
+            });
+        }
+        let end = last_successful_time.unwrap_or(t);
+        report.end_time = end;
+        report.ended_early = Some(unit.end_reason().unwrap_or_else(|| {
+            format!(
+                "{} returned fmi2Discard at t = {t} s ({}; last successful time {end} s): run \
+                 ended early",
+                unit.name(),
+                if terminated {
+                    "terminated"
+                } else {
+                    "not terminated, no rollback"
+                }
+            )
+        }));
+        Ok(end)
     }
 
     /// Steps from t to t + h, retrying in halves after a discard when rollback is possible.
@@ -493,6 +699,9 @@ impl CoSimMaster {
         observers: &mut [&mut dyn Observer],
         manipulators: &mut [&mut dyn Manipulator],
     ) -> Result<RunReport> {
+        if let Some(pacer) = self.pacer {
+            return self.run_paced(pacer, observers, manipulators);
+        }
         let Experiment {
             start_time,
             stop_time,
@@ -502,30 +711,10 @@ impl CoSimMaster {
         let n_steps = ((stop_time - start_time) / step_size - 1e-9)
             .ceil()
             .max(0.0) as u64;
-        let mut report = RunReport {
-            steps: 0,
-            end_time: start_time,
-            ended_early: None,
-            rollbacks: 0,
-            stopped: None,
-        };
-        for m in manipulators.iter_mut() {
-            m.apply(start_time, &mut self.units)?;
-        }
-        self.exchange(start_time)?;
-        for o in observers.iter_mut() {
-            o.observe(start_time, &mut self.units)?;
-        }
+        let mut report = self.first_point(start_time, observers, manipulators)?;
         for k in 0..n_steps {
             let t = start_time + k as f64 * step_size;
-            if let Some(signal) = crate::stop::requested() {
-                report.stopped = Some(signal);
-                report.ended_early = Some(format!(
-                    "stopped by {} at t = {t} s after {} steps; the results hold what was \
-                     computed",
-                    signal.name(),
-                    report.steps
-                ));
+            if stopped_by_signal(&mut report, t) {
                 break;
             }
             let t_next = (start_time + (k + 1) as f64 * step_size).min(stop_time);
@@ -539,19 +728,8 @@ impl CoSimMaster {
                 },
             )) = discard
             {
-                if !terminated && self.experiment.rollback {
-                    return Err(Error::Discarded {
-                        unit: self.units[u].name().into(),
-                        time: t,
-                    });
-                }
-                let end = last_successful_time.unwrap_or(t);
-                report.end_time = end;
-                report.ended_early = Some(format!(
-                    "{} returned fmi2Discard at t = {t} s ({}; last successful time {end} s): run ended early",
-                    self.units[u].name(),
-                    if terminated { "terminated" } else { "not terminated, no rollback" }
-                ));
+                let end =
+                    self.end_by_discard(u, t, terminated, last_successful_time, &mut report)?;
                 if end > t {
                     self.exchange(end).ok();
                     for o in observers.iter_mut() {

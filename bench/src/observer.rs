@@ -178,7 +178,7 @@ impl TimeSeriesRecorder {
             header.push(',');
             header.push_str(&csv_field(&c.name));
         }
-        writeln!(out, "{header}").map_err(|e| Error::io(path, e))?;
+        writeln!(out, "{header}").map_err(|e| Error::output(path, e))?;
         self.sink = Some(CsvSink {
             path: path.to_path_buf(),
             out,
@@ -191,7 +191,7 @@ impl TimeSeriesRecorder {
     /// error cannot be reported).
     pub fn finish(&mut self) -> Result<()> {
         if let Some(s) = self.sink.as_mut() {
-            s.out.flush().map_err(|e| Error::io(&s.path, e))?;
+            s.out.flush().map_err(|e| Error::output(&s.path, e))?;
         }
         Ok(())
     }
@@ -233,7 +233,7 @@ impl TimeSeriesRecorder {
         line.push('\n');
         sink.out
             .write_all(line.as_bytes())
-            .map_err(|e| Error::io(&sink.path, e))
+            .map_err(|e| Error::output(&sink.path, e))
     }
 
     /// Keeps the current row if it falls on the stride, halving the retained copy when full.
@@ -320,7 +320,8 @@ impl Observer for TimeSeriesRecorder {
 }
 
 /// The perching-flip summary: fire time and error, gear hit, command peak, momentum drift.
-#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+/// Serialized as these fields in this order; the [`FlipSummary::unmeasured`] ones as null.
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct FlipSummary {
     /// Whether the controller fired the gear.
     pub fired: bool,
@@ -354,6 +355,50 @@ pub struct FlipSummary {
     pub end_time: f64,
     /// Why the run ended early, if it did.
     pub ended_early: Option<String>,
+    /// Fields the plant cannot measure, written as null (a HIL unit against a real robot:
+    /// `gear_hit`, `gear_hit_angle`, `t_hit`, `momentum_drift`); not serialized themselves.
+    pub unmeasured: Vec<&'static str>,
+}
+
+impl serde::Serialize for FlipSummary {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        /// The serialized form: what is not measured is `None`.
+        #[derive(serde::Serialize)]
+        struct Fields<'a> {
+            fired: bool,
+            t_fire: Option<f64>,
+            theta_err_at_fire: Option<f64>,
+            gear_hit: Option<bool>,
+            gear_hit_angle: Option<f64>,
+            t_hit: Option<f64>,
+            max_abs_omega_cmd: f64,
+            momentum_drift: Option<f64>,
+            steps: u64,
+            wall_s: f64,
+            steps_per_s: f64,
+            real_time_factor: f64,
+            end_time: f64,
+            ended_early: &'a Option<String>,
+        }
+        let measured = |name: &str| !self.unmeasured.contains(&name);
+        Fields {
+            fired: self.fired,
+            t_fire: self.t_fire,
+            theta_err_at_fire: self.theta_err_at_fire,
+            gear_hit: measured("gear_hit").then_some(self.gear_hit),
+            gear_hit_angle: self.gear_hit_angle.filter(|_| measured("gear_hit_angle")),
+            t_hit: self.t_hit.filter(|_| measured("t_hit")),
+            max_abs_omega_cmd: self.max_abs_omega_cmd,
+            momentum_drift: measured("momentum_drift").then_some(self.momentum_drift),
+            steps: self.steps,
+            wall_s: self.wall_s,
+            steps_per_s: self.steps_per_s,
+            real_time_factor: self.real_time_factor,
+            end_time: self.end_time,
+            ended_early: &self.ended_early,
+        }
+        .serialize(serializer)
+    }
 }
 
 /// Samples the flip's variables (units `plant` and `controller` by default).
@@ -482,6 +527,20 @@ impl FlipSummaryObserver {
         };
         s.end_time = report.end_time;
         s.ended_early = report.ended_early.clone();
+        let p = &units[self.plant];
+        s.unmeasured.clear();
+        if !p.measures("gear_hit") {
+            s.unmeasured.push("gear_hit");
+        }
+        if !p.measures("gear_hit_angle") {
+            s.unmeasured.push("gear_hit_angle");
+        }
+        if !p.measures("t_hit") {
+            s.unmeasured.push("t_hit");
+        }
+        if !["L_x", "L_y", "L_z"].iter().all(|n| p.measures(n)) {
+            s.unmeasured.push("momentum_drift");
+        }
         Ok(())
     }
 }
@@ -683,7 +742,7 @@ pub fn write_plot(
         hi += 1.0;
     }
     let pad = 0.05 * (hi - lo);
-    let plot_err = |e: String| Error::io(path, std::io::Error::other(e));
+    let plot_err = |e: String| Error::output(path, std::io::Error::other(e));
     let root = BitMapBackend::new(path, (900, 500)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| plot_err(e.to_string()))?;
     let mut chart = ChartBuilder::on(&root)

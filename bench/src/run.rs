@@ -5,7 +5,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use crate::error::{Error, Result};
-use crate::fmi2::ImportedFmu;
+use crate::fmi2::model_description::Variability;
+use crate::fmi2::{ImportedFmu, ModelDescription};
 use crate::master::{Algorithm, CoSimMaster, Experiment, Manipulator, Observer, RunReport};
 use crate::observer::{write_plot, FlipSummary, FlipSummaryObserver, TimeSeriesRecorder};
 use crate::system::{LoadedSystem, SystemFile};
@@ -51,6 +52,10 @@ pub fn run_system(
         fmus,
     } = LoadedSystem::load_with_hil(path, file, overrides, out.unwrap_or(Path::new(".")))?;
     let mut recorder = TimeSeriesRecorder::new(master.units(), &file.record, true)?;
+    if plots {
+        // Before the run (a HIL flight cannot be repeated for a typo in a plot).
+        check_plots(path, &file, &recorder)?;
+    }
     if let Some(dir) = out {
         // Rows go to disk as they are taken; the directory must be writable before a (real)
         // run starts.
@@ -125,6 +130,26 @@ pub fn run_system(
     })
 }
 
+/// Every `[[plot]]` variable is a recorded numeric column.
+fn check_plots(path: &Path, file: &SystemFile, rec: &TimeSeriesRecorder) -> Result<()> {
+    for p in &file.plots {
+        for v in &p.variables {
+            if rec.numeric(v).is_none() {
+                let recorded: Vec<&str> = rec.columns.iter().map(|c| c.name.as_str()).collect();
+                return Err(Error::SystemFile {
+                    path: path.to_path_buf(),
+                    detail: format!(
+                        "[[plot]] '{}': {v} is not a recorded numeric variable (recorded: {}); add it to record or fix the name",
+                        p.name,
+                        recorded.join(", ")
+                    ),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
 fn write_system_plots(file: &SystemFile, rec: &TimeSeriesRecorder, dir: &Path) -> Result<()> {
     if file.plots.is_empty() {
         let names: Vec<String> = rec
@@ -144,14 +169,6 @@ fn write_system_plots(file: &SystemFile, rec: &TimeSeriesRecorder, dir: &Path) -
         );
     }
     for p in &file.plots {
-        for v in &p.variables {
-            if rec.numeric(v).is_none() {
-                return Err(Error::Usage(format!(
-                    "plot '{}': {v} is not a recorded numeric variable; add it to record",
-                    p.name
-                )));
-            }
-        }
         write_plot(
             rec,
             &p.variables,
@@ -164,26 +181,56 @@ fn write_system_plots(file: &SystemFile, rec: &TimeSeriesRecorder, dir: &Path) -
     Ok(())
 }
 
-/// Inputs from a CSV file (first column `time`, then input names), held piecewise constant.
+/// How an input CSV's rows become input values between rows.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum InputInterpolation {
+    /// As fmusim and FMPy: continuous Real inputs linear between rows (a repeated time is a
+    /// step: the later row holds from it on), discrete, Integer and Boolean inputs held.
+    #[default]
+    Linear,
+    /// Every input held from its row until the next (piecewise constant).
+    Hold,
+}
+
+/// Inputs from a CSV file (first column `time`, then input names), applied at each
+/// communication point like FMPy does: before the first row the first row's values, after the
+/// last the last row's, in between per [`InputInterpolation`].
 #[derive(Debug, Clone)]
 pub struct CsvInput {
     times: Vec<f64>,
-    columns: Vec<(usize, Vec<Value>)>,
+    /// Variable index, whether it is interpolated linearly, one value per row.
+    columns: Vec<(usize, bool, Vec<Value>)>,
     unit: usize,
 }
 
+/// FMPy's time comparison (`math.isclose`, relative tolerance 1e-9).
+fn same_time(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-9 * a.abs().max(b.abs())
+}
+
 impl CsvInput {
-    /// Reads `path` for the inputs of `units[unit]`.
-    pub fn read(path: &Path, units: &[Box<dyn SimulationUnit>], unit: usize) -> Result<CsvInput> {
+    /// Reads `path` for the inputs of `units[unit]`, whose model description `md` says which
+    /// inputs are continuous Reals (interpolated under [`InputInterpolation::Linear`]).
+    pub fn read(
+        path: &Path,
+        units: &[Box<dyn SimulationUnit>],
+        unit: usize,
+        md: &ModelDescription,
+        interpolation: InputInterpolation,
+    ) -> Result<CsvInput> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
         let bad = |detail: String| Error::SystemFile {
             path: path.to_path_buf(),
             detail,
         };
-        let mut lines = text.lines().filter(|l| !l.trim().is_empty());
+        let mut lines = text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty());
         let header: Vec<&str> = lines
             .next()
             .ok_or_else(|| bad("empty input file".into()))?
+            .1
             .split(',')
             .map(|s| s.trim().trim_matches('"'))
             .collect();
@@ -194,41 +241,53 @@ impl CsvInput {
         let mut columns = Vec::new();
         for name in &header[1..] {
             let idx = u.variable_index(name)?;
-            if u.variables()[idx].causality != crate::fmi2::Causality::Input {
+            let var = &u.variables()[idx];
+            if var.causality != crate::fmi2::Causality::Input {
                 return Err(bad(format!("column '{name}' is not an input of the FMU")));
             }
-            columns.push((idx, Vec::new()));
+            let continuous = md.model_variables.iter().any(|v| {
+                v.name == *name
+                    && v.kind() == crate::fmi2::VariableType::Real
+                    && v.variability == Variability::Continuous
+            });
+            let linear = continuous && interpolation == InputInterpolation::Linear;
+            columns.push((idx, linear, Vec::new()));
         }
         let mut times = Vec::new();
-        for (row, line) in lines.enumerate() {
+        for (line_index, line) in lines {
+            let row = line_index + 1;
             let cells: Vec<&str> = line.split(',').map(str::trim).collect();
             if cells.len() != header.len() {
                 return Err(bad(format!(
-                    "row {}: {} cells, header has {}",
-                    row + 2,
+                    "row {row}: {} cells, header has {}",
                     cells.len(),
                     header.len()
                 )));
             }
-            let t: f64 = cells[0].parse().map_err(|_| {
-                bad(format!(
-                    "row {}: time '{}' is not a number",
-                    row + 2,
-                    cells[0]
-                ))
-            })?;
+            let t: f64 = cells[0]
+                .parse()
+                .ok()
+                .filter(|t: &f64| t.is_finite())
+                .ok_or_else(|| bad(format!("row {row}: time '{}' is not a number", cells[0])))?;
             if times.last().is_some_and(|&p| t < p) {
-                return Err(bad(format!("row {}: time {t} goes backwards", row + 2)));
+                return Err(bad(format!("row {row}: time {t} goes backwards")));
             }
             times.push(t);
-            for (k, (idx, col)) in columns.iter_mut().enumerate() {
+            for (k, (idx, _, col)) in columns.iter_mut().enumerate() {
                 let var = &u.variables()[*idx];
-                let v = Value::parse(var.kind, cells[k + 1]).ok_or_else(|| Error::BadValue {
+                let cell = cells[k + 1];
+                let v = Value::parse(var.kind, cell).ok_or_else(|| Error::BadValue {
                     unit: u.name().into(),
                     variable: var.name.clone(),
-                    value: cells[k + 1].into(),
+                    value: format!("{cell}' (row {row} of {}", path.display()),
                     kind: var.kind.name().into(),
                 })?;
+                if v.as_f64().is_some_and(|x| !x.is_finite()) {
+                    return Err(bad(format!(
+                        "row {row}, column '{}': {cell} is not a finite number; inputs must be finite",
+                        var.name
+                    )));
+                }
                 col.push(v);
             }
         }
@@ -238,16 +297,37 @@ impl CsvInput {
             unit,
         })
     }
+
+    /// The value of column `col` at `t`.
+    fn value_at(&self, t: f64, col: &[Value], linear: bool) -> Value {
+        let n = self.times.len();
+        // Rows at or before t (a time within FMPy's tolerance counts as reached).
+        let reached = self.times.partition_point(|&x| x < t || same_time(x, t));
+        if reached == 0 || n == 1 {
+            return col[0].clone();
+        }
+        if reached == n || !linear || same_time(self.times[reached - 1], t) {
+            return col[reached - 1].clone();
+        }
+        let (t0, t1) = (self.times[reached - 1], self.times[reached]);
+        match (&col[reached - 1], &col[reached]) {
+            (Value::Real(v0), Value::Real(v1)) => {
+                let w0 = (t1 - t) / (t1 - t0);
+                Value::Real(w0 * v0 + (1.0 - w0) * v1)
+            }
+            (v0, _) => v0.clone(),
+        }
+    }
 }
 
 impl Manipulator for CsvInput {
     fn apply(&mut self, t: f64, units: &mut [Box<dyn SimulationUnit>]) -> Result<()> {
-        let row = match self.times.partition_point(|&x| x <= t + 1e-12) {
-            0 => return Ok(()),
-            n => n - 1,
-        };
-        for (idx, col) in &self.columns {
-            units[self.unit].set_value(*idx, &col[row])?;
+        if self.times.is_empty() {
+            return Ok(());
+        }
+        for (idx, linear, col) in &self.columns {
+            let v = self.value_at(t, col, *linear);
+            units[self.unit].set_value(*idx, &v)?;
         }
         Ok(())
     }
@@ -266,6 +346,8 @@ pub struct SimulateOptions {
     pub start_values: Vec<(String, String)>,
     /// Input CSV.
     pub input: Option<PathBuf>,
+    /// How the input CSV is interpolated between rows.
+    pub interpolation: InputInterpolation,
     /// Recorded variables (default: all outputs).
     pub record: Vec<String>,
     /// Ask the FMU to log.
@@ -292,6 +374,10 @@ pub fn simulate_fmu(
         .or(de.step_size)
         .unwrap_or((stop_time - start_time) / 500.0);
     let name = fmu.model_description().model_name.clone();
+    for (n, v) in &opts.start_values {
+        let number = v.trim().parse::<f64>().ok();
+        crate::unit::check_start_value(fmu.model_description(), &name, n, number)?;
+    }
     let unit: Box<dyn SimulationUnit> = Box::new(FmuUnit::new(&fmu, &name, opts.logging)?);
     let experiment = Experiment {
         start_time,
@@ -322,7 +408,13 @@ pub fn simulate_fmu(
         recorder.stream_to(path)?;
     }
     let mut input = match &opts.input {
-        Some(p) => Some(CsvInput::read(p, master.units(), 0)?),
+        Some(p) => Some(CsvInput::read(
+            p,
+            master.units(),
+            0,
+            fmu.model_description(),
+            opts.interpolation,
+        )?),
         None => None,
     };
     let report = {

@@ -304,16 +304,16 @@ pub fn export(path: &Path, out: &Path) -> Result<()> {
     let ssd = system_structure(&stem, &file, &mds, &names)?;
     let dir = out.parent().filter(|p| !p.as_os_str().is_empty());
     if let Some(d) = dir {
-        std::fs::create_dir_all(d).map_err(|e| Error::io(d, e))?;
+        std::fs::create_dir_all(d).map_err(|e| Error::output(d, e))?;
     }
     let tmp = tempfile::NamedTempFile::new_in(dir.unwrap_or(Path::new(".")))
-        .map_err(|e| Error::io(out, e))?;
+        .map_err(|e| Error::output(out, e))?;
     {
         let mut zip = zip::ZipWriter::new(tmp.as_file());
         let options = zip::write::SimpleFileOptions::default()
             .compression_method(zip::CompressionMethod::Deflated);
-        let io = |e: std::io::Error| Error::io(out, e);
-        let zerr = |e: zip::result::ZipError| Error::io(out, std::io::Error::other(e));
+        let io = |e: std::io::Error| Error::output(out, e);
+        let zerr = |e: zip::result::ZipError| Error::output(out, std::io::Error::other(e));
         zip.start_file("SystemStructure.ssd", options)
             .map_err(zerr)?;
         zip.write_all(ssd.as_bytes()).map_err(io)?;
@@ -332,7 +332,7 @@ pub fn export(path: &Path, out: &Path) -> Result<()> {
         }
         zip.finish().map_err(zerr)?;
     }
-    tmp.persist(out).map_err(|e| Error::io(out, e.error))?;
+    tmp.persist(out).map_err(|e| Error::output(out, e.error))?;
     Ok(())
 }
 

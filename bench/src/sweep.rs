@@ -443,11 +443,11 @@ impl SamplesWriter {
     }
 
     fn row(&mut self, row: &str) -> Result<()> {
-        writeln!(self.out, "{row}").map_err(|e| Error::io(&self.path, e))
+        writeln!(self.out, "{row}").map_err(|e| Error::output(&self.path, e))
     }
 
     fn finish(&mut self) -> Result<()> {
-        self.out.flush().map_err(|e| Error::io(&self.path, e))
+        self.out.flush().map_err(|e| Error::output(&self.path, e))
     }
 }
 

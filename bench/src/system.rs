@@ -428,6 +428,28 @@ pub fn start_value(
     Ok((idx, value))
 }
 
+/// Checks a unit's start values (the file's, then the overrides for it) against its FMU's model
+/// description, before it is instantiated ([`crate::unit::check_start_value`]).
+fn check_starts(
+    spec: &UnitSpec,
+    fmu: &ImportedFmu,
+    overrides: &[(String, String, toml::Value)],
+) -> Result<()> {
+    let extra = overrides
+        .iter()
+        .filter(|(u, _, _)| *u == spec.name)
+        .map(|(_, n, v)| (n, v));
+    for (name, v) in spec.start.iter().chain(extra) {
+        let number = match v {
+            toml::Value::Float(x) => Some(*x),
+            toml::Value::Integer(i) => Some(*i as f64),
+            _ => None,
+        };
+        crate::unit::check_start_value(fmu.model_description(), &spec.name, name, number)?;
+    }
+    Ok(())
+}
+
 /// Resolves `unit.variable` to indices.
 pub fn resolve_variable(
     units: &[Box<dyn SimulationUnit>],
@@ -489,6 +511,7 @@ impl LoadedSystem {
             })?;
             let p = PathBuf::from(&expanded);
             let fmu = ImportedFmu::open(&if p.is_absolute() { p } else { base.join(p) })?;
+            check_starts(spec, &fmu, overrides)?;
             units.push(Box::new(FmuUnit::new(&fmu, &spec.name, spec.logging)?));
             fmus.push(fmu);
         }
@@ -505,6 +528,7 @@ impl LoadedSystem {
     ) -> Result<LoadedSystem> {
         let mut units: Vec<Box<dyn SimulationUnit>> = Vec::new();
         for (spec, fmu) in file.units.iter().zip(&fmus) {
+            check_starts(spec, fmu, overrides)?;
             units.push(Box::new(FmuUnit::new(fmu, &spec.name, spec.logging)?));
         }
         LoadedSystem::assemble(path, file, units, fmus, overrides)

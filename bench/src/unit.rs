@@ -128,6 +128,24 @@ pub trait SimulationUnit: Send {
     fn run_report(&self) -> Option<serde_json::Value> {
         None
     }
+    /// For a unit that sets the pace of the run (a HIL session: the time of the pose it holds,
+    /// on the motion capture's clock), the time it has reached; the master steps it first and
+    /// ends every other unit's step there. `None` (default): the master's fixed step.
+    fn paced_time(&self) -> Option<f64> {
+        None
+    }
+    /// Why the unit ended the run, when its step returned a terminating discard (a HIL abort);
+    /// the master reports it as the run's `ended_early`. `None` (default): the generic text.
+    fn end_reason(&self) -> Option<String> {
+        None
+    }
+    /// Whether the output `name` is measured (default: all are). A HIL unit against a real
+    /// robot cannot measure the gear's ceiling contact or the angular momentum: summaries
+    /// report those as null.
+    fn measures(&self, name: &str) -> bool {
+        let _ = name;
+        true
+    }
 
     /// The index of a variable by name, with a hint on near names.
     fn variable_index(&self, name: &str) -> Result<usize> {
@@ -200,6 +218,61 @@ pub trait SimulationUnit: Send {
             }),
         }
     }
+}
+
+/// Checks a start value against the model description before the FMU is instantiated: the
+/// variable exists, may be set before initialization (FMI 2.0: not constant, and an input or
+/// `initial` exact/approx, explicit or by the default of its causality and variability), and a
+/// number lies within its `min`/`max` (its own or its declared type's). Unknown names pass (the
+/// unit reports them with hints when the value is set).
+pub fn check_start_value(
+    md: &ModelDescription,
+    unit: &str,
+    name: &str,
+    number: Option<f64>,
+) -> Result<()> {
+    use crate::fmi2::model_description::{Initial, Variability};
+    let Some(v) = md.model_variables.iter().find(|v| v.name == name) else {
+        return Ok(());
+    };
+    let bad = |detail: String| Error::BadStart {
+        unit: unit.into(),
+        variable: name.into(),
+        detail,
+    };
+    let initial = v.initial.or(match (v.causality, v.variability) {
+        (Causality::Parameter, _) | (_, Variability::Constant) => Some(Initial::Exact),
+        (Causality::Input | Causality::Independent, _) => None,
+        _ => Some(Initial::Calculated),
+    });
+    let settable = v.variability != Variability::Constant
+        && (v.causality == Causality::Input
+            || matches!(initial, Some(Initial::Exact | Initial::Approx)));
+    if !settable {
+        return Err(bad(format!(
+            "a {:?} {:?} variable (initial {:?}) cannot be given a start value; set a parameter or an input (see `harpoon-bench info`)",
+            v.causality, v.variability, initial
+        )
+        .to_lowercase()));
+    }
+    let declared = v
+        .attributes
+        .declared_type
+        .as_ref()
+        .and_then(|t| md.type_definitions.iter().find(|d| &d.name == t));
+    let min = v.attributes.min.or(declared.and_then(|d| d.attributes.min));
+    let max = v.attributes.max.or(declared.and_then(|d| d.attributes.max));
+    if let Some(x) = number {
+        if min.is_some_and(|m| x < m) || max.is_some_and(|m| x > m) {
+            let show = |b: Option<f64>| b.map_or("-".to_string(), |b| b.to_string());
+            return Err(bad(format!(
+                "{x} is outside the model description's range [{}, {}]",
+                show(min),
+                show(max)
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// The unit variables of a model description, with direct feedthrough from `ModelStructure`
@@ -300,8 +373,10 @@ impl SimulationUnit for FmuUnit {
     fn exit_initialization(&mut self) -> Result<()> {
         self.instance.exit_initialization_mode()
     }
+    /// `noSetFMUStatePriorToCurrentPoint` is true unless the master saved a state to roll back
+    /// to (rollback on), as FMPy passes it: some FMUs keep history, or do not move, otherwise.
     fn do_step(&mut self, t: f64, dt: f64) -> Result<StepStatus> {
-        self.instance.do_step(t, dt, false)
+        self.instance.do_step(t, dt, self.rollback.is_none())
     }
     fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<()> {
         self.instance.get_real(vrs, values)

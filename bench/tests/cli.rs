@@ -97,7 +97,23 @@ fn bad_fmu_files_fail_cleanly() {
             b"<fmiModelDescription fmiVersion=\"2.0\"".to_vec(),
         )],
     );
-    assert_fails(&["info", bad_md.to_str().unwrap()], 3, &["malformed XML"]);
+    assert_fails(
+        &["info", bad_md.to_str().unwrap()],
+        3,
+        &["bad-md.fmu", "malformed XML"],
+    );
+    let bad_tag = write_zip(
+        "bad-tag.fmu",
+        &[(
+            "modelDescription.xml",
+            b"<fmiModelDescription fmiVersion=\"2.0\">\n  <a></b>\n</fmiModelDescription>".to_vec(),
+        )],
+    );
+    assert_fails(
+        &["info", bad_tag.to_str().unwrap()],
+        3,
+        &["bad-tag.fmu", "malformed XML", "2:"],
+    );
 
     for (v, hint) in [("1.0", "FMI 1.0"), ("3.0", "FMI 3.0")] {
         let md = Md {
@@ -118,14 +134,38 @@ fn bad_fmu_files_fail_cleanly() {
         );
     }
 
+    // Without a linux64 binary `info` still shows the FMU (and says it cannot run here); a run
+    // fails naming the missing binary.
     let no_bin = write_zip(
         "no-bin.fmu",
-        &[("modelDescription.xml", md_bytes(&Md::default()))],
+        &[
+            ("modelDescription.xml", md_bytes(&Md::default())),
+            ("binaries/win64/test_fmu.dll", b"MZ".to_vec()),
+        ],
     );
+    let (rc, out, err, left) = run_cli(&["info", no_bin.to_str().unwrap()]);
+    assert_eq!(rc, 0, "{err}");
+    assert!(
+        out.contains("win64") && out.contains("cannot run here") && out.contains("counter"),
+        "{out}"
+    );
+    assert!(left.is_empty(), "{left:?}");
+    let csv = scratch().join("no-bin.csv");
     assert_fails(
-        &["info", no_bin.to_str().unwrap()],
+        &[
+            "simulate",
+            no_bin.to_str().unwrap(),
+            "--output",
+            csv.to_str().unwrap(),
+        ],
         3,
         &["no binaries/linux64/test_fmu.so"],
+    );
+    // A directory (an extracted FMU) says so.
+    assert_fails(
+        &["info", scratch().to_str().unwrap()],
+        3,
+        &["is a directory", "zip"],
     );
 
     let me = Md {
@@ -140,8 +180,14 @@ fn bad_fmu_files_fail_cleanly() {
     );
 
     let no_sym = test_fmu_with("no-symbol.fmu", &Md::default(), &["OMIT_CANCEL_STEP"]);
+    let csv = scratch().join("no-symbol.csv");
     assert_fails(
-        &["info", no_sym.to_str().unwrap()],
+        &[
+            "simulate",
+            no_sym.to_str().unwrap(),
+            "--output",
+            csv.to_str().unwrap(),
+        ],
         3,
         &["missing FMI 2.0 function 'fmi2CancelStep'"],
     );
@@ -153,7 +199,52 @@ fn bad_fmu_files_fail_cleanly() {
             ("binaries/linux64/test_fmu.so", b"\x7fELF nope".to_vec()),
         ],
     );
-    assert_fails(&["info", garbage_so.to_str().unwrap()], 3, &["cannot load"]);
+    // The library is named inside the FMU (the temporary copy is gone), with dlopen's error.
+    let (rc, _, err, _) = run_cli(&["info", garbage_so.to_str().unwrap()]);
+    assert_eq!(rc, 0, "info does not load the binary: {err}");
+    let csv = scratch().join("garbage.csv");
+    assert_fails(
+        &[
+            "simulate",
+            garbage_so.to_str().unwrap(),
+            "--output",
+            csv.to_str().unwrap(),
+        ],
+        3,
+        &[
+            "cannot load",
+            "garbage-so.fmu/binaries/linux64/test_fmu.so",
+            "file too short",
+        ],
+    );
+    let (_, _, err, _) = run_cli(&[
+        "simulate",
+        garbage_so.to_str().unwrap(),
+        "--output",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(
+        !err.contains("harpoon-bench-fmu-"),
+        "names a deleted temp path: {err}"
+    );
+
+    // A malformed modelDescription names the FMU and the line.
+    let mut text = common::model_description(&Md::default());
+    text = text.replace(
+        r#"name="u" valueReference="1""#,
+        r#"name="u" valueReference="one""#,
+    );
+    let line = text
+        .lines()
+        .position(|l| l.contains("valueReference=\"one\""))
+        .unwrap()
+        + 1;
+    let bad_vr = write_zip("bad-vr.fmu", &[("modelDescription.xml", text.into_bytes())]);
+    assert_fails(
+        &["info", bad_vr.to_str().unwrap()],
+        3,
+        &["bad-vr.fmu", &format!("line {line}"), "valueReference"],
+    );
 }
 
 #[test]
@@ -215,9 +306,10 @@ fn simulate_writes_fmusim_style_csv_and_stops_at_discard() {
     assert_eq!(lines.len(), 1 + 9, "{csv}");
     let last: Vec<&str> = lines.last().unwrap().split(',').collect();
     assert_eq!(last[0], "0.8");
-    // x = sum k*u*h: 5 steps at u=1 then 3 at u=2 -> 2*(0.5 + 0.6) = 2.2
+    // x = sum k*u(t_i)*h, u linear 1 -> 2 on [0, 0.5], then held at 2 (the last row):
+    // 2*0.1*(1 + 1.2 + 1.4 + 1.6 + 1.8 + 2 + 2 + 2) = 2.6
     assert!(
-        (last[1].parse::<f64>().unwrap() - 2.2).abs() < 1e-12,
+        (last[1].parse::<f64>().unwrap() - 2.6).abs() < 1e-12,
         "{last:?}"
     );
     assert_eq!(last[2], "4"); // y = k*u
@@ -308,7 +400,7 @@ fn system_file_errors_are_reported() {
     let missing = scratch().join("no-such-system.toml");
     assert_fails(
         &["run", missing.to_str().unwrap(), "--out", o],
-        3,
+        4,
         &["no-such-system.toml"],
     );
 }
@@ -335,4 +427,200 @@ fn run_writes_results_summary_and_plots() {
     let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
     assert!(csv.starts_with("time,a.x,b.x,b.b_out,a.s_out\n"), "{csv}");
     assert!(out.join("summary.json").is_file() && out.join("x.png").is_file());
+}
+
+/// The exit codes of the README's table that this file triggers, each by a case below; the
+/// others are triggered by the named tests.
+const ELSEWHERE: &[(i32, &str)] = &[
+    (8, "tests/hil.rs"),
+    (9, "tests/hil.rs"),
+    (10, "tests/hil.rs"),
+    (11, "tests/hil.rs"),
+    (130, "tests/signals.rs, tests/hil.rs"),
+    (143, "tests/signals.rs, tests/hil.rs"),
+];
+
+/// The codes listed in the README's exit-code table.
+fn readme_exit_codes() -> Vec<i32> {
+    let readme = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../README.md"),
+    )
+    .unwrap();
+    let table = readme
+        .split("<!-- exit-codes -->")
+        .nth(1)
+        .and_then(|t| t.split("<!-- /exit-codes -->").next())
+        .expect("README has the exit-code table between markers");
+    table
+        .lines()
+        .filter_map(|l| {
+            l.trim()
+                .strip_prefix('|')?
+                .split('|')
+                .next()?
+                .trim()
+                .parse()
+                .ok()
+        })
+        .collect()
+}
+
+#[test]
+fn every_exit_code_of_the_readme_table() {
+    let fmu = test_fmu();
+    let f = fmu.to_str().unwrap();
+    let dir = scratch().join("exit-codes");
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("x.csv");
+    let c = csv.to_str().unwrap();
+    let out = dir.join("out");
+    let o = out.to_str().unwrap();
+    let sys = system("exit-codes", "record = [\"a.x\"]");
+    let s = sys.to_str().unwrap();
+    let with_plot = system(
+        "plot-typo",
+        "[[plot]]\nname = \"p\"\nvariables = [\"a.nope\"]",
+    );
+    let plot_out = dir.join("plot-out");
+    let mass = system("negative-k", "");
+    std::fs::write(
+        &mass,
+        std::fs::read_to_string(&mass).unwrap() + "[unit.start]\nk = -1.0\n",
+    )
+    .unwrap();
+    let cases: Vec<(i32, Vec<&str>, Vec<&str>)> = vec![
+        (0, vec!["simulate", f, "--output", c], vec![]),
+        (
+            2,
+            vec!["simulate", f, "--output", c, "--bogus"],
+            vec!["--bogus"],
+        ),
+        (
+            2,
+            vec!["simulate", f, "--output", c, "--step-size", "-0.005"],
+            vec!["--step-size -0.005", "positive"],
+        ),
+        (
+            2,
+            vec!["sweep", s, "--samples", "10", "--shard", "3/2", "--out", o],
+            vec!["--shard '3/2'", "K/N"],
+        ),
+        (
+            3,
+            vec!["info", dir.to_str().unwrap()],
+            vec!["is a directory"],
+        ),
+        (
+            4,
+            vec!["simulate", f, "--output", c, "--start", "y=1"],
+            vec!["y: bad start value", "cannot be given a start value"],
+        ),
+        (
+            4,
+            vec!["simulate", f, "--output", c, "--start", "k=-1"],
+            vec!["k: bad start value", "-1 is outside", "[0, 100]"],
+        ),
+        (
+            4,
+            vec!["run", mass.to_str().unwrap(), "--out", o],
+            vec!["b.k: bad start value", "-1 is outside"],
+        ),
+        (
+            4,
+            vec![
+                "run",
+                with_plot.to_str().unwrap(),
+                "--out",
+                plot_out.to_str().unwrap(),
+            ],
+            vec!["'p': a.nope is not a recorded numeric variable"],
+        ),
+        (
+            5,
+            vec!["simulate", f, "--output", c, "--start", "x=1"],
+            vec!["fmi2SetReal", "not settable"],
+        ),
+        (
+            6,
+            vec!["simulate", f, "--output", c, "--start", "nan_at=0.3"],
+            vec!["non-finite output", "t = 0.3"],
+        ),
+        (
+            7,
+            vec!["simulate", f, "--output", "/proc/harpoon-bench/x.csv"],
+            vec!["cannot write results", "/proc/harpoon-bench"],
+        ),
+        (
+            7,
+            vec!["run", s, "--out", "/proc/harpoon-bench-out"],
+            vec!["cannot write results", "/proc/harpoon-bench-out"],
+        ),
+    ];
+    let mut seen = std::collections::BTreeSet::new();
+    for (code, args, needles) in &cases {
+        if *code == 0 {
+            let (rc, _, err, left) = run_cli(args);
+            assert_eq!(rc, 0, "{args:?}: {err}");
+            assert!(left.is_empty());
+        } else {
+            assert_fails(args, *code, needles);
+        }
+        seen.insert(*code);
+    }
+    // The plot typo is found before the run: no results at all.
+    assert!(!plot_out.join("results.csv").exists());
+    // The NaN run kept its rows up to the NaN (0, 0.1, 0.2; the row at 0.3 is the NaN).
+    let rows = std::fs::read_to_string(&csv).unwrap();
+    assert_eq!(rows.lines().count(), 1 + 3, "{rows}");
+    for (code, _) in ELSEWHERE {
+        seen.insert(*code);
+    }
+    let table: std::collections::BTreeSet<i32> = readme_exit_codes().into_iter().collect();
+    assert_eq!(
+        table, seen,
+        "the README's exit-code table and the codes the tests trigger differ"
+    );
+}
+
+#[test]
+fn info_into_a_closed_pipe_exits_quietly() {
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(common::bench_bin())
+        .arg("info")
+        .arg(test_fmu())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Close the reading end at once (as `| head -0` does) before anything is printed.
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn a_negative_mass_is_refused_before_the_plant_is_instantiated() {
+    let Some(dir) = common::harpoon_fmu_dir() else {
+        common::skip("the Harpoon FMUs are not built (scripts/build-fmus)");
+        return;
+    };
+    let plant = dir.join("harpoon_plant.fmu");
+    let csv = scratch().join("negative-mass.csv");
+    // The model description bounds the masses (min = 0): the bench refuses the value up front
+    // (exit 4, variable and range named), no FMU call is made.
+    assert_fails(
+        &[
+            "simulate",
+            plant.to_str().unwrap(),
+            "--output",
+            csv.to_str().unwrap(),
+            "--start",
+            "m_body=-0.01",
+        ],
+        4,
+        &["m_body: bad start value", "-0.01 is outside", "[0, -]"],
+    );
+    assert!(!csv.exists(), "nothing ran");
 }

@@ -1,11 +1,15 @@
 //! The flip flown in the loop: `systems/hil-emulated.toml` (the controller FMU against the
 //! Harpoon emulator on loopback through NatNet and the robot link) against the simulated
-//! `systems/flip180.toml`; a mocap dropout mid-flip and an operator stop (SIGINT, SIGTERM) mid-flight,
-//! both through `harpoon-bench run`. Each run takes about a second of real time. (The other
-//! session faults are tested on the session itself, `hil/tests/loopback.rs`.)
+//! `systems/flip180.toml`, all through `harpoon-bench run`: HIL time under 10 % loss and a 40 ms
+//! dropout (summary times = session log times), each kind of abort with its exit code and
+//! headline (connect 8, mocap lost 9, robot link 10, pose refused 11, SIGINT/SIGTERM 130/143),
+//! an external robot's unmeasured outputs as null, and `[unit.hil.emulator]` validation. Each run
+//! takes about a second of real time. (The other session faults are tested on the session
+//! itself, `hil/tests/loopback.rs`.)
 
 mod common;
 
+use harpoon_hil::emu::{self, EmulatorConfig, EmulatorHandle};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -19,25 +23,144 @@ fn summary(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&text).expect("summary.json is JSON")
 }
 
-fn run(system: &str, out: &Path, fmu_dir: &Path) -> serde_json::Value {
-    run_file(&root().join(system), out, fmu_dir)
+/// How a `harpoon-bench run` ended.
+struct Outcome {
+    code: Option<i32>,
+    stderr: String,
+    /// `summary.json`, if written.
+    summary: Option<serde_json::Value>,
 }
 
-fn run_file(system: &Path, out: &Path, fmu_dir: &Path) -> serde_json::Value {
-    let system = system.display().to_string();
+impl Outcome {
+    fn first_line(&self) -> &str {
+        self.stderr.lines().next().unwrap_or_default()
+    }
+}
+
+fn run_cli(system: &Path, out: &Path, fmu_dir: &Path) -> Outcome {
+    let _ = std::fs::remove_dir_all(out);
     let output = Command::new(common::bench_bin())
-        .args(["run", &system, "--out"])
+        .args(["run", &system.display().to_string(), "--out"])
         .arg(out)
         .arg("--no-plots")
         .env("HARPOON_FMU_DIR", fmu_dir)
         .output()
         .unwrap();
-    assert!(
-        output.status.success(),
-        "{system}: {}",
-        String::from_utf8_lossy(&output.stderr)
+    Outcome {
+        code: output.status.code(),
+        stderr: String::from_utf8_lossy(&output.stderr).into_owned(),
+        summary: out.join("summary.json").is_file().then(|| summary(out)),
+    }
+}
+
+/// A run that must succeed; its summary.
+fn run_ok(system: &Path, out: &Path, fmu_dir: &Path) -> serde_json::Value {
+    let o = run_cli(system, out, fmu_dir);
+    assert_eq!(o.code, Some(0), "{}: {}", system.display(), o.stderr);
+    o.summary.expect("summary.json written")
+}
+
+/// `systems/hil-emulated.toml` edited by `edit` (which must change it), written as `name.toml`.
+fn variant(name: &str, edit: impl FnOnce(&str) -> String) -> PathBuf {
+    let base = std::fs::read_to_string(root().join("systems/hil-emulated.toml")).unwrap();
+    let text = edit(&base);
+    assert_ne!(text, base, "{name}: the edit changed nothing");
+    let dir = common::scratch().join(name);
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// Adds lines to `[unit.hil]` (and tables after it) of `hil-emulated.toml`.
+fn with_hil(base: &str, lines: &str) -> String {
+    base.replace(
+        "log = \"session.csv\"\n",
+        &format!("log = \"session.csv\"\n{lines}"),
+    )
+}
+
+/// The HIL unit against a robot at these addresses instead of the in-process emulator.
+fn external(base: &str, natnet: std::net::SocketAddr, robot: std::net::SocketAddr) -> String {
+    base.replace(
+        "emulate = true\n",
+        &format!("emulate = false\nnatnet_server = \"{natnet}\"\nrobot = \"{robot}\"\n"),
+    )
+}
+
+/// An emulator in this process for runs against an "external" robot.
+fn emulator(cfg: EmulatorConfig) -> EmulatorHandle {
+    emu::start(EmulatorConfig {
+        max_runtime: Duration::from_secs(10),
+        ..cfg
+    })
+    .expect("emulator starts on loopback")
+}
+
+/// One line of the session log.
+#[derive(Debug, Clone)]
+struct LogLine {
+    t_s: f64,
+    dir: String,
+    channel: String,
+    kind: String,
+    result: String,
+    t_hil: Option<f64>,
+}
+
+fn read_log(path: &Path) -> Vec<LogLine> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next(),
+        Some("t_s,dir,channel,kind,number,bytes,result,v0,v1,v2,v3,v4,v5,v6,t_hil_s")
     );
-    summary(out)
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            assert_eq!(f.len(), 15, "{l}");
+            LogLine {
+                t_s: f[0].parse().unwrap(),
+                dir: f[1].into(),
+                channel: f[2].into(),
+                kind: f[3].into(),
+                result: f[6].into(),
+                t_hil: f[14].parse().ok(),
+            }
+        })
+        .collect()
+}
+
+fn is_fresh(l: &LogLine) -> bool {
+    l.dir == "in" && l.channel == "mocap" && l.result == "fresh"
+}
+
+/// The `time` column of `results.csv`.
+fn result_times(dir: &Path) -> Vec<f64> {
+    let text = std::fs::read_to_string(dir.join("results.csv")).unwrap();
+    text.lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect()
+}
+
+/// A column of `results.csv` by name.
+fn result_column(dir: &Path, name: &str) -> Vec<f64> {
+    let text = std::fs::read_to_string(dir.join("results.csv")).unwrap();
+    let mut lines = text.lines();
+    let k = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|c| c == name)
+        .unwrap_or_else(|| panic!("no column {name}"));
+    lines
+        .map(|l| l.split(',').nth(k).unwrap().parse().unwrap())
+        .collect()
+}
+
+fn num(s: &serde_json::Value, k: &str) -> f64 {
+    s[k].as_f64().unwrap_or(f64::NAN)
 }
 
 #[test]
@@ -46,14 +169,14 @@ fn the_emulated_flip_fires_and_hits_like_the_simulated_one() {
         common::skip("project FMUs not built (scripts/build-fmus)");
         return;
     };
-    let sim = run(
-        "systems/flip180.toml",
+    let sim = run_ok(
+        &root().join("systems/flip180.toml"),
         &common::scratch().join("sim"),
         &fmu_dir,
     );
     let out = common::scratch().join("hil");
-    let hil = run("systems/hil-emulated.toml", &out, &fmu_dir);
-    let f = |s: &serde_json::Value, k: &str| s[k].as_f64().unwrap_or(f64::NAN);
+    let hil = run_ok(&root().join("systems/hil-emulated.toml"), &out, &fmu_dir);
+    let f = num;
     println!(
         "simulated: fired at {:.3} s, {:.2} deg; emulated HIL: fired at {:.3} s, {:.2} deg, gear \
          hit {} at {:.1} deg; loop period p99 {:.0} us, latency p50/p99 {:.0}/{:.0} us",
@@ -80,48 +203,391 @@ fn the_emulated_flip_fires_and_hits_like_the_simulated_one() {
         (f(&hil, "theta_err_at_fire") - f(&sim, "theta_err_at_fire")).abs() <= 1f64.to_radians()
     );
     assert!(hil["plant"]["timing"].is_object(), "{hil}");
+    // The emulator's counters are JSON, not a debug string.
+    let counts = &hil["plant"]["emulator_counts"];
+    assert!(
+        counts["commands_applied"].as_u64().unwrap() > 100,
+        "{counts}"
+    );
+    assert!(hil["plant"]["failure"].is_null(), "{hil}");
     // The session log holds every frame, flushed as it went.
     let log = std::fs::read_to_string(out.join("session.csv")).unwrap();
     assert!(log.lines().count() > 200, "{} lines", log.lines().count());
 }
 
-/// `hil-emulated.toml` with a 100 ms mocap dropout from 0.1 s after the release, before the
-/// flip can fire (0.215 s): the run ends early with the session's stale-mocap abort, never
-/// fires, and the motor stop goes out 50-60 ms after the last fresh pose (within 50 ms of the
-/// first missing frame), as the session test requires.
+/// HIL time is the motion capture's (NatNet frame timestamps since the release frame): under
+/// 10 % loss (every channel) and with a 40 ms mocap dropout before the fire, `results.csv`'s
+/// times are the fresh poses' times, with gaps where frames were lost; the controller's rate
+/// divides by the true interval (it equals the finite difference over mocap time); and the
+/// summary's `t_fire` and `end_time` are the session log's times (`t_hil_s`, and on the receive
+/// clock `t_s` since the release frame) to 1 ms.
 #[test]
-fn a_mocap_dropout_mid_flip_aborts_the_run_without_firing() {
+fn summary_times_are_the_session_log_times_under_loss_and_a_dropout() {
     let Some(fmu_dir) = common::harpoon_fmu_dir() else {
         common::skip("project FMUs not built (scripts/build-fmus)");
         return;
     };
-    let base = std::fs::read_to_string(root().join("systems/hil-emulated.toml")).unwrap();
-    let with_dropout = base.replace(
-        "log = \"session.csv\"\n",
-        "log = \"session.csv\"\n[unit.hil.emulator]\ndropouts = [[0.1, 0.2]]\n",
-    );
-    assert_ne!(
-        with_dropout, base,
-        "hil-emulated.toml no longer has the log line"
-    );
-    let dir = common::scratch().join("hil-dropout");
-    std::fs::create_dir_all(&dir).unwrap();
-    // The controller FMU is found through HARPOON_FMU_DIR (set by `run_file`).
-    let system = dir.join("dropout.toml");
-    std::fs::write(&system, with_dropout).unwrap();
-    let s = run_file(&system, &dir.join("out"), &fmu_dir);
-    let abort = s["plant"]["abort"].as_str().unwrap_or_default().to_string();
+    for (name, faults, gap) in [
+        ("time-loss", "loss = 0.1\nseed = 4\n", 0.010),
+        ("time-dropout", "dropouts = [[0.1, 0.14]]\n", 0.040),
+    ] {
+        let system = variant(name, |b| {
+            with_hil(b, &format!("[unit.hil.emulator]\n{faults}")).replace(
+                "\"controller.fire\", ",
+                "\"controller.fire\", \"controller.omega_m_y\", ",
+            )
+        });
+        let out = system.parent().unwrap().join("out");
+        // A 40 ms dropout leaves 45 ms between poses, 5 ms inside the 50 ms staleness limit: a
+        // machine loaded enough to deliver the next frame 5 ms late aborts the run (exit 9, as it
+        // must). Such a run is repeated, up to three times.
+        let mut attempt = 1;
+        let s = loop {
+            let o = run_cli(&system, &out, &fmu_dir);
+            if o.code == Some(9) && attempt < 3 {
+                println!(
+                    "{name}: attempt {attempt} aborted on stale mocap: {}",
+                    o.first_line()
+                );
+                attempt += 1;
+                continue;
+            }
+            assert_eq!(o.code, Some(0), "{name}: {}", o.stderr);
+            break o.summary.expect("summary.json written");
+        };
+        let log = read_log(&out.join("session.csv"));
+        let release = log
+            .iter()
+            .find(|l| is_fresh(l) && l.t_hil.is_some())
+            .expect("a release frame");
+        assert_eq!(release.t_hil, Some(0.0));
+        let fire = log
+            .iter()
+            .find(|l| l.dir == "out" && l.kind == "fire")
+            .unwrap_or_else(|| panic!("{name}: never fired: {s}"));
+        let first_stop = log
+            .iter()
+            .position(|l| l.dir == "out" && l.kind == "stop")
+            .expect("a motor stop at the end");
+        let last_pose = log[..first_stop]
+            .iter()
+            .rev()
+            .find(|l| is_fresh(l))
+            .unwrap();
+        let t_fire = num(&s, "t_fire");
+        let fire_hil = fire.t_hil.unwrap();
+        let fire_receive_clock = fire.t_s - release.t_s;
+        let end = num(&s, "end_time");
+        let times = result_times(&out);
+        let fresh: Vec<f64> = log
+            .iter()
+            .filter(|l| is_fresh(l))
+            .filter_map(|l| l.t_hil)
+            .collect();
+        let longest = times.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max);
+        // The controller's rate (from distinct attitudes over their interval) against the
+        // finite difference over mocap time, at every point after a lost frame.
+        let omega_m = result_column(&out, "controller.omega_m_y");
+        let omega_b = result_column(&out, "plant.omega_b_y");
+        let mut rate_err: f64 = 0.0;
+        let mut after_gaps = 0;
+        for k in 1..times.len() {
+            if times[k] - times[k - 1] > 0.0075 {
+                after_gaps += 1;
+                rate_err = rate_err.max((omega_m[k] - omega_b[k]).abs());
+            }
+        }
+        println!(
+            "{name}: t_fire {t_fire:.6} s; fire frame in the log at t_hil {fire_hil:.6} s \
+             (diff {:.3} ms), {fire_receive_clock:.6} s after the release frame on the receive \
+             clock (diff {:.3} ms); end_time {end:.6} s, last pose {:.6} s; {} steps, longest \
+             interval {:.0} ms; controller rate vs mocap difference after {after_gaps} gaps: max \
+             {rate_err:.2e} rad/s",
+            (t_fire - fire_hil).abs() * 1e3,
+            (t_fire - fire_receive_clock).abs() * 1e3,
+            last_pose.t_hil.unwrap(),
+            num(&s, "steps"),
+            longest * 1e3,
+        );
+        assert_eq!(s["fired"], true, "{name}: {s}");
+        assert!((t_fire - fire_hil).abs() <= 1e-3, "{name}");
+        // Across clocks (mocap vs receive): loopback delivery varies by well under a ms; the
+        // bound leaves room for a loaded machine and still catches steps x h (40 ms off).
+        assert!((t_fire - fire_receive_clock).abs() <= 5e-3, "{name}");
+        assert!((end - last_pose.t_hil.unwrap()).abs() <= 1e-3, "{name}");
+        assert!(end >= 0.6 - 1e-9, "{name}: ended at {end}");
+        assert_eq!(times.len() as f64, num(&s, "steps") + 1.0);
+        for t in &times {
+            assert!(
+                fresh.iter().any(|f| (f - t).abs() <= 1e-6),
+                "{name}: results time {t} is no fresh pose's time"
+            );
+        }
+        assert!(longest >= gap - 1e-6, "{name}: longest interval {longest}");
+        assert!(after_gaps > 0);
+        assert!(rate_err <= 1e-3, "{name}: rate error {rate_err} rad/s");
+    }
+}
+
+/// `hil-emulated.toml` with a 100 ms mocap dropout from 0.1 s after the release, before the
+/// flip can fire: the session aborts on stale mocap, never fires, the motor stop goes out 50-60
+/// ms after the last fresh pose; results and summary are written, the run exits 9 and its
+/// first stderr line (and `ended_early`) give the reason and its time, the log's.
+#[test]
+fn a_mocap_dropout_mid_flip_aborts_with_exit_9_and_the_reason() {
+    let Some(fmu_dir) = common::harpoon_fmu_dir() else {
+        common::skip("project FMUs not built (scripts/build-fmus)");
+        return;
+    };
+    let system = variant("hil-dropout", |b| {
+        with_hil(b, "[unit.hil.emulator]\ndropouts = [[0.1, 0.2]]\n")
+    });
+    let out = system.parent().unwrap().join("out");
+    let o = run_cli(&system, &out, &fmu_dir);
+    let s = o.summary.clone().expect("summary.json written on abort");
     let stop_ms = s["plant"]["stop_after_last_pose_ms"]
         .as_f64()
         .unwrap_or(f64::NAN);
+    let abort_time = num(&s["plant"], "abort_time_s");
+    let log = read_log(&out.join("session.csv"));
+    let abort_line = log
+        .iter()
+        .find(|l| l.kind == "abort")
+        .expect("abort logged");
     println!(
-        "dropout: {abort}; motor stop {stop_ms:.1} ms after the last fresh pose; ended early: {}",
-        s["ended_early"]
+        "dropout: exit {:?}; {}; motor stop {stop_ms:.1} ms after the last fresh pose; abort at \
+         {abort_time:.6} s, log {:.6} s",
+        o.code,
+        o.first_line(),
+        abort_line.t_hil.unwrap_or(f64::NAN)
     );
-    assert!(abort.contains("MocapStale"), "{s}");
+    assert_eq!(o.code, Some(9), "{}", o.stderr);
+    let first = o.first_line();
+    assert!(
+        first.starts_with(
+            "harpoon-bench: error: plant: HIL aborted, motion capture lost: no fresh tracked \
+             pose for "
+        ),
+        "{first}"
+    );
+    assert!(first.contains(&format!("at t = {abort_time:.3} s; motor stop commanded")));
+    assert!((0.14..0.17).contains(&abort_time), "{abort_time}");
+    assert!((abort_time - abort_line.t_hil.unwrap()).abs() <= 1e-3);
+    assert!(
+        s["ended_early"]
+            .as_str()
+            .unwrap_or_default()
+            .contains("HIL aborted, motion capture lost"),
+        "{s}"
+    );
+    assert_eq!(s["plant"]["failure"]["kind"], "mocap_lost");
+    assert_eq!(s["plant"]["failure"]["exit_code"], 9);
     assert_eq!(s["fired"], false, "{s}");
-    assert!(s["ended_early"].is_string(), "{s}");
     assert!((50.0..=60.0).contains(&stop_ms), "{stop_ms} ms");
+    assert!(result_times(&out).len() > 10, "results.csv written");
+}
+
+/// A robot-link dropout (the host's frames lost, no status): 100 ms, the robot's watchdog
+/// stops the motor and says so when the link returns; 700 ms, no status for 250 ms. Both exit
+/// 10 with the reason first.
+#[test]
+fn a_robot_link_loss_aborts_with_exit_10() {
+    let Some(fmu_dir) = common::harpoon_fmu_dir() else {
+        common::skip("project FMUs not built (scripts/build-fmus)");
+        return;
+    };
+    for (name, window, want) in [
+        (
+            "link-short",
+            "[[0.1, 0.2]]",
+            "the robot reports its motor stopped",
+        ),
+        ("link-long", "[[0.1, 0.8]]", "no robot status for"),
+    ] {
+        let system = variant(name, |b| {
+            with_hil(
+                b,
+                &format!("[unit.hil.emulator]\nlink_dropouts = {window}\n"),
+            )
+        });
+        let out = system.parent().unwrap().join("out");
+        let o = run_cli(&system, &out, &fmu_dir);
+        println!("{name}: exit {:?}; {}", o.code, o.first_line());
+        assert_eq!(o.code, Some(10), "{name}: {}", o.stderr);
+        assert!(
+            o.first_line()
+                .starts_with("harpoon-bench: error: plant: HIL aborted, robot link: ")
+                && o.first_line().contains(want),
+            "{}",
+            o.first_line()
+        );
+        let s = o.summary.expect("summary.json written on abort");
+        assert_eq!(s["plant"]["failure"]["kind"], "robot_link");
+        assert!(out.join("results.csv").is_file());
+    }
+}
+
+/// No connection: a NatNet server that never answers, a robot that never answers, a rigid body
+/// id not in the stream. Each exits 8 and says which.
+#[test]
+fn connect_failures_exit_8_and_say_what_did_not_answer() {
+    let Some(fmu_dir) = common::harpoon_fmu_dir() else {
+        common::skip("project FMUs not built (scripts/build-fmus)");
+        return;
+    };
+    let silent = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let quiet = silent.local_addr().unwrap();
+    let e = emulator(EmulatorConfig::default());
+    let cases = [
+        (
+            "connect-natnet",
+            quiet,
+            quiet,
+            "",
+            "no NAT_SERVERINFO answer within",
+        ),
+        (
+            "connect-robot",
+            e.natnet_command_addr(),
+            quiet,
+            "",
+            "no arm acknowledgement within",
+        ),
+        (
+            "connect-body",
+            e.natnet_command_addr(),
+            e.robot_addr(),
+            "rigid_body_id = 7\n",
+            "rigid body 7 is not in the stream; ids seen: 1",
+        ),
+    ];
+    for (name, natnet, robot, extra, want) in cases {
+        let system = variant(name, |b| {
+            external(b, natnet, robot).replace("rigid_body_id = 1\n", extra)
+        });
+        let out = system.parent().unwrap().join("out");
+        let o = run_cli(&system, &out, &fmu_dir);
+        println!("{name}: exit {:?}; {}", o.code, o.first_line());
+        assert_eq!(o.code, Some(8), "{name}: {}", o.stderr);
+        assert!(
+            o.first_line()
+                .starts_with("harpoon-bench: error: plant: HIL connection failed: ")
+                && o.first_line().contains(want),
+            "{name}: {}",
+            o.first_line()
+        );
+    }
+    drop(e);
+}
+
+/// A Z-up stream read as Y-up (the system's default): the upright robot seen rolled by 90 deg
+/// is refused before arming (exit 11), the message names both attitudes and the setting, and
+/// the robot is never armed or released.
+#[test]
+fn a_pose_off_the_release_attitude_is_refused_with_exit_11() {
+    let Some(fmu_dir) = common::harpoon_fmu_dir() else {
+        common::skip("project FMUs not built (scripts/build-fmus)");
+        return;
+    };
+    let e = emulator(EmulatorConfig {
+        up_axis: harpoon_hil::natnet::UpAxis::Z,
+        ..EmulatorConfig::default()
+    });
+    let system = variant("pose-refused", |b| {
+        external(b, e.natnet_command_addr(), e.robot_addr())
+    });
+    let out = system.parent().unwrap().join("out");
+    let o = run_cli(&system, &out, &fmu_dir);
+    println!("pose refused: exit {:?}; {}", o.code, o.first_line());
+    assert_eq!(o.code, Some(11), "{}", o.stderr);
+    let first = o.first_line();
+    assert!(
+        first.starts_with(
+            "harpoon-bench: error: plant: HIL release refused: pose before the release is roll \
+             90.0 / pitch 0.0 / yaw 0.0 deg but the release attitude is roll 0.0"
+        ) && first.contains("up_axis"),
+        "{first}"
+    );
+    let log = read_log(&out.join("session.csv"));
+    assert!(!log.iter().any(|l| l.dir == "out" && l.kind == "arm"));
+    let snap = e.stop();
+    assert!(snap.events.released_at.is_none());
+    assert_eq!(snap.counts.commands_applied, 0);
+}
+
+/// Against an external robot (here an emulator the bench does not know about) the gear's
+/// ceiling contact and the momentum are not measured: null in summary.json, not false / 0.
+#[test]
+fn an_external_robot_reports_what_it_cannot_measure_as_null() {
+    let Some(fmu_dir) = common::harpoon_fmu_dir() else {
+        common::skip("project FMUs not built (scripts/build-fmus)");
+        return;
+    };
+    let e = emulator(EmulatorConfig::default());
+    let system = variant("external", |b| {
+        external(b, e.natnet_command_addr(), e.robot_addr())
+    });
+    let out = system.parent().unwrap().join("out");
+    let s = run_ok(&system, &out, &fmu_dir);
+    let snap = e.stop();
+    println!(
+        "external: fired {} at {}; gear_hit {}, gear_hit_angle {}, t_hit {}, momentum_drift {} \
+         (the emulator saw the hit: {})",
+        s["fired"],
+        s["t_fire"],
+        s["gear_hit"],
+        s["gear_hit_angle"],
+        s["t_hit"],
+        s["momentum_drift"],
+        snap.outputs.gear_hit
+    );
+    assert_eq!(s["fired"], true, "{s}");
+    for k in ["gear_hit", "gear_hit_angle", "t_hit", "momentum_drift"] {
+        assert!(s[k].is_null(), "{k}: {s}");
+    }
+    assert!(s["plant"]["emulator_counts"].is_null());
+}
+
+/// `[unit.hil.emulator]` out of range is a system-file error (exit 4) naming the field and the
+/// value, before anything starts (the validation `harpoon-emu` uses).
+#[test]
+fn emulator_settings_out_of_range_are_system_file_errors() {
+    for (name, table, want) in [
+        (
+            "emu-loss",
+            "loss = 1.5\n",
+            "loss = 1.5: must be a probability in [0, 1]",
+        ),
+        (
+            "emu-jitter",
+            "jitter_ms = -3\n",
+            "jitter_ms = -3: must be a delay",
+        ),
+        (
+            "emu-dropout",
+            "dropouts = [[0.25, 0.2]]\n",
+            "dropouts = [0.25, 0.2]: a window [start, end] needs 0 <= start < end",
+        ),
+    ] {
+        let system = variant(name, |b| {
+            with_hil(b, &format!("[unit.hil.emulator]\n{table}"))
+        });
+        let out = system.parent().unwrap().join("out");
+        let t = Instant::now();
+        let o = run_cli(&system, &out, &root().join("target/fmu"));
+        println!("{name}: exit {:?}; {}", o.code, o.first_line());
+        assert_eq!(o.code, Some(4), "{name}: {}", o.stderr);
+        assert!(
+            o.first_line()
+                .contains(&format!("[unit.hil.emulator] {want}")),
+            "{name}: {}",
+            o.first_line()
+        );
+        assert!(
+            t.elapsed() < Duration::from_secs(5),
+            "refused before connecting"
+        );
+    }
 }
 
 #[test]
@@ -176,14 +642,18 @@ fn sigint_and_sigterm_mid_flight_are_operator_stops() {
             );
             std::thread::sleep(Duration::from_millis(5));
         };
-        assert_eq!(status.code(), Some(code), "SIG{signal}");
+        let mut stderr = String::new();
+        std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut stderr).unwrap();
+        assert_eq!(status.code(), Some(code), "SIG{signal}: {stderr}");
         let s = summary(&out);
         let abort = s["plant"]["abort"].as_str().unwrap_or_default().to_string();
         println!(
-            "SIG{signal}: exited {code} after {:?}; {abort}",
-            t_sig.elapsed()
+            "SIG{signal}: exited {code} after {:?}; {abort}; first stderr line: {}",
+            t_sig.elapsed(),
+            stderr.lines().next().unwrap_or_default()
         );
-        assert!(abort.contains("Operator"), "{s}");
+        assert!(abort.contains("HIL aborted by the operator"), "{s}");
+        assert_eq!(s["plant"]["failure"]["exit_code"], code);
         assert!(s["ended_early"].is_string(), "{s}");
         // The session log has the motor stop sent (repeated), then the abort.
         let text = std::fs::read_to_string(&log).unwrap();

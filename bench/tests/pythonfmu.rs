@@ -37,10 +37,13 @@ fn pythonfmu_fmu_runs_all_four_types_and_ends_by_discard() {
         String::from_utf8_lossy(&status.stderr)
     );
     let fmu = dir.join("PyTestFmu.fmu");
-    // Without libpython the load fails with the missing symbol and the library named.
+    // Without libpython the load fails with the missing symbol and the library named (`info`
+    // does not load the binary: `simulate` does).
     let out = Command::new(common::bench_bin())
-        .arg("info")
+        .arg("simulate")
         .arg(&fmu)
+        .arg("--output")
+        .arg(dir.join("nolib.csv"))
         .env("HARPOON_BENCH_LIBPYTHON", "/nonexistent/libpython3.so")
         .output()
         .unwrap();
@@ -75,7 +78,9 @@ fn pythonfmu_fmu_runs_all_four_types_and_ends_by_discard() {
         .unwrap()
         .contains("fmi2Discard"));
     let x = rec.numeric("x").unwrap();
-    assert!((x[7] - 0.9).abs() < 1e-12, "{x:?}");
+    // u (a continuous Real input) linear 1 -> 2 on [0, 0.5], then 2: x(0.7) = 0.1 * (1 + 1.2 +
+    // 1.4 + 1.6 + 1.8 + 2 + 2) = 1.1.
+    assert!((x[7] - 1.1).abs() < 1e-12, "{x:?}");
     assert_eq!(rec.numeric("counter").unwrap()[7], 7.0);
     assert_eq!(rec.numeric("flag").unwrap()[6], 1.0);
     match &rec.columns[3].data {

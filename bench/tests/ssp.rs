@@ -277,7 +277,7 @@ fn bad_archives_are_refused_with_what_is_wrong() {
         "--out",
         common::scratch().join("x.zip").to_str().unwrap(),
     ]);
-    assert_eq!(rc, 4, "{err}");
+    assert_eq!(rc, 2, "a bad argument: {err}");
     assert!(err.contains("ends in .ssp"), "{err}");
 }
 

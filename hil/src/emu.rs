@@ -5,13 +5,16 @@
 //! to a multicast group) and the robot's UDP endpoint (link frames in, status frames out). The
 //! robot is held by the releaser until `Release`; `Fire` shoots the gear; a robot-side watchdog
 //! stops the motor when neither commands nor heartbeats arrive for [`EmulatorConfig::watchdog`].
+//! Faults: per-channel [`Faults`], mocap dropout windows, and robot-link dropout windows (the
+//! radio link lost both ways: the robot's watchdog then stops the motor, and the host sees no
+//! status).
 //!
 //! Real time: the plant advances in fixed steps of `h_max` (1 ms by default) up to the wall
 //! clock whenever something happens (a frame is due, a command arrives). All loops are bounded:
 //! the emulator stops on [`EmulatorHandle::stop`], on drop of the handle, or after
 //! [`EmulatorConfig::max_runtime`].
 
-use crate::faults::{FaultChannel, FaultCounts, Faults};
+use crate::faults::{check_windows, FaultChannel, FaultCounts, Faults};
 use crate::link::{
     status_flags, LinkFrame, Message, ReceiveFilter, RobotState, RobotStatus, StopReason, MAX_FRAME,
 };
@@ -69,6 +72,9 @@ pub struct EmulatorConfig {
     pub status_faults: Faults,
     /// Mocap dropout windows `[start, end)` in seconds after release: no frames sent.
     pub dropouts: Vec<(f64, f64)>,
+    /// Robot-link dropout windows `[start, end)` in seconds after release: link frames from the
+    /// host are lost and no status is sent.
+    pub link_dropouts: Vec<(f64, f64)>,
     /// Hard bound on the emulator's run time.
     pub max_runtime: Duration,
     /// Seed of the fault generators.
@@ -94,6 +100,7 @@ impl Default for EmulatorConfig {
             command_faults: Faults::NONE,
             status_faults: Faults::NONE,
             dropouts: Vec::new(),
+            link_dropouts: Vec::new(),
             max_runtime: Duration::from_secs(30),
             seed: 1,
         }
@@ -125,7 +132,7 @@ pub enum EmuError {
 }
 
 /// Everything the emulator counted.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 pub struct EmulatorCounts {
     /// NatNet command datagrams received.
     pub natnet_commands_received: u64,
@@ -141,6 +148,8 @@ pub struct EmulatorCounts {
     pub mocap_overruns: u64,
     /// Robot-link datagrams received from the network.
     pub link_datagrams_received: u64,
+    /// Of these, lost to a link dropout window.
+    pub link_frames_dropout: u64,
     /// Robot-link frames accepted by the filter.
     pub link_accepted: u64,
     /// Dropped: bad CRC.
@@ -157,6 +166,8 @@ pub struct EmulatorCounts {
     pub commands_applied: u64,
     /// Status frames sent (after faults).
     pub status_sent: u64,
+    /// Status frames not sent because of a link dropout window.
+    pub status_frames_dropout: u64,
     /// Watchdog trips.
     pub watchdog_trips: u64,
     /// Send errors of any socket.
@@ -168,6 +179,8 @@ pub struct EmulatorCounts {
 pub struct EmulatorEvents {
     /// When the releaser let go.
     pub released_at: Option<Instant>,
+    /// The same instant on the mocap clock (the frames' NatNet `timestamp`, s).
+    pub released_at_timestamp: Option<f64>,
     /// Plant time (s after release) of the gear firing.
     pub fired_sim_time: Option<f64>,
     /// When the first stop frame was accepted.
@@ -311,6 +324,16 @@ pub fn start(config: EmulatorConfig) -> Result<EmulatorHandle, EmuError> {
             config.mocap_rate_hz
         )));
     }
+    for f in [
+        &config.mocap_faults,
+        &config.command_faults,
+        &config.status_faults,
+    ] {
+        f.validate().map_err(|e| EmuError::Config(e.to_string()))?;
+    }
+    check_windows("dropouts", &config.dropouts).map_err(|e| EmuError::Config(e.to_string()))?;
+    check_windows("link_dropouts", &config.link_dropouts)
+        .map_err(|e| EmuError::Config(e.to_string()))?;
     let plant = Plant::new(config.plant.clone()).map_err(|e| EmuError::Plant(e.to_string()))?;
     let command = bind(config.bind, config.command_port, "NatNet command port")?;
     let data = bind(config.bind, config.data_port, "NatNet data port")?;
@@ -509,6 +532,10 @@ impl Core {
             Event::NatNet(d, from) => self.handle_natnet(&d, from),
             Event::Link(d, from) => {
                 self.counts.link_datagrams_received += 1;
+                if self.in_window(&self.cfg.link_dropouts, Instant::now()) {
+                    self.counts.link_frames_dropout += 1;
+                    return;
+                }
                 self.link_in_from = Some(from);
                 self.link_in.push(&d, Instant::now());
                 self.flush(Instant::now());
@@ -539,7 +566,8 @@ impl Core {
         }
     }
 
-    fn in_dropout(&self, t: Instant) -> bool {
+    /// Whether `t` falls in one of `windows` (s after the release).
+    fn in_window(&self, windows: &[(f64, f64)], t: Instant) -> bool {
         let Some(released) = self.events.released_at else {
             return false;
         };
@@ -547,7 +575,11 @@ impl Core {
             return false;
         }
         let s = (t - released).as_secs_f64();
-        self.cfg.dropouts.iter().any(|&(a, b)| s >= a && s < b)
+        windows.iter().any(|&(a, b)| s >= a && s < b)
+    }
+
+    fn in_dropout(&self, t: Instant) -> bool {
+        self.in_window(&self.cfg.dropouts, t)
     }
 
     fn publish_frame(&mut self, t: Instant, buf: &mut [u8]) {
@@ -745,6 +777,7 @@ impl Core {
                     self.state = RobotState::Flying;
                     self.flags |= status_flags::RELEASED;
                     self.events.released_at = Some(now);
+                    self.events.released_at_timestamp = Some((now - self.start).as_secs_f64());
                     self.steps_done = 0;
                 } else {
                     self.counts.link_ignored += 1;
@@ -808,6 +841,10 @@ impl Core {
 
     fn send_status(&mut self, now: Instant) {
         if self.host.is_none() {
+            return;
+        }
+        if self.in_window(&self.cfg.link_dropouts, now) {
+            self.counts.status_frames_dropout += 1;
             return;
         }
         let rates = self.plant.rates();

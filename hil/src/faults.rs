@@ -1,5 +1,9 @@
 //! Fault injection on a datagram channel: loss, delay, jitter, corruption, duplication and
 //! reordering, drawn from a seeded random generator so a run is repeatable.
+//!
+//! [`FaultSettings`] is the fault injection as a user writes it (probabilities, milliseconds,
+//! windows in seconds after the release) with the one validation that `harpoon-emu`'s options,
+//! the bench's `[unit.hil.emulator]` table and [`crate::emu::start`] share.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -40,8 +44,122 @@ impl Faults {
     }
 }
 
+/// A fault setting out of its range: the field as the user wrote it, its value, and what is
+/// accepted.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{field} = {value}: {expected}")]
+pub struct SettingError {
+    /// The setting (`loss`, `jitter_ms`, `dropouts`, ...).
+    pub field: &'static str,
+    /// Its value as given.
+    pub value: String,
+    /// What the setting accepts.
+    pub expected: &'static str,
+}
+
+/// Largest delay or jitter accepted (ms): a minute.
+pub const MAX_DELAY_MS: f64 = 60_000.0;
+
+/// Fault injection as a user sets it: probabilities per datagram, delays in milliseconds,
+/// mocap and robot-link dropout windows `(start, end)` in seconds after the release.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct FaultSettings {
+    /// Probability that a datagram is lost, in [0, 1].
+    pub loss: f64,
+    /// Probability that a datagram is corrupted, in [0, 1].
+    pub corrupt: f64,
+    /// Probability that a datagram is delivered twice, in [0, 1].
+    pub duplicate: f64,
+    /// Probability that a datagram is delivered after the next one, in [0, 1].
+    pub reorder: f64,
+    /// Fixed extra delay (ms), in [0, [`MAX_DELAY_MS`]].
+    pub delay_ms: f64,
+    /// Uniform random extra delay up to this (ms), in [0, [`MAX_DELAY_MS`]].
+    pub jitter_ms: f64,
+    /// Mocap dropout windows: no frames sent.
+    pub dropouts: Vec<(f64, f64)>,
+    /// Robot-link dropout windows: commands not received, status not sent (a radio link lost).
+    pub link_dropouts: Vec<(f64, f64)>,
+}
+
+/// `p` is a probability in [0, 1].
+pub fn check_probability(field: &'static str, p: f64) -> Result<f64, SettingError> {
+    if (0.0..=1.0).contains(&p) {
+        Ok(p)
+    } else {
+        Err(SettingError {
+            field,
+            value: p.to_string(),
+            expected: "must be a probability in [0, 1] (per datagram)",
+        })
+    }
+}
+
+/// `ms` is a delay in [0, [`MAX_DELAY_MS`]] milliseconds; returned as a duration.
+pub fn check_delay_ms(field: &'static str, ms: f64) -> Result<Duration, SettingError> {
+    if (0.0..=MAX_DELAY_MS).contains(&ms) {
+        Ok(Duration::from_secs_f64(ms / 1e3))
+    } else {
+        Err(SettingError {
+            field,
+            value: ms.to_string(),
+            expected: "must be a delay in [0, 60000] ms",
+        })
+    }
+}
+
+/// Each window `(start, end)` has `0 <= start < end`, both finite (s after the release).
+pub fn check_windows(field: &'static str, windows: &[(f64, f64)]) -> Result<(), SettingError> {
+    for &(a, b) in windows {
+        if !(a.is_finite() && b.is_finite() && a >= 0.0 && b > a) {
+            return Err(SettingError {
+                field,
+                value: format!("[{a}, {b}]"),
+                expected: "a window [start, end] needs 0 <= start < end (s after the release)",
+            });
+        }
+    }
+    Ok(())
+}
+
+impl FaultSettings {
+    /// Checks every setting; the error names the first bad one with its value.
+    pub fn validate(&self) -> Result<(), SettingError> {
+        self.faults().map(drop)
+    }
+
+    /// The checked per-channel faults (the windows are checked too; they are not channel
+    /// faults).
+    pub fn faults(&self) -> Result<Faults, SettingError> {
+        let f = Faults {
+            loss: check_probability("loss", self.loss)?,
+            corrupt: check_probability("corrupt", self.corrupt)?,
+            duplicate: check_probability("duplicate", self.duplicate)?,
+            reorder: check_probability("reorder", self.reorder)?,
+            delay: check_delay_ms("delay_ms", self.delay_ms)?,
+            jitter: check_delay_ms("jitter_ms", self.jitter_ms)?,
+        };
+        check_windows("dropouts", &self.dropouts)?;
+        check_windows("link_dropouts", &self.link_dropouts)?;
+        Ok(f)
+    }
+}
+
+impl Faults {
+    /// Checks the probabilities (in [0, 1]) and the delays (at most [`MAX_DELAY_MS`]).
+    pub fn validate(&self) -> Result<(), SettingError> {
+        check_probability("loss", self.loss)?;
+        check_probability("corrupt", self.corrupt)?;
+        check_probability("duplicate", self.duplicate)?;
+        check_probability("reorder", self.reorder)?;
+        check_delay_ms("delay_ms", self.delay.as_secs_f64() * 1e3)?;
+        check_delay_ms("jitter_ms", self.jitter.as_secs_f64() * 1e3)?;
+        Ok(())
+    }
+}
+
 /// What the fault channel did (counts of datagrams).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 pub struct FaultCounts {
     /// Datagrams offered.
     pub offered: u64,
@@ -196,5 +314,69 @@ mod tests {
         r.push(&[2], now);
         assert_eq!(r.pop_due(now), Some(vec![2]));
         assert_eq!(r.pop_due(now), Some(vec![1]));
+    }
+
+    #[test]
+    fn settings_out_of_range_name_the_field_and_value() {
+        let ok = FaultSettings {
+            loss: 0.1,
+            jitter_ms: 5.0,
+            dropouts: vec![(0.1, 0.2)],
+            ..FaultSettings::default()
+        };
+        assert_eq!(ok.faults().unwrap().jitter, Duration::from_millis(5));
+        let cases = [
+            (
+                FaultSettings {
+                    loss: 1.5,
+                    ..FaultSettings::default()
+                },
+                "loss = 1.5: must be a probability in [0, 1]",
+            ),
+            (
+                FaultSettings {
+                    corrupt: f64::NAN,
+                    ..FaultSettings::default()
+                },
+                "corrupt = NaN",
+            ),
+            (
+                FaultSettings {
+                    jitter_ms: -3.0,
+                    ..FaultSettings::default()
+                },
+                "jitter_ms = -3: must be a delay in [0, 60000] ms",
+            ),
+            (
+                FaultSettings {
+                    delay_ms: f64::INFINITY,
+                    ..FaultSettings::default()
+                },
+                "delay_ms = inf",
+            ),
+            (
+                FaultSettings {
+                    dropouts: vec![(0.1, 0.2), (0.25, 0.2)],
+                    ..FaultSettings::default()
+                },
+                "dropouts = [0.25, 0.2]: a window [start, end] needs 0 <= start < end",
+            ),
+            (
+                FaultSettings {
+                    link_dropouts: vec![(-1.0, 0.2)],
+                    ..FaultSettings::default()
+                },
+                "link_dropouts = [-1, 0.2]",
+            ),
+        ];
+        for (s, want) in cases {
+            let e = s.validate().unwrap_err().to_string();
+            assert!(e.starts_with(want), "{e:?} does not start with {want:?}");
+        }
+        let bad = Faults {
+            reorder: 2.0,
+            ..Faults::NONE
+        };
+        assert_eq!(bad.validate().unwrap_err().field, "reorder");
     }
 }

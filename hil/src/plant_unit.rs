@@ -3,10 +3,13 @@
 //!
 //! Inputs: `omega_cmd_x/y/z` (rad/s), `fire` (Boolean as 0/1). Outputs from the motion capture:
 //! `q_w q_x q_y q_z`, `R_11 ... R_33` (row-major), `roll pitch yaw pitch_planar` (ZYX), body rates
-//! `omega_b_x/y/z` (finite difference of successive attitudes over the mocap timestamps:
-//! `vee(log(R[k-1]^T R[k])) / dt`, as the controller's default estimator), `p_x/y/z`; from the
-//! robot's status: `theta theta_dot tau_y gear_fired`; and `mocap_age` (s since the pose
-//! arrived, at the end of the step) and `frame_number`.
+//! `omega_b_x/y/z` (finite difference of successive attitudes over their HIL times, the mocap
+//! clock: `vee(log(R[k-1]^T R[k])) / dt`, as the controller's default estimator), `p_x/y/z`;
+//! from the robot's status: `theta theta_dot tau_y gear_fired`; and `mocap_age` (s since the
+//! pose arrived, at the end of the step) and `frame_number`.
+//!
+//! [`HilPlant::time`] is the HIL time of the pose held (the session's, on the mocap clock): a
+//! master paces its run by it, so lost frames make a longer step.
 
 use crate::link::status_flags;
 use crate::session::{HilSession, MocapPose, SessionConfig, SessionError, SessionReport};
@@ -116,8 +119,14 @@ impl HilPlant {
             .map(|i| self.values[i])
     }
 
+    /// The HIL time (s since the release frame, mocap clock) of the pose held now.
+    pub fn time(&self) -> f64 {
+        self.last.time.unwrap_or(0.0)
+    }
+
     /// One communication step: fires if `fire` became true (on fresh data only), sends the
-    /// command and waits for the next pose. `dt` is the bench's step; the pace is the mocap's.
+    /// command and waits for the next pose. `dt` is the bench's step; the pace is the mocap's
+    /// ([`HilPlant::time`] then says how far the step went).
     pub fn do_step(&mut self, _dt: f64) -> Result<(), SessionError> {
         if self.fire && !self.fire_sent {
             self.session.fire()?;
@@ -125,7 +134,7 @@ impl HilPlant {
         }
         let pose = self.session.step(self.omega_cmd)?;
         let r = attitude(pose.q);
-        let dt = pose.mocap_timestamp - self.last.mocap_timestamp;
+        let dt = pose.time.unwrap_or(f64::NAN) - self.time();
         let dt = if dt.is_finite() && dt > 0.0 {
             dt
         } else {

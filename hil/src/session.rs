@@ -12,8 +12,16 @@
 //! numbers), and the gear is never fired on stale data ([`HilSession::fire`] checks the age of
 //! the pose first).
 //!
+//! Time: a session's time (HIL time) is the motion capture's. Each fresh pose carries the
+//! NatNet frame `timestamp` (Motive's clock, the time the frame was taken) minus that of the
+//! release frame, the first fresh pose after the robot acknowledged the release
+//! ([`MocapPose::time`]); lost frames make longer intervals, never a wrong time. Events between
+//! poses (commands, fire, stop, abort) are timed on the same axis: the last fresh pose's time
+//! plus the receive clock's time since it arrived. HIL time 0 is a frame time (the release frame
+//! is taken a few ms after the release command), so sample instants stay on the mocap's grid.
+//!
 //! The session log is CSV, one line per datagram in or out, written as it goes and flushed every
-//! step: `t_s,dir,channel,kind,number,bytes,result,v0,...,v6` (see `hil/PROTOCOL.md`).
+//! step: `t_s,dir,channel,kind,number,bytes,result,v0,...,v6,t_hil_s` (see `hil/PROTOCOL.md`).
 
 use crate::link::{
     status_flags, FilterCounts, LinkFrame, Message, ReceiveFilter, RobotState, RobotStatus,
@@ -21,6 +29,7 @@ use crate::link::{
 };
 use crate::natnet::{self, FrameOfData, NatNetError, NatNetVersion, ServerInfo, UpAxis};
 use crate::stats::{Series, Summary};
+use harpoon_model::So3;
 use std::fmt;
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -63,6 +72,39 @@ pub struct SessionConfig {
     /// Receive the frames from this multicast group and port (Motive's default transmission,
     /// 239.255.42.99:1511), joined on the `local` interface; none: unicast to this client.
     pub multicast: Option<SocketAddrV4>,
+    /// The attitude the robot must show before [`HilSession::arm`] (none: not checked).
+    pub release_check: Option<ReleaseCheck>,
+}
+
+/// The expected release attitude: [`HilSession::arm`] refuses (abort, motor never enabled)
+/// when the last pose is further from it than the tolerance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReleaseCheck {
+    /// Expected attitude `(roll, pitch, yaw)` (rad, ZYX, world Z up).
+    pub attitude: [f64; 3],
+    /// Largest rotation angle between the measured and the expected attitude (rad).
+    pub tolerance: f64,
+}
+
+impl ReleaseCheck {
+    /// `None` if the attitude `q` (`w, x, y, z`) is within the tolerance, else the refusal.
+    pub fn verify(&self, q: [f64; 4]) -> Option<AbortReason> {
+        let [r, p, y] = self.attitude;
+        let expected = So3::from_euler_zyx(r, p, y);
+        let (measured, angle) = match So3::from_quaternion(q) {
+            Ok(m) => {
+                let (mr, mp, my) = m.to_euler_zyx();
+                ([mr, mp, my], expected.angle_to(&m))
+            }
+            Err(_) => ([f64::NAN; 3], f64::NAN),
+        };
+        (angle.is_nan() || angle > self.tolerance).then_some(AbortReason::PoseRefused {
+            measured,
+            expected: self.attitude,
+            angle,
+            tolerance: self.tolerance,
+        })
+    }
 }
 
 impl SessionConfig {
@@ -83,6 +125,7 @@ impl SessionConfig {
             stop_repeats: 3,
             log_path: None,
             multicast: None,
+            release_check: None,
         }
     }
 }
@@ -126,6 +169,17 @@ pub enum AbortReason {
     Operator,
     /// A socket failed.
     Io(String),
+    /// The pose before the release is not the expected release attitude (not armed).
+    PoseRefused {
+        /// Measured `(roll, pitch, yaw)` (rad).
+        measured: [f64; 3],
+        /// Expected `(roll, pitch, yaw)` (rad).
+        expected: [f64; 3],
+        /// Rotation angle between the two (rad).
+        angle: f64,
+        /// The tolerance (rad).
+        tolerance: f64,
+    },
 }
 
 impl AbortReason {
@@ -158,6 +212,32 @@ impl fmt::Display for AbortReason {
             }
             Self::Operator => write!(f, "operator stop"),
             Self::Io(e) => write!(f, "socket error: {e}"),
+            Self::PoseRefused {
+                measured,
+                expected,
+                angle,
+                tolerance,
+            } => {
+                // Degrees, with -0.0 (and what rounds to it) shown as 0.0.
+                let deg = |a: &[f64; 3]| {
+                    a.map(|x| match x.to_degrees() {
+                        d if d.abs() < 0.05 => 0.0,
+                        d => d,
+                    })
+                };
+                let [mr, mp, my] = deg(measured);
+                let [er, ep, ey] = deg(expected);
+                write!(
+                    f,
+                    "pose before the release is roll {mr:.1} / pitch {mp:.1} / yaw {my:.1} deg \
+                     but the release attitude is roll {er:.1} / pitch {ep:.1} / yaw {ey:.1} deg \
+                     ({:.1} deg apart; tolerance {:.1} deg): not armed and not released. Check \
+                     the up axis (up_axis \"y\" for Motive's default Y-up stream or \"z\" for \
+                     Z-up) and the rigid body's local axes in Motive",
+                    angle.to_degrees(),
+                    tolerance.to_degrees()
+                )
+            }
         }
     }
 }
@@ -185,6 +265,24 @@ pub enum SessionError {
     /// The server streams a version this client does not read.
     #[error("HIL session: server streams NatNet {0}, only 3.x and 4.x are supported; change Motive's streaming version")]
     UnsupportedVersion(NatNetVersion),
+    /// Frames arrive but none holds the configured rigid body.
+    #[error("HIL session: rigid body {id} is not in the stream; ids seen: {} (in {frames} frames); set rigid_body_id to the robot's streaming id in Motive", ids_text(seen))]
+    RigidBodyNotStreamed {
+        /// The configured streaming id.
+        id: i32,
+        /// The ids the frames held (ascending, at most [`MAX_IDS_SEEN`]).
+        seen: Vec<i32>,
+        /// Frames parsed.
+        frames: u64,
+    },
+    /// The rigid body is streamed but never tracked.
+    #[error("HIL session: rigid body {id} is streamed but not tracked (tracking invalid in {frames} frames); check its markers and the cameras in Motive")]
+    RigidBodyNotTracked {
+        /// The configured streaming id.
+        id: i32,
+        /// Frames with the body untracked.
+        frames: u64,
+    },
     /// A call in the wrong state.
     #[error("HIL session: cannot {op} in state {state:?}")]
     WrongState {
@@ -203,9 +301,23 @@ pub enum SessionError {
     },
 }
 
+/// Largest number of distinct rigid-body ids remembered for [`SessionError::RigidBodyNotStreamed`].
+pub const MAX_IDS_SEEN: usize = 32;
+
+fn ids_text(ids: &[i32]) -> String {
+    if ids.is_empty() {
+        "none (the frames hold no rigid body: enable rigid-body streaming in Motive)".into()
+    } else {
+        ids.iter()
+            .map(i32::to_string)
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
 impl SessionReport {
-    /// The report as JSON for a run's `summary.json`: state, abort reason, stop latency after
-    /// the last fresh pose (ms), timing (µs), counters and the robot's last status.
+    /// The report as JSON for a run's `summary.json`: state, abort reason and HIL time, stop
+    /// latency after the last fresh pose (ms), timing (µs), counters and the robot's last status.
     pub fn to_json(&self) -> serde_json::Value {
         let stop_after_last_pose_ms = match (self.stop_sent_at, self.last_fresh_pose_at) {
             (Some(s), Some(p)) => Some(s.saturating_duration_since(p).as_secs_f64() * 1e3),
@@ -214,6 +326,8 @@ impl SessionReport {
         serde_json::json!({
             "state": format!("{:?}", self.state),
             "abort_reason": self.abort_reason.as_ref().map(|r| r.to_string()),
+            "abort_time_s": self.abort_time,
+            "release_timestamp_s": self.release_timestamp,
             "stop_after_last_pose_ms": stop_after_last_pose_ms,
             "natnet_version": self.natnet_version.to_string(),
             "timing": self.timing,
@@ -238,6 +352,9 @@ pub struct MocapPose {
     pub mean_error: f32,
     /// Motive's frame timestamp (s).
     pub mocap_timestamp: f64,
+    /// HIL time (s): the timestamp minus the release frame's (module docs); `None` before the
+    /// release.
+    pub time: Option<f64>,
     /// When the frame arrived here.
     pub received_at: Instant,
 }
@@ -259,6 +376,9 @@ pub struct SessionCounts {
     pub mocap_superseded: u64,
     /// Fresh poses delivered to the caller.
     pub poses: u64,
+    /// Fresh poses whose timestamp was not after the previous one's (or not finite): timed one
+    /// nominal period after it instead.
+    pub mocap_clock_fallbacks: u64,
     /// Link frames sent to the robot.
     pub link_sent: u64,
     /// Rate commands among them.
@@ -287,6 +407,10 @@ pub struct SessionReport {
     pub state: SessionState,
     /// Why it aborted, if it did.
     pub abort_reason: Option<AbortReason>,
+    /// HIL time of the abort (s), if it aborted after the release.
+    pub abort_time: Option<f64>,
+    /// NatNet timestamp of the release frame (s), once released.
+    pub release_timestamp: Option<f64>,
     /// When the (first) motor stop was sent.
     pub stop_sent_at: Option<Instant>,
     /// When the last fresh pose arrived.
@@ -310,13 +434,40 @@ struct Log {
     path: PathBuf,
     lines: u64,
     start: Instant,
+    /// The last fresh pose's HIL time and arrival: the origin of the `t_hil_s` of other lines.
+    anchor: Option<(f64, Instant)>,
 }
 
 impl Log {
-    /// One CSV line; the arguments are the columns.
+    /// HIL time at `now`: the last fresh pose's plus the receive clock's time since it arrived.
+    fn hil_time(&self, now: Instant) -> Option<f64> {
+        self.anchor
+            .map(|(t, at)| t + now.saturating_duration_since(at).as_secs_f64())
+    }
+
+    /// One CSV line; the arguments are the columns (`t_hil_s` from the last fresh pose).
     #[allow(clippy::too_many_arguments)]
     fn line(
         &mut self,
+        dir: &str,
+        channel: &str,
+        kind: &str,
+        number: i64,
+        bytes: usize,
+        result: &str,
+        v: &[f64],
+    ) {
+        let now = Instant::now();
+        let t_hil = self.hil_time(now);
+        self.line_at(now, t_hil, dir, channel, kind, number, bytes, result, v);
+    }
+
+    /// One CSV line at `now` with HIL time `t_hil`.
+    #[allow(clippy::too_many_arguments)]
+    fn line_at(
+        &mut self,
+        now: Instant,
+        t_hil: Option<f64>,
         dir: &str,
         channel: &str,
         kind: &str,
@@ -329,7 +480,7 @@ impl Log {
             self.lines += 1;
             return;
         };
-        let t = self.start.elapsed().as_secs_f64();
+        let t = now.saturating_duration_since(self.start).as_secs_f64();
         let _ = write!(
             out,
             "{t:.6},{dir},{channel},{kind},{number},{bytes},{result}"
@@ -344,7 +495,14 @@ impl Log {
                 }
             }
         }
-        let _ = writeln!(out);
+        match t_hil {
+            Some(h) => {
+                let _ = writeln!(out, ",{h:.6}");
+            }
+            None => {
+                let _ = writeln!(out, ",");
+            }
+        }
         self.lines += 1;
     }
 
@@ -376,8 +534,12 @@ pub struct HilSession {
     last_command_at: Option<Instant>,
     fire_pending: bool,
     abort_reason: Option<AbortReason>,
+    abort_time: Option<f64>,
     stop_sent_at: Option<Instant>,
     operator_stop: Arc<AtomicBool>,
+    release_timestamp: Option<f64>,
+    ids_seen: Vec<i32>,
+    body_untracked: u64,
     period: Series,
     jitter: Series,
     latency: Series,
@@ -420,7 +582,7 @@ impl HilSession {
                 let mut w = BufWriter::new(f);
                 writeln!(
                     w,
-                    "t_s,dir,channel,kind,number,bytes,result,v0,v1,v2,v3,v4,v5,v6"
+                    "t_s,dir,channel,kind,number,bytes,result,v0,v1,v2,v3,v4,v5,v6,t_hil_s"
                 )
                 .map_err(|source| SessionError::Log {
                     path: p.clone(),
@@ -435,6 +597,7 @@ impl HilSession {
             path: cfg.log_path.clone().unwrap_or_default(),
             lines: 0,
             start,
+            anchor: None,
         };
         let mut s = Self {
             version: cfg.requested_version,
@@ -456,8 +619,12 @@ impl HilSession {
             last_command_at: None,
             fire_pending: false,
             abort_reason: None,
+            abort_time: None,
             stop_sent_at: None,
             operator_stop: Arc::new(AtomicBool::new(false)),
+            release_timestamp: None,
+            ids_seen: Vec::new(),
+            body_untracked: 0,
             period: Series::with_capacity(1 << 16),
             jitter: Series::with_capacity(1 << 16),
             latency: Series::with_capacity(1 << 16),
@@ -552,7 +719,15 @@ impl HilSession {
                 return Ok(None);
             }
         };
+        for rb in frame.rigid_bodies() {
+            if !self.ids_seen.contains(&rb.id) && self.ids_seen.len() < MAX_IDS_SEEN {
+                self.ids_seen.push(rb.id);
+            }
+        }
         let body = frame.rigid_body(self.cfg.rigid_body_id);
+        if body.is_some_and(|b| !b.tracking_valid()) {
+            self.body_untracked += 1;
+        }
         let newer = self
             .last_frame_number
             .is_none_or(|last| frame.frame_number.wrapping_sub(last) > 0);
@@ -580,16 +755,43 @@ impl HilSession {
                     // A fresh pose the caller has not consumed yet is replaced by this one.
                     self.counts.mocap_superseded += 1;
                 }
+                let ts = frame.suffix.timestamp;
+                let time = if !in_loop {
+                    None
+                } else if let Some(t0) = self.release_timestamp {
+                    let last = self.last_pose.and_then(|lp| lp.time).unwrap_or(0.0);
+                    // Whole nanoseconds: the difference of two timestamps without its rounding
+                    // noise (0.005, not 0.005000000000000001).
+                    let t = ((ts - t0) * 1e9).round() / 1e9;
+                    if t.is_finite() && t > last {
+                        Some(t)
+                    } else {
+                        self.counts.mocap_clock_fallbacks += 1;
+                        Some(last + 1.0 / self.cfg.mocap_rate_hz)
+                    }
+                } else {
+                    // The release frame: the first fresh pose after the release.
+                    self.release_timestamp = Some(ts);
+                    Some(0.0)
+                };
                 self.last_frame_number = Some(frame.frame_number);
                 self.last_pose = Some(MocapPose {
                     frame_number: frame.frame_number,
                     position: p,
                     q,
                     mean_error: b.mean_error,
-                    mocap_timestamp: frame.suffix.timestamp,
+                    mocap_timestamp: ts,
+                    time,
                     received_at: now,
                 });
-                self.log.line(
+                if let Some(t) = time {
+                    self.log.anchor = Some((t, now));
+                }
+                let at = Instant::now();
+                let t_line = time.or_else(|| self.log.hil_time(at));
+                self.log.line_at(
+                    at,
+                    t_line,
                     "in",
                     "mocap",
                     "frame",
@@ -807,6 +1009,21 @@ impl HilSession {
         self.last_pose
     }
 
+    /// The NatNet timestamp of the release frame (s), once released: HIL time 0.
+    pub fn release_timestamp(&self) -> Option<f64> {
+        self.release_timestamp
+    }
+
+    /// The HIL time now (module docs), once released.
+    pub fn hil_time_now(&self) -> Option<f64> {
+        self.log.hil_time(Instant::now())
+    }
+
+    /// The HIL time of the abort, if the session aborted after the release.
+    pub fn abort_time(&self) -> Option<f64> {
+        self.abort_time
+    }
+
     /// The robot's last status.
     pub fn robot_status(&self) -> Option<RobotStatus> {
         self.robot_status
@@ -817,7 +1034,9 @@ impl HilSession {
         self.counts
     }
 
-    /// Waits for the first fresh pose (within the connect timeout).
+    /// Waits for the next fresh pose (within the connect timeout). When none comes, the error
+    /// says why: no frames at all, frames without the configured rigid body (naming the ids
+    /// seen), or the body never tracked.
     pub fn wait_pose(&mut self) -> Result<MocapPose, SessionError> {
         let deadline = Instant::now() + self.cfg.connect_timeout;
         let since = Instant::now();
@@ -828,19 +1047,49 @@ impl HilSession {
             self.counts.poses += 1;
             return Ok(self.last_pose.expect("checked above"));
         }
+        self.log.flush();
+        let id = self.cfg.rigid_body_id;
+        let parsed = self.counts.mocap_received - self.counts.mocap_rejected;
+        if parsed > 0 && !self.ids_seen.contains(&id) {
+            let mut seen = self.ids_seen.clone();
+            seen.sort_unstable();
+            return Err(SessionError::RigidBodyNotStreamed {
+                id,
+                seen,
+                frames: parsed,
+            });
+        }
+        if self.body_untracked > 0 {
+            return Err(SessionError::RigidBodyNotTracked {
+                id,
+                frames: self.body_untracked,
+            });
+        }
         Err(SessionError::Timeout {
             what: "mocap frame with a tracked rigid body",
             timeout: self.cfg.connect_timeout,
         })
     }
 
-    /// Arms the robot (motor enabled, still held); waits for its acknowledgement.
+    /// Arms the robot (motor enabled, still held); waits for its acknowledgement. With
+    /// [`SessionConfig::release_check`], the last pose (or the next, if none came yet) must be
+    /// the expected release attitude: otherwise the session aborts
+    /// ([`AbortReason::PoseRefused`]) and the robot is never armed.
     pub fn arm(&mut self) -> Result<(), SessionError> {
         if self.state != SessionState::Connected {
             return Err(SessionError::WrongState {
                 op: "arm",
                 state: self.state,
             });
+        }
+        if let Some(check) = self.cfg.release_check {
+            let pose = match self.last_pose {
+                Some(p) => p,
+                None => self.wait_pose()?,
+            };
+            if let Some(reason) = check.verify(pose.q) {
+                return Err(self.abort(reason));
+            }
         }
         self.request(Message::Arm, "arm acknowledgement", |s| {
             s.state == RobotState::Armed
@@ -1015,13 +1264,19 @@ impl HilSession {
         self.log.flush();
     }
 
-    /// Aborts: motor stop is sent at once; returns the error to hand to the caller.
+    /// Aborts: motor stop is sent at once; returns the error to hand to the caller. The abort
+    /// is logged with its HIL time, which [`HilSession::abort_time`] reports.
     pub fn abort(&mut self, reason: AbortReason) -> SessionError {
         if !matches!(self.state, SessionState::Done | SessionState::Aborted) {
             self.send_stop(reason.stop_reason());
+            let now = Instant::now();
+            let t_hil = self.log.hil_time(now);
+            self.abort_time = t_hil;
             self.state = SessionState::Aborted;
             self.abort_reason = Some(reason.clone());
-            self.log.line(
+            self.log.line_at(
+                now,
+                t_hil,
                 "event",
                 "session",
                 "abort",
@@ -1079,6 +1334,8 @@ impl HilSession {
         Ok(SessionReport {
             state: self.state,
             abort_reason: self.abort_reason.clone(),
+            abort_time: self.abort_time,
+            release_timestamp: self.release_timestamp,
             stop_sent_at: self.stop_sent_at,
             last_fresh_pose_at: self.last_pose.map(|p| p.received_at),
             timing: self.timing(),

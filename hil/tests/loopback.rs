@@ -379,7 +379,9 @@ fn simulated_flip() -> (f64, f64) {
     let mut ctl = Controller::new(cp.clone()).unwrap();
     for _ in 0..200 {
         let t = plant.time();
-        let out = ctl.step(&Measurement::attitude(*plant.r_body().matrix(), t));
+        let out = ctl
+            .step(&Measurement::attitude(*plant.r_body().matrix(), t))
+            .expect("controller step");
         if out.fire {
             return (t, out.theta_err);
         }
@@ -400,7 +402,9 @@ fn closed_loop_flip_against_the_emulator_fires_like_the_simulation() {
     let mut ctl = Controller::new(ControllerParams::default()).unwrap();
     let mut err_hil = None;
     for k in 0..120 {
-        let out = ctl.step(&Measurement::attitude(attitude(pose.q), k as f64 * 0.005));
+        let out = ctl
+            .step(&Measurement::attitude(attitude(pose.q), k as f64 * 0.005))
+            .expect("controller step");
         if out.fire && err_hil.is_none() {
             s.fire().unwrap();
             err_hil = Some(out.theta_err);
@@ -541,7 +545,9 @@ fn hil_plant_unit_flies_the_flip_by_variable_names() {
                 .output(OUTPUTS[4 + 3 * i + j])
                 .expect("R outputs exist")
         });
-        let out = ctl.step(&Measurement::attitude(r, k as f64 * 0.005));
+        let out = ctl
+            .step(&Measurement::attitude(r, k as f64 * 0.005))
+            .expect("controller step");
         for (k, name) in ["omega_cmd_x", "omega_cmd_y", "omega_cmd_z"]
             .iter()
             .enumerate()
@@ -577,5 +583,202 @@ fn session_reads_each_stream_version_it_asks_for() {
         assert!((p.position[2] - 1.6).abs() < 1e-5);
         assert_eq!(s.counts().mocap_rejected, 0);
         drop(emu);
+    }
+}
+
+/// The `t_hil_s` column and the result column of every `in,mocap,frame,...,fresh` line.
+fn fresh_frame_times(path: &Path) -> Vec<f64> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let header = text.lines().next().unwrap();
+    assert!(header.ends_with(",t_hil_s"), "{header}");
+    text.lines()
+        .skip(1)
+        .filter(|l| l.contains(",in,mocap,frame,") && l.contains(",fresh,"))
+        .filter_map(|l| l.rsplit(',').next().and_then(|t| t.parse().ok()))
+        .collect()
+}
+
+/// HIL time is the NatNet timestamp since the release frame: under 10 % mocap loss the poses'
+/// times jump by whole frames (never steps x h), and the session log's `t_hil_s` of each fresh
+/// frame is its pose's time.
+#[test]
+fn hil_time_is_the_mocap_timestamp_since_the_release_frame_under_loss() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("session.csv");
+    let emu = start(EmulatorConfig {
+        mocap_faults: Faults {
+            loss: 0.1,
+            ..Faults::NONE
+        },
+        seed: 21,
+        ..EmulatorConfig::default()
+    });
+    let mut s = session_for(&emu, Some(&log));
+    s.arm().unwrap();
+    let p0 = s.release().unwrap();
+    assert_eq!(p0.time, Some(0.0));
+    assert_eq!(s.release_timestamp(), Some(p0.mocap_timestamp));
+    let mut times = vec![0.0];
+    let mut longest: f64 = 0.0;
+    for _ in 0..80 {
+        let p = s.step([0.0, 20.0, 0.0]).unwrap();
+        let t = p.time.unwrap();
+        let from_stamps = p.mocap_timestamp - p0.mocap_timestamp;
+        assert!((t - from_stamps).abs() < 1e-9, "{t} vs {from_stamps}");
+        let dt = t - times.last().unwrap();
+        let frames = dt / 0.005;
+        assert!(
+            dt > 0.0 && (frames - frames.round()).abs() < 1e-6,
+            "interval {dt} s is not whole frames"
+        );
+        longest = longest.max(dt);
+        times.push(t);
+    }
+    let (r, e) = finish(s, emu);
+    println!(
+        "10 % loss: {} poses over {:.3} s of mocap time (80 steps of 5 ms would be 0.400 s), \
+         longest interval {:.0} ms, {} frames lost",
+        times.len(),
+        times.last().unwrap(),
+        longest * 1e3,
+        e.fault_counts[0].lost
+    );
+    assert!(e.fault_counts[0].lost > 0);
+    assert!(longest >= 0.010 - 1e-9, "no lost frame in 80 steps");
+    assert!(*times.last().unwrap() > 80.0 * 0.005 + 1e-9);
+    assert_eq!(r.counts.mocap_clock_fallbacks, 0);
+    let logged = fresh_frame_times(&log);
+    assert_eq!(logged.len(), times.len(), "{logged:?}");
+    for (a, b) in logged.iter().zip(&times) {
+        assert!((a - b).abs() <= 1e-6, "log {a} vs pose {b}");
+    }
+}
+
+#[test]
+fn a_wrong_rigid_body_id_names_the_id_and_the_ids_seen() {
+    let emu = start(EmulatorConfig::default());
+    let mut cfg = SessionConfig::new(emu.natnet_command_addr(), emu.robot_addr());
+    cfg.rigid_body_id = 7;
+    cfg.connect_timeout = Duration::from_millis(300);
+    let mut s = HilSession::connect(cfg).unwrap();
+    let err = s.wait_pose().unwrap_err();
+    println!("{err}");
+    assert!(
+        matches!(&err, SessionError::RigidBodyNotStreamed { id: 7, seen, .. } if seen == &[1]),
+        "{err:?}"
+    );
+    assert!(
+        err.to_string()
+            .contains("rigid body 7 is not in the stream; ids seen: 1"),
+        "{err}"
+    );
+}
+
+/// A Z-up stream read as Y-up shows the upright robot rolled by 90 deg: the release check
+/// refuses to arm (the motor never starts), naming the attitudes and the up-axis setting.
+#[test]
+fn a_pose_off_the_release_attitude_is_refused_before_arming() {
+    use harpoon_hil::session::ReleaseCheck;
+    let check = ReleaseCheck {
+        attitude: [0.0; 3],
+        tolerance: 30f64.to_radians(),
+    };
+    let emu = start(EmulatorConfig {
+        up_axis: harpoon_hil::natnet::UpAxis::Z,
+        ..EmulatorConfig::default()
+    });
+    let mut cfg = SessionConfig::new(emu.natnet_command_addr(), emu.robot_addr());
+    cfg.release_check = Some(check);
+    let mut s = HilSession::connect(cfg).unwrap();
+    s.wait_pose().unwrap();
+    let err = s.arm().unwrap_err();
+    println!("{err}");
+    let SessionError::Aborted(AbortReason::PoseRefused {
+        measured, angle, ..
+    }) = &err
+    else {
+        panic!("{err:?}");
+    };
+    assert!(
+        (measured[0].to_degrees() - 90.0).abs() < 0.5,
+        "{measured:?}"
+    );
+    assert!((angle.to_degrees() - 90.0).abs() < 0.5);
+    let text = err.to_string();
+    assert!(
+        text.contains("roll 90.0") && text.contains("up_axis"),
+        "{text}"
+    );
+    std::thread::sleep(Duration::from_millis(20));
+    let e = emu.stop();
+    assert!(e.events.released_at.is_none());
+    assert_eq!(e.counts.commands_applied, 0);
+    assert_ne!(e.state, RobotState::Armed);
+
+    // The same stream read with the right axis passes the check.
+    let emu = start(EmulatorConfig {
+        up_axis: harpoon_hil::natnet::UpAxis::Z,
+        ..EmulatorConfig::default()
+    });
+    let mut cfg = SessionConfig::new(emu.natnet_command_addr(), emu.robot_addr());
+    cfg.up_axis = harpoon_hil::natnet::UpAxis::Z;
+    cfg.release_check = Some(check);
+    let mut s = HilSession::connect(cfg).unwrap();
+    s.arm().unwrap();
+    assert_eq!(s.state(), SessionState::Armed);
+    drop(emu);
+}
+
+/// A robot-link dropout (commands lost, no status): the robot's watchdog stops the motor; the
+/// session aborts when the status says so (short dropout) or when no status came for 250 ms
+/// (long one).
+#[test]
+fn a_robot_link_dropout_aborts_the_session() {
+    for (window, long) in [((0.1, 0.2), false), ((0.1, 0.8), true)] {
+        let emu = start(EmulatorConfig {
+            link_dropouts: vec![window],
+            ..EmulatorConfig::default()
+        });
+        let mut s = session_for(&emu, None);
+        s.arm().unwrap();
+        s.release().unwrap();
+        let err = open_loop(&mut s, 200, 30.0).unwrap_err();
+        println!("link dropout {window:?}: {err}");
+        match (&err, long) {
+            (SessionError::Aborted(AbortReason::RobotStopped { flags }), false) => {
+                assert!(flags & harpoon_hil::link::status_flags::WATCHDOG_TRIPPED != 0)
+            }
+            (SessionError::Aborted(AbortReason::LinkLost { age }), true) => {
+                assert!(*age >= Duration::from_millis(250))
+            }
+            _ => panic!("{err:?}"),
+        }
+        let e = emu.stop();
+        assert!(e.counts.link_frames_dropout > 0 && e.counts.status_frames_dropout > 0);
+        assert_eq!(e.counts.watchdog_trips, 1);
+    }
+}
+
+#[test]
+fn the_emulator_refuses_out_of_range_faults() {
+    let bad = [
+        EmulatorConfig {
+            mocap_faults: Faults {
+                loss: 1.5,
+                ..Faults::NONE
+            },
+            ..EmulatorConfig::default()
+        },
+        EmulatorConfig {
+            dropouts: vec![(0.25, 0.2)],
+            ..EmulatorConfig::default()
+        },
+    ];
+    for (cfg, want) in bad
+        .into_iter()
+        .zip(["loss = 1.5", "dropouts = [0.25, 0.2]"])
+    {
+        let err = emu::start(cfg).err().expect("refused");
+        assert!(err.to_string().contains(want), "{err}");
     }
 }

@@ -34,7 +34,16 @@ impl ExtractedFmu {
 /// `{prefix}...`, deleted when the returned handle drops.
 pub fn extract_archive(fmu: &Path, prefix: &str) -> Result<TempDir> {
     {
-        let file = File::open(fmu).map_err(|e| Error::io(fmu, e))?;
+        if fmu.is_dir() {
+            return Err(Error::NotAZip {
+                path: fmu.to_path_buf(),
+                detail: "this is a directory (an extracted FMU?); give the .fmu archive, or zip the directory's contents: (cd DIR && zip -r ../NAME.fmu .)".into(),
+            });
+        }
+        let file = File::open(fmu).map_err(|source| Error::FmuUnreadable {
+            path: fmu.to_path_buf(),
+            source,
+        })?;
         let not_zip = |e: zip::result::ZipError| Error::NotAZip {
             path: fmu.to_path_buf(),
             detail: e.to_string(),
@@ -53,18 +62,21 @@ pub fn extract_archive(fmu: &Path, prefix: &str) -> Result<TempDir> {
         let dir = tempfile::Builder::new()
             .prefix(prefix)
             .tempdir()
-            .map_err(|e| Error::io(std::env::temp_dir(), e))?;
+            .map_err(|e| Error::Output {
+                path: std::env::temp_dir(),
+                detail: format!("cannot create a temporary directory to extract {} ({e}); set TMPDIR to a writable directory", fmu.display()),
+            })?;
         for (i, (rel, is_dir)) in names.into_iter().enumerate() {
             let out = dir.path().join(&rel);
             if is_dir {
-                std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
+                std::fs::create_dir_all(&out).map_err(|e| Error::output(&out, e))?;
                 continue;
             }
             if let Some(parent) = out.parent() {
-                std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+                std::fs::create_dir_all(parent).map_err(|e| Error::output(parent, e))?;
             }
             let mut entry = archive.by_index(i).map_err(not_zip)?;
-            let mut target = File::create(&out).map_err(|e| Error::io(&out, e))?;
+            let mut target = File::create(&out).map_err(|e| Error::output(&out, e))?;
             io::copy(&mut entry, &mut target).map_err(|e| Error::NotAZip {
                 path: fmu.to_path_buf(),
                 detail: format!("entry '{}': {e}", rel.display()),

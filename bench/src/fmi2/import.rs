@@ -52,9 +52,55 @@ pub fn read_model_description(dir: &Path, fmu: &Path) -> Result<ModelDescription
         });
     }
     let xml = std::fs::read(&md_path).map_err(|e| Error::io(&md_path, e))?;
+    let in_fmu = |e: Error| Error::InFmu {
+        path: fmu.to_path_buf(),
+        source: Box::new(e),
+    };
     let xml = String::from_utf8(xml)
-        .map_err(|_| Error::ModelDescription(format!("{}: not valid UTF-8", fmu.display())))?;
-    ModelDescription::parse(&xml)
+        .map_err(|_| in_fmu(Error::ModelDescription("not valid UTF-8".into())))?;
+    let md = ModelDescription::parse(&xml).map_err(in_fmu)?;
+    if md.co_simulation.is_none() {
+        return Err(in_fmu(Error::NotCoSimulation));
+    }
+    Ok(md)
+}
+
+/// What `harpoon-bench info` shows of an FMU without loading its binary.
+#[derive(Debug, Clone)]
+pub struct FmuListing {
+    /// The parsed model description.
+    pub model_description: ModelDescription,
+    /// The platforms under `binaries/` (`linux64`, `win64`, ...), sorted.
+    pub platforms: Vec<String>,
+    /// Whether `binaries/linux64/{modelIdentifier}.so` is present (the FMU can run here).
+    pub runs_here: bool,
+}
+
+/// Extracts an FMU and reads its model description and binary platforms, without loading any
+/// binary (works for an FMU built for another platform).
+pub fn inspect(fmu: &Path) -> Result<FmuListing> {
+    let extracted = ExtractedFmu::extract(fmu)?;
+    let md = read_model_description(extracted.path(), fmu)?;
+    let mut platforms: Vec<String> = std::fs::read_dir(extracted.path().join("binaries"))
+        .map(|dir| {
+            dir.filter_map(|e| e.ok())
+                .filter(|e| e.path().is_dir())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .collect()
+        })
+        .unwrap_or_default();
+    platforms.sort();
+    let runs_here = md.co_simulation.as_ref().is_some_and(|cs| {
+        extracted
+            .path()
+            .join(format!("binaries/linux64/{}.so", cs.model_identifier))
+            .is_file()
+    });
+    Ok(FmuListing {
+        model_description: md,
+        platforms,
+        runs_here,
+    })
 }
 
 impl ImportedFmu {
@@ -64,10 +110,19 @@ impl ImportedFmu {
         let extracted = ExtractedFmu::extract(fmu)?;
         let md = read_model_description(extracted.path(), fmu)?;
         let cs = md.co_simulation.as_ref().ok_or(Error::NotCoSimulation)?;
-        let lib_path = extracted
-            .path()
-            .join("binaries/linux64")
-            .join(format!("{}.so", cs.model_identifier));
+        let entry = format!("binaries/linux64/{}.so", cs.model_identifier);
+        let lib_path = extracted.path().join(&entry);
+        // Errors name the library inside the FMU, not the temporary copy (gone by then).
+        let shown = fmu.join(&entry);
+        let temp = lib_path.display().to_string();
+        let open_library = |p: &Path| {
+            open_library(p).map_err(|d| {
+                let shown = shown.display().to_string();
+                let d = d.replace(&temp, &shown);
+                d.strip_prefix(&format!("{shown}: "))
+                    .map_or(d.clone(), str::to_string)
+            })
+        };
         if !lib_path.is_file() {
             return Err(Error::MissingBinary {
                 path: fmu.to_path_buf(),
@@ -78,12 +133,12 @@ impl ImportedFmu {
             Ok(l) => l,
             Err(detail) if needs_libpython(&detail) => match preload_libpython() {
                 Ok(py) => open_library(&lib_path).map_err(|detail| Error::LoadLibrary {
-                    library: lib_path.clone(),
+                    library: shown.clone(),
                     detail: format!("{detail} (even after preloading {})", py.display()),
                 })?,
                 Err(why) => {
                     return Err(Error::LoadLibrary {
-                        library: lib_path.clone(),
+                        library: shown.clone(),
                         detail: format!(
                         "{detail}; the FMU needs libpython's symbols (a pythonfmu FMU) and {why}; \
                              set HARPOON_BENCH_LIBPYTHON=/path/to/libpython3.X.so"
@@ -93,12 +148,12 @@ impl ImportedFmu {
             },
             Err(detail) => {
                 return Err(Error::LoadLibrary {
-                    library: lib_path.clone(),
+                    library: shown.clone(),
                     detail,
                 })
             }
         };
-        let api = resolve(&library, &lib_path)?;
+        let api = resolve(&library, &shown)?;
         // SAFETY: both functions take no arguments and return static strings (checked non-null).
         for (function, f, want) in [
             ("fmi2GetVersion", api.get_version, "2.0"),
@@ -113,7 +168,7 @@ impl ImportedFmu {
             };
             if got != want {
                 return Err(Error::BinaryMismatch {
-                    library: lib_path,
+                    library: shown,
                     function,
                     got,
                     want,

@@ -120,7 +120,7 @@ pub fn model_description(md: &Md) -> String {
   <ModelVariables>
     <ScalarVariable name="x" valueReference="0" causality="output" variability="continuous" initial="exact"><Real unit="m" start="0"/></ScalarVariable>
     <ScalarVariable name="u" valueReference="1" causality="input" variability="continuous"><Real start="0"/></ScalarVariable>
-    <ScalarVariable name="k" valueReference="2" causality="parameter" variability="fixed" initial="exact"><Real start="1"/></ScalarVariable>
+    <ScalarVariable name="k" valueReference="2" causality="parameter" variability="fixed" initial="exact"><Real start="1" min="0" max="100"/></ScalarVariable>
     <ScalarVariable name="y" valueReference="3" causality="output" variability="continuous"><Real/></ScalarVariable>
     <ScalarVariable name="discard_at" valueReference="4" causality="parameter" variability="fixed"><Real start="1e300"/></ScalarVariable>
     <ScalarVariable name="max_step" valueReference="5" causality="parameter" variability="fixed"><Real start="1e300"/></ScalarVariable>

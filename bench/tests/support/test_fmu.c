@@ -17,7 +17,9 @@
  *  22 b_out   Boolean output  (= b_in, feedthrough)
  *  30 label   String  parameter (start "hello")
  *  31 s_out   String  output  (label + ":" + counter)
- * Build options: -DTEST_GUID="\"{...}\"", -DOMIT_CANCEL_STEP (drops one required symbol). */
+ * Build options: -DTEST_GUID="\"{...}\"", -DOMIT_CANCEL_STEP (drops one required symbol),
+ * -DNEEDS_NO_SET_PRIOR (as some tools' FMUs: a step with noSetFMUStatePriorToCurrentPoint =
+ * false is kept pending for a possible state reset and the outputs do not move; true commits). */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -271,6 +273,13 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
         say(m, fmi2Discard, "logStatusDiscard", "step too large (%s)", "max_step");
         return fmi2Discard;
     }
+#ifdef NEEDS_NO_SET_PRIOR
+    if (!noSet) {
+        m->d.time = t + h;
+        m->d.last_successful = t + h;
+        return fmi2OK;
+    }
+#endif
     m->d.x += h * m->d.k * m->d.u;
     m->d.counter += 1 + m->d.n_in;
     m->d.time = t + h;

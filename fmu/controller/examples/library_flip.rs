@@ -23,7 +23,9 @@ fn main() {
     let (mut time, mut pitch, mut cmd) = (Vec::new(), Vec::new(), Vec::new());
     for k in 0..steps {
         let t = k as f64 * h;
-        let out = controller.step(&Measurement::attitude(*plant.r_body().matrix(), t));
+        let out = controller
+            .step(&Measurement::attitude(*plant.r_body().matrix(), t))
+            .unwrap();
         if out.fire && t_fire.is_none() {
             t_fire = Some(t);
             err_fire = Some(out.theta_err);

@@ -29,7 +29,9 @@ use harpoon_fmi2::{
     real_parameter, DefaultExperiment, Events, Feedthrough, Model, ModelError, ModelInfo,
     StepError, UnitDefinition, Variable,
 };
-use harpoon_model::{Controller, ControllerOutput, ControllerParams, JointKind, Measurement};
+use harpoon_model::{
+    Controller, ControllerError, ControllerOutput, ControllerParams, JointKind, Measurement,
+};
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -169,9 +171,11 @@ impl ControllerFmu {
     }
 
     /// The sample at the next sample instant with the current inputs, taken with `timing`
-    /// (cached while inputs and timing are unchanged).
-    fn pending(&mut self, timing: (f64, f64)) -> Option<&PendingSample> {
-        let controller = self.controller.as_ref()?;
+    /// (cached while inputs and timing are unchanged); `None` before initialization.
+    fn pending(&mut self, timing: (f64, f64)) -> Result<Option<&PendingSample>, ControllerError> {
+        let Some(controller) = self.controller.as_ref() else {
+            return Ok(None);
+        };
         let time = self.next_sample_time();
         let fresh = self
             .pending
@@ -179,7 +183,7 @@ impl ControllerFmu {
             .is_some_and(|p| p.inputs == self.inputs && p.timing == timing);
         if !fresh {
             let mut after = controller.clone();
-            let output = after.step(&self.inputs.measurement(time, timing.0, timing.1));
+            let output = after.step(&self.inputs.measurement(time, timing.0, timing.1))?;
             self.pending = Some(PendingSample {
                 inputs: self.inputs,
                 timing,
@@ -187,7 +191,7 @@ impl ControllerFmu {
                 output,
             });
         }
-        self.pending.as_ref()
+        Ok(self.pending.as_ref())
     }
 
     /// The last committed outputs (the initial ones before the first sample).
@@ -265,7 +269,9 @@ impl Model for ControllerFmu {
             };
         }
         self.shown = if at_sample && self.point == PointTiming::Feedthrough {
-            self.pending((0.0, 0.0)).map(|p| p.output)
+            self.pending((0.0, 0.0))
+                .map_err(|e| ModelError(e.to_string()))?
+                .map(|p| p.output)
         } else {
             self.committed()
         };
@@ -285,6 +291,7 @@ impl Model for ControllerFmu {
             first = false;
             let sample = self
                 .pending(timing)
+                .map_err(|e| StepError::Error(e.to_string()))?
                 .cloned()
                 .ok_or_else(|| StepError::Error("the controller is not initialized".into()))?;
             if sample.output.fire && !was_fired {
@@ -335,7 +342,39 @@ impl Model for ControllerFmu {
         }
     }
 
+    /// `model_joint_type=<code>`: a state restores only into a controller whose nominal model
+    /// has the same joint type.
+    fn snapshot_kind(snapshot: &ControllerFmuSnapshot) -> String {
+        model_joint_kind(snapshot.params.model.joint_type)
+    }
+
+    fn state_kind(&self) -> String {
+        model_joint_kind(self.params.model.joint_type)
+    }
+
+    /// Restores a snapshot. Its controller's parameters and state are checked (also when read
+    /// from bytes, by `Controller`'s serde form); once stepping, its parameters must be the
+    /// FMU's (no parameter changes after initialization).
+    fn is_initialized(&self) -> bool {
+        self.controller.is_some()
+    }
+
     fn restore(&mut self, s: ControllerFmuSnapshot) -> Result<(), ModelError> {
+        if !s.start_time.is_finite() {
+            return Err(ModelError(format!(
+                "the snapshot's startTime {} is not finite",
+                s.start_time
+            )));
+        }
+        if let Some(c) = &s.controller {
+            if s.stepping && c.params() != &s.params {
+                return Err(ModelError(
+                    "the snapshot's controller was built from other parameters than the FMU's"
+                        .into(),
+                ));
+            }
+            Controller::check_state(c.state()).map_err(|e| ModelError(e.to_string()))?;
+        }
         self.params = s.params;
         self.loop_delay = s.loop_delay;
         self.inputs = s.inputs;
@@ -349,6 +388,11 @@ impl Model for ControllerFmu {
         self.pending = None;
         Ok(())
     }
+}
+
+/// The controller's state kind: its nominal model's joint type as the FMU variable.
+fn model_joint_kind(joint: JointKind) -> String {
+    format!("model_joint_type={}", joint.code())
 }
 
 /// Units of the controller's variables.
@@ -441,14 +485,14 @@ pub static VARIABLES: &[Variable<ControllerFmu>] = &[
         (m, x) => m.params.model.joint_type = JointKind::from_code(x).unwrap_or(m.params.model.joint_type)),
     // The nominal model of the robot (allocation schedule, joint estimate, servo lead, eq. 4):
     // the plant's parameter names with the prefix `model_`; set them to fly another robot.
-    real_parameter!(C, "model_m_body", 227, Some("kg"), "Nominal model: body mass", m => m.params.model.m_body),
-    real_parameter!(C, "model_m_app", 228, Some("kg"), "Nominal model: appendage mass", m => m.params.model.m_app),
-    real_parameter!(C, "model_J_body_xx", 229, Some("kg.m2"), "Nominal model: body principal inertia, x", m => m.params.model.j_body[0]),
-    real_parameter!(C, "model_J_body_yy", 230, Some("kg.m2"), "Nominal model: body principal inertia, y", m => m.params.model.j_body[1]),
-    real_parameter!(C, "model_J_body_zz", 231, Some("kg.m2"), "Nominal model: body principal inertia, z", m => m.params.model.j_body[2]),
-    real_parameter!(C, "model_J_app_xx", 232, Some("kg.m2"), "Nominal model: appendage principal inertia, x", m => m.params.model.j_app[0]),
-    real_parameter!(C, "model_J_app_yy", 233, Some("kg.m2"), "Nominal model: appendage principal inertia, y", m => m.params.model.j_app[1]),
-    real_parameter!(C, "model_J_app_zz", 234, Some("kg.m2"), "Nominal model: appendage principal inertia, z", m => m.params.model.j_app[2]),
+    real_parameter!(C, "model_m_body", 227, Some("kg"), "Nominal model: body mass", min = Some(0.0), m => m.params.model.m_body),
+    real_parameter!(C, "model_m_app", 228, Some("kg"), "Nominal model: appendage mass", min = Some(0.0), m => m.params.model.m_app),
+    real_parameter!(C, "model_J_body_xx", 229, Some("kg.m2"), "Nominal model: body principal inertia, x", min = Some(0.0), m => m.params.model.j_body[0]),
+    real_parameter!(C, "model_J_body_yy", 230, Some("kg.m2"), "Nominal model: body principal inertia, y", min = Some(0.0), m => m.params.model.j_body[1]),
+    real_parameter!(C, "model_J_body_zz", 231, Some("kg.m2"), "Nominal model: body principal inertia, z", min = Some(0.0), m => m.params.model.j_body[2]),
+    real_parameter!(C, "model_J_app_xx", 232, Some("kg.m2"), "Nominal model: appendage principal inertia, x", min = Some(0.0), m => m.params.model.j_app[0]),
+    real_parameter!(C, "model_J_app_yy", 233, Some("kg.m2"), "Nominal model: appendage principal inertia, y", min = Some(0.0), m => m.params.model.j_app[1]),
+    real_parameter!(C, "model_J_app_zz", 234, Some("kg.m2"), "Nominal model: appendage principal inertia, z", min = Some(0.0), m => m.params.model.j_app[2]),
     real_parameter!(C, "model_d_body_x", 235, Some("m"), "Nominal model: body COM to joint, body x", m => m.params.model.d_body[0]),
     real_parameter!(C, "model_d_body_y", 236, Some("m"), "Nominal model: body COM to joint, body y", m => m.params.model.d_body[1]),
     real_parameter!(C, "model_d_body_z", 237, Some("m"), "Nominal model: body COM to joint, body z", m => m.params.model.d_body[2]),
@@ -458,9 +502,9 @@ pub static VARIABLES: &[Variable<ControllerFmu>] = &[
     real_parameter!(C, "model_axis_x", 241, None, "Nominal model: revolute axis, body x (normalised on use)", m => m.params.model.axis[0]),
     real_parameter!(C, "model_axis_y", 242, None, "Nominal model: revolute axis, body y", m => m.params.model.axis[1]),
     real_parameter!(C, "model_axis_z", 243, None, "Nominal model: revolute axis, body z", m => m.params.model.axis[2]),
-    real_parameter!(C, "model_servo_kv", 244, Some("N.m.s/rad"), "Nominal model: rate-servo gain k_v", m => m.params.model.servo_kv),
-    real_parameter!(C, "model_servo_tau_max", 245, Some("N.m"), "Nominal model: servo torque limit", m => m.params.model.servo_tau_max),
-    real_parameter!(C, "model_servo_rate_max", 246, Some("rad/s"), "Nominal model: servo command limit", m => m.params.model.servo_rate_max),
+    real_parameter!(C, "model_servo_kv", 244, Some("N.m.s/rad"), "Nominal model: rate-servo gain k_v", min = Some(0.0), m => m.params.model.servo_kv),
+    real_parameter!(C, "model_servo_tau_max", 245, Some("N.m"), "Nominal model: servo torque limit", min = Some(0.0), m => m.params.model.servo_tau_max),
+    real_parameter!(C, "model_servo_rate_max", 246, Some("rad/s"), "Nominal model: servo command limit", min = Some(0.0), m => m.params.model.servo_rate_max),
     real_parameter!(C, "model_theta0", 247, Some("rad"), "Nominal model: joint angle at release (start of the joint estimate)", m => m.params.model.theta0),
     integer_parameter!(C, "loop_delay", 248, -1, 4, "Samples from an attitude sample until the plant applies its command; -1 (default): 0 when the master sets the attitude before it reads the command, else found from the measurements (0 Gauss-Seidel, 1 Jacobi)",
         m => m.loop_delay,

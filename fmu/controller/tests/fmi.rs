@@ -78,7 +78,9 @@ fn closed_loop_flip_is_bit_for_bit_the_library_controller() {
     let mut fired_at = None;
     for k in 0..100 {
         let t = k as f64 * h;
-        let want = lib.step(&Measurement::attitude(*plant.r_body().matrix(), t));
+        let want = lib
+            .step(&Measurement::attitude(*plant.r_body().matrix(), t))
+            .unwrap();
         let (got, fire) = fmu_sample(&s, &plant, t, h);
         let want_v = [
             want.omega_cmd.x,
@@ -166,11 +168,13 @@ fn set_then_read_is_answered_at_once_and_read_then_set_keeps_the_last_step() {
     // The same sample as the library's with that timing.
     let mut lib = Controller::new(ControllerParams::default()).unwrap();
     let m = nalgebra::Matrix3::from_row_slice(&tilted(0.3));
-    let want = lib.step(&Measurement {
-        delay: h,
-        delay_min: 0.0,
-        ..Measurement::attitude(m, 0.0)
-    });
+    let want = lib
+        .step(&Measurement {
+            delay: h,
+            delay_min: 0.0,
+            ..Measurement::attitude(m, 0.0)
+        })
+        .unwrap();
     assert_eq!(after[0].to_bits(), want.omega_cmd.y.to_bits());
 }
 
@@ -243,11 +247,13 @@ fn a_master_that_reads_after_the_step_gets_the_library_loop_with_one_step_of_del
     for k in 0..100 {
         let t = k as f64 * h;
         assert_eq!(s.set_real(&vrs(&R), &matrix(&plant)), Fmi2Status::Ok);
-        let want = lib.step(&Measurement {
-            delay: h,
-            delay_min: 0.0,
-            ..Measurement::attitude(*plant.r_body().matrix(), t)
-        });
+        let want = lib
+            .step(&Measurement {
+                delay: h,
+                delay_min: 0.0,
+                ..Measurement::attitude(*plant.r_body().matrix(), t)
+            })
+            .unwrap();
         plant.set_command(applied.0);
         if applied.1 && fired_at.is_none() {
             fired_at = Some(t);
@@ -300,6 +306,81 @@ fn state_save_restore_and_serialization_continue_identically() {
     let mut replay = plant_at_20;
     assert_eq!(run(&fresh, &mut replay, 20, 20), first);
     assert_eq!(fresh.free_state(&mut copy), Fmi2Status::Ok);
+}
+
+/// Serialized controller states that were changed (every byte once), are of another nominal
+/// joint type, or were built by hand with a valid checksum but inconsistent content: refused
+/// with a message, never a panic.
+#[test]
+fn changed_foreign_and_hand_built_states_are_refused() {
+    use harpoon_fmi2::state_envelope;
+    let s = armed();
+    let mut plant = Plant::new(PlantParams::harpoon_v2()).unwrap();
+    run(&s, &mut plant, 0, 10);
+    let mut state = s.get_state().unwrap();
+    let bytes = s.serialize(state).unwrap();
+    assert_eq!(s.free_state(&mut state), Fmi2Status::Ok);
+    let refused = |b: &[u8], needle: &str, what: &str| {
+        assert_eq!(s.deserialize(b), Err(Fmi2Status::Error), "{what}");
+        let log = s.take_log();
+        assert!(
+            log.iter().any(|r| r.status == Fmi2Status::Error
+                && r.message.starts_with("fmi2DeSerializeFMUstate: ")
+                && r.message.contains(needle)),
+            "{what}: expected \"{needle}\" in {log:?}"
+        );
+        assert!(log.iter().all(|r| !r.message.contains("panic")), "{log:?}");
+    };
+    for i in 0..bytes.len() {
+        let mut b = bytes.clone();
+        b[i] ^= 0xff;
+        let needle = match i {
+            0..=7 => "bad magic",
+            8..=9 => "format version",
+            _ => "checksum mismatch",
+        };
+        refused(&b, needle, &format!("byte {i}"));
+    }
+    // Another nominal joint type.
+    let spherical = slave();
+    assert_eq!(
+        spherical.set_integer(&[vr("model_joint_type")], &[2]),
+        Fmi2Status::Ok
+    );
+    assert_eq!(spherical.deserialize(&bytes), Err(Fmi2Status::Error));
+    assert!(spherical
+        .logged_error("state for model_joint_type=1 given to an instance with model_joint_type=2"));
+    // Hand-built, valid checksum.
+    let e = state_envelope::decode(&bytes).unwrap();
+    let forge = |edit: &dyn Fn(&mut serde_json::Value)| {
+        let mut v: serde_json::Value = serde_json::from_slice(e.payload).unwrap();
+        edit(&mut v);
+        state_envelope::encode(e.guid, e.kind, &serde_json::to_vec(&v).unwrap()).unwrap()
+    };
+    refused(
+        &forge(&|v| v["model"]["controller"]["state"]["track"]["len"] = 1000.into()),
+        "model track of 1000 points",
+        "track length",
+    );
+    refused(
+        &forge(&|v| v["model"]["loop_delay"] = 1_000_000.into()),
+        "loop_delay (vr 248) = 1000000 is above its max = 4",
+        "loop_delay",
+    );
+    refused(
+        &forge(&|v| v["model"]["controller"]["params"]["k_omega"] = 1.0.into()),
+        "built from other parameters",
+        "controller parameters",
+    );
+    refused(
+        &forge(&|v| v["model"]["params"]["model"]["joint_type"] = "spherical".into()),
+        "payload is for model_joint_type=2 but its envelope says model_joint_type=1",
+        "payload kind",
+    );
+    // The instance goes on.
+    let mut copy = s.deserialize(&bytes).unwrap();
+    assert_eq!(s.set_state(copy), Fmi2Status::Ok);
+    assert_eq!(s.free_state(&mut copy), Fmi2Status::Ok);
 }
 
 #[test]
@@ -372,8 +453,8 @@ fn nominal_model_parameters_reach_the_controller() {
     let mut differs = false;
     for k in 0..40 {
         let m = Measurement::attitude(*plant.r_body().matrix(), k as f64 * h);
-        let want = lib.step(&m);
-        differs |= nominal.step(&m).omega_cmd != want.omega_cmd;
+        let want = lib.step(&m).unwrap();
+        differs |= nominal.step(&m).unwrap().omega_cmd != want.omega_cmd;
         let (got, _) = fmu_sample(&s, &plant, k as f64 * h, h);
         for (i, w) in [want.omega_cmd.x, want.omega_cmd.y, want.omega_cmd.z]
             .iter()
@@ -389,10 +470,14 @@ fn nominal_model_parameters_reach_the_controller() {
         "the changed nominal model must change the commands"
     );
     let s = slave();
+    // A negative inertia is below the declared min = 0: refused when set.
     assert_eq!(
         s.set_real(&[vr("model_J_body_xx")], &[-1e-6]),
-        Fmi2Status::Ok
+        Fmi2Status::Error
     );
+    assert!(s.logged_error("is below its min = 0"), "{:?}", s.take_log());
+    // Zero is within the declared range but not a valid inertia: refused at initialization.
+    assert_eq!(s.set_real(&[vr("model_J_body_xx")], &[0.0]), Fmi2Status::Ok);
     assert_eq!(s.setup(0.0), Fmi2Status::Ok);
     assert_eq!(s.enter_initialization_mode(), Fmi2Status::Ok);
     assert_eq!(s.exit_initialization_mode(), Fmi2Status::Error);

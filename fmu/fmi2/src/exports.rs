@@ -10,11 +10,12 @@
 
 use crate::abi::*;
 use crate::instance::{
-    masks, register, unregister, with_instance, CallResult, Failure, Instance, Phase, SavedState,
-    STATE_FORMAT,
+    describe_kind, masks, register, unregister, with_instance, CallResult, Failure, Instance,
+    Phase, SavedState,
 };
 use crate::logger::Logger;
 use crate::model::{Events, Model, StepError};
+use crate::state_envelope;
 use crate::variables::{Accessor, BaseType, Causality, Initial, Variability, Variable};
 use std::ffi::{c_char, c_int, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -914,7 +915,9 @@ pub unsafe fn get_fmu_state<M: Model>(
     })
 }
 
-/// `fmi2SetFMUstate`: the instance continues from the saved state (which stays valid).
+/// `fmi2SetFMUstate`: the instance continues from the saved state (which stays valid). A state
+/// of another kind ([`Model::snapshot_kind`]: the structural parameters changed since it was
+/// taken) is `fmi2Error` with a message, and nothing changes.
 ///
 /// # Safety
 /// `c` as for every function; `fmu_state` is looked up, not dereferenced.
@@ -957,10 +960,93 @@ pub unsafe fn free_fmu_state<M: Model>(
     })
 }
 
-/// The serialized form of a saved state: JSON (f64 round-trips exactly).
+/// The serialized form of a saved state: a [`state_envelope`] (GUID, kind, CRC-32) around the
+/// JSON of the state (f64 round-trips exactly).
 fn serialize<M: Model>(saved: &SavedState<M::Snapshot>) -> Result<Vec<u8>, Failure> {
-    serde_json::to_vec(saved)
-        .map_err(|e| Failure::model(format!("the FMU state cannot be serialized: {e}")))
+    let payload = serde_json::to_vec(saved)
+        .map_err(|e| Failure::model(format!("the FMU state cannot be serialized: {e}")))?;
+    state_envelope::encode(
+        crate::xml::guid::<M>(),
+        &M::snapshot_kind(&saved.model),
+        &payload,
+    )
+    .map_err(|e| Failure::model(format!("the FMU state cannot be serialized: {e}")))
+}
+
+/// Reads a serialized state for `instance`, checking in order: the envelope (magic, version,
+/// checksum, lengths), the GUID, the kind against the instance's, the payload, the payload's
+/// own kind against the envelope's, the layer's part, and the model's (by restoring it into a
+/// scratch model, which validates every value; then it must be initialized if the phase says
+/// so, and every parameter and input within what `fmi2Set*` accepts). Nothing of `instance`
+/// changes.
+fn deserialize<M: Model>(
+    instance: &Instance<M>,
+    bytes: &[u8],
+) -> Result<SavedState<M::Snapshot>, Failure> {
+    let envelope = state_envelope::decode(bytes).map_err(|e| Failure::rejected(e.to_string()))?;
+    let guid = crate::xml::guid::<M>();
+    if envelope.guid != guid {
+        return Err(Failure::rejected(format!(
+            "serialized state is for GUID {}, this FMU is {guid}",
+            envelope.guid
+        )));
+    }
+    instance.check_kind(envelope.kind)?;
+    let saved: SavedState<M::Snapshot> = serde_json::from_slice(envelope.payload)
+        .map_err(|e| Failure::rejected(format!("the serialized state is not valid: {e}")))?;
+    let payload_kind = M::snapshot_kind(&saved.model);
+    if payload_kind != envelope.kind {
+        return Err(Failure::rejected(format!(
+            "the serialized state's payload is for {} but its envelope says {}",
+            describe_kind(&payload_kind),
+            describe_kind(envelope.kind)
+        )));
+    }
+    saved.check().map_err(Failure::rejected)?;
+    let mut scratch = M::new();
+    scratch
+        .restore(saved.model.clone())
+        .map_err(|e| Failure::rejected(format!("the serialized state cannot be restored: {e}")))?;
+    let stepping = matches!(
+        saved.phase,
+        Phase::StepComplete | Phase::StepFailed | Phase::Terminated
+    );
+    if stepping && !scratch.is_initialized() {
+        return Err(Failure::rejected(format!(
+            "the serialized state is in phase {:?} but its model is not initialized",
+            saved.phase
+        )));
+    }
+    check_settable_values(&scratch).map_err(|e| {
+        Failure::rejected(format!(
+            "the serialized state holds a value fmi2Set* refuses: {e}"
+        ))
+    })?;
+    Ok(saved)
+}
+
+/// Every parameter and input of `model` holds a value `fmi2Set*` would accept: finite, within
+/// its `min`/`max`.
+fn check_settable_values<M: Model>(model: &M) -> Result<(), String> {
+    for v in M::info().variables.iter().filter(|v| v.accessor.settable()) {
+        match v.accessor {
+            Accessor::Real { get, min, max, .. } => {
+                if let Some(x) = get(model) {
+                    if !x.is_finite() {
+                        return Err(format!("{} = {x} is not finite", describe(v)));
+                    }
+                    check_range(|| describe(v), x, min, max)?;
+                }
+            }
+            Accessor::Integer { get, min, max, .. } => {
+                if let Some(x) = get(model) {
+                    check_range(|| describe(v), x, min, max)?;
+                }
+            }
+            Accessor::Boolean { .. } | Accessor::String { .. } => {}
+        }
+    }
+    Ok(())
 }
 
 /// `fmi2SerializedFMUstateSize`.
@@ -1023,7 +1109,9 @@ pub unsafe fn serialize_fmu_state<M: Model>(
     )
 }
 
-/// `fmi2DeSerializeFMUstate`: a new state of this instance (or `*FMUstate` overwritten).
+/// `fmi2DeSerializeFMUstate`: a new state of this instance (or `*FMUstate` overwritten). Bytes
+/// that are not a state this instance wrote or could have written (another FMU, another kind,
+/// a changed byte, an inconsistent value) are `fmi2Error` with a message, and nothing changes.
 ///
 /// # Safety
 /// `serialized_state` must be NULL or valid for reading `size` bytes; `fmu_state` NULL or valid
@@ -1047,22 +1135,7 @@ pub unsafe fn de_serialize_fmu_state<M: Model>(
             let bytes =
                 unsafe { input_slice(serialized_state as *const u8, size, "serializedState")? };
             let slot = unsafe { output_ref(fmu_state, "FMUstate")? };
-            let saved: SavedState<M::Snapshot> = serde_json::from_slice(bytes).map_err(|e| {
-                Failure::rejected(format!("the serialized state is not valid: {e}"))
-            })?;
-            if saved.format != STATE_FORMAT {
-                return Err(Failure::rejected(format!(
-                    "the serialized state has format \"{}\", expected \"{STATE_FORMAT}\"",
-                    saved.format
-                )));
-            }
-            let guid = crate::xml::guid::<M>();
-            if saved.guid != guid {
-                return Err(Failure::rejected(format!(
-                    "the serialized state is of an FMU with GUID {}, not {guid}",
-                    saved.guid
-                )));
-            }
+            let saved = deserialize(instance, bytes)?;
             store_state(instance, slot, saved)?;
             Ok(Fmi2Status::Ok)
         },

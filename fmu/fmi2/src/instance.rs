@@ -178,13 +178,10 @@ impl Failure {
 /// What a function body returns: a status (usually `fmi2OK`) or a failure to log.
 pub type CallResult = Result<Fmi2Status, Failure>;
 
-/// A saved FMU state: the layer's part and the model's snapshot.
+/// A saved FMU state: the layer's part and the model's snapshot. Its serialized form is the
+/// payload of a [`crate::state_envelope`], which carries the GUID and the kind.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct SavedState<S> {
-    /// Format tag of the serialized form.
-    pub format: String,
-    /// GUID of the FMU that saved it.
-    pub guid: String,
     /// Phase at saving.
     pub phase: Phase,
     /// Communication time (s).
@@ -199,8 +196,31 @@ pub struct SavedState<S> {
     pub model: S,
 }
 
-/// The format tag written into serialized states.
-pub const STATE_FORMAT: &str = "harpoon-fmi2-state/1";
+impl<S> SavedState<S> {
+    /// Checks the layer's part of a state read from bytes: finite times, and no pending
+    /// re-initialization in a phase after initialization.
+    pub fn check(&self) -> Result<(), String> {
+        for (name, t) in [("time", self.time), ("startTime", self.start_time)] {
+            if !t.is_finite() {
+                return Err(format!("the state's {name} = {t} is not finite"));
+            }
+        }
+        if let Some(stop) = self.stop_time.filter(|t| !t.is_finite()) {
+            return Err(format!("the state's stopTime = {stop} is not finite"));
+        }
+        let stepping = matches!(
+            self.phase,
+            Phase::StepComplete | Phase::StepFailed | Phase::Terminated
+        );
+        if stepping && self.dirty {
+            return Err(format!(
+                "the state is in phase {:?} but marked as not initialized",
+                self.phase
+            ));
+        }
+        Ok(())
+    }
+}
 
 /// One FMU instance.
 pub struct Instance<M: Model> {
@@ -269,8 +289,6 @@ impl<M: Model> Instance<M> {
     /// The layer's state plus the model's snapshot.
     pub fn save(&self) -> SavedState<M::Snapshot> {
         SavedState {
-            format: STATE_FORMAT.to_string(),
-            guid: crate::xml::guid::<M>().to_string(),
             phase: self.phase,
             time: self.time,
             start_time: self.start_time,
@@ -280,15 +298,27 @@ impl<M: Model> Instance<M> {
         }
     }
 
-    /// Restores a saved state (checked to be of this FMU).
-    pub fn load(&mut self, saved: &SavedState<M::Snapshot>) -> Result<(), Failure> {
-        if saved.guid != crate::xml::guid::<M>() {
-            return Err(Failure::rejected(format!(
-                "the FMU state was saved by an FMU with GUID {}, not {}",
-                saved.guid,
-                crate::xml::guid::<M>()
-            )));
+    /// Checks that a state of kind `kind` (see [`Model::snapshot_kind`]) may be restored into
+    /// this instance: its kind must be the instance's.
+    pub fn check_kind(&self, kind: &str) -> Result<(), Failure> {
+        let own = self.model.state_kind();
+        if kind == own {
+            Ok(())
+        } else {
+            Err(Failure::rejected(format!(
+                "state for {} given to an instance with {} (set the same structural \
+                 parameters first)",
+                describe_kind(kind),
+                describe_kind(&own)
+            )))
         }
+    }
+
+    /// Restores a saved state: its kind must be this instance's, the model validates its part.
+    /// On failure nothing changes.
+    pub fn load(&mut self, saved: &SavedState<M::Snapshot>) -> Result<(), Failure> {
+        self.check_kind(&M::snapshot_kind(&saved.model))?;
+        saved.check().map_err(Failure::rejected)?;
         self.model
             .restore(saved.model.clone())
             .map_err(|e| Failure::rejected(format!("the FMU state cannot be restored: {e}")))?;
@@ -298,6 +328,15 @@ impl<M: Model> Instance<M> {
         self.stop_time = saved.stop_time;
         self.dirty = saved.dirty;
         Ok(())
+    }
+}
+
+/// A kind for messages: `"(no kind)"` for the empty kind.
+pub fn describe_kind(kind: &str) -> &str {
+    if kind.is_empty() {
+        "(no kind)"
+    } else {
+        kind
     }
 }
 

@@ -5,6 +5,7 @@
 //! - [`variables`]: the variable table, the single source of getters/setters and XML.
 //! - [`model`]: the [`Model`] trait each FMU implements.
 //! - [`instance`]: the state machine, the instance registry, FMU states.
+//! - [`state_envelope`]: the serialized FMU state (magic, version, GUID, kind, CRC-32).
 //! - [`exports`]: every FMI 2.0 Co-Simulation and common function, generic over the model.
 //! - [`logger`]: the environment's logger with the standard categories.
 //! - [`xml`]: modelDescription.xml (GUID from its content) and documentation/index.html.
@@ -17,6 +18,7 @@ pub mod exports;
 pub mod instance;
 pub mod logger;
 pub mod model;
+pub mod state_envelope;
 pub mod testing;
 pub mod variables;
 pub mod xml;
@@ -409,10 +411,16 @@ macro_rules! export_fmi2 {
 }
 
 /// A `Real` parameter (`fixed`, `initial = exact`) stored at a place in the model:
-/// `real_parameter!(Model, "m_body", 10, Some("kg"), "Body mass", m => m.params.m_body)`.
+/// `real_parameter!(Model, "m_body", 10, Some("kg"), "Body mass", m => m.params.m_body)`;
+/// `..., "Body mass", min = Some(0.0), m => ...` declares a lower bound (in the model
+/// description, and `fmi2SetReal` refuses values below it).
 #[macro_export]
 macro_rules! real_parameter {
     ($model:ty, $name:literal, $vr:expr, $unit:expr, $description:literal, $m:ident => $place:expr) => {
+        $crate::real_parameter!($model, $name, $vr, $unit, $description, min = None, $m => $place)
+    };
+    ($model:ty, $name:literal, $vr:expr, $unit:expr, $description:literal, min = $min:expr,
+     $m:ident => $place:expr) => {
         $crate::Variable {
             name: $name,
             value_reference: $vr,
@@ -424,7 +432,7 @@ macro_rules! real_parameter {
             accessor: $crate::Accessor::Real {
                 get: |$m: &$model| Some($place),
                 set: Some(|$m: &mut $model, x: f64| $place = x),
-                min: None,
+                min: $min,
                 max: None,
             },
         }

@@ -55,7 +55,7 @@ pub type Events = Vec<String>;
 /// values are first read in initialization mode and at `fmi2ExitInitializationMode` (again after
 /// any parameter changed); then [`Model::do_step`] per `fmi2DoStep`, with inputs set between
 /// steps. [`Model::snapshot`]/[`Model::restore`] back `fmi2GetFMUstate`/`fmi2SetFMUstate` and
-/// their serialized forms.
+/// their serialized forms, [`Model::snapshot_kind`] says which instances a state fits.
 pub trait Model: Sized + Send + 'static {
     /// Everything needed to continue the simulation bit for bit (parameters, inputs, state).
     type Snapshot: Serialize + DeserializeOwned + Clone + Send + 'static;
@@ -94,7 +94,32 @@ pub trait Model: Sized + Send + 'static {
     /// The complete state.
     fn snapshot(&self) -> Self::Snapshot;
 
+    /// Whether [`Model::initialize`] has built the model: a state restored in a phase after
+    /// initialization mode must have been (checked for deserialized states). The default says
+    /// yes.
+    fn is_initialized(&self) -> bool {
+        true
+    }
+
     /// Restores a state taken by [`Model::snapshot`] (possibly of another instance of the same
-    /// model, via serialization).
+    /// model, via serialization). A snapshot read from bytes may have been built by hand: every
+    /// value is checked (finite, consistent with the parameters) and an inconsistent one is an
+    /// error, with `self` unchanged.
     fn restore(&mut self, snapshot: Self::Snapshot) -> Result<(), ModelError>;
+
+    /// The kind of a snapshot: the structural parameters a state only makes sense with, as FMU
+    /// variables (`"joint_type=1"`). A state is restored (`fmi2SetFMUstate`) or deserialized
+    /// only into an instance of the same [`Model::state_kind`]; serialized states carry it in
+    /// their envelope ([`crate::state_envelope`]). The default, `""`, accepts every state of
+    /// the FMU.
+    fn snapshot_kind(snapshot: &Self::Snapshot) -> String {
+        let _ = snapshot;
+        String::new()
+    }
+
+    /// The kind of this instance as its parameters stand now: by default the kind of its
+    /// [`Model::snapshot`].
+    fn state_kind(&self) -> String {
+        Self::snapshot_kind(&self.snapshot())
+    }
 }

@@ -20,6 +20,13 @@ pub struct LogRecord {
 #[derive(Debug, Default)]
 pub struct Log(Mutex<Vec<LogRecord>>);
 
+impl Log {
+    /// Takes the captured messages.
+    pub fn take(&self) -> Vec<LogRecord> {
+        std::mem::take(&mut *self.0.lock().unwrap_or_else(|p| p.into_inner()))
+    }
+}
+
 /// Reads a C string, or "" for NULL.
 ///
 /// # Safety
@@ -148,7 +155,7 @@ impl Slave {
 
     /// Takes the captured messages.
     pub fn take_log(&self) -> Vec<LogRecord> {
-        std::mem::take(&mut *self.log.0.lock().unwrap_or_else(|p| p.into_inner()))
+        self.log.take()
     }
 
     /// Whether an error message containing `needle` was logged (and clears the log).

@@ -239,7 +239,10 @@ pub fn documentation<M: Model>() -> String {
     let _ = writeln!(
         h,
         "<p>FMI 2.0 Co-Simulation, GUID <code>{}</code>, version {}. Variable step size, FMU \
-         state get/set and serialization supported; any number of instances per process.</p>",
+         state get/set and serialization supported; any number of instances per process. A \
+         serialized state carries a format version, this GUID, its structural parameters and a \
+         CRC-32: bytes changed or of another FMU are refused, and a state restores only into an \
+         instance with the same structural parameters (set them first).</p>",
         escape(guid::<M>()),
         escape(info.version)
     );

@@ -21,7 +21,7 @@ fn benches(c: &mut Criterion) {
         b.iter(|| {
             let mut ctl = Controller::new(cp.clone()).expect("controller");
             for (k, r) in rs.iter().enumerate() {
-                black_box(ctl.step(&meas(*r, k, cp.h)));
+                black_box(ctl.step(&meas(*r, k, cp.h)).unwrap());
             }
         })
     });
@@ -43,13 +43,13 @@ fn benches(c: &mut Criterion) {
         let (rs, cp) = record(joint, roll_d, pitch_d, 21);
         let mut ctl = Controller::new(cp.clone()).expect("controller");
         for (k, r) in rs[..20].iter().enumerate() {
-            ctl.step(&meas(*r, k, cp.h));
+            ctl.step(&meas(*r, k, cp.h)).unwrap();
         }
         let r = rs[20];
         g.bench_function(name, |b| {
             b.iter_batched(
                 || ctl.clone(),
-                |mut c| black_box(c.step(&meas(r, 20, cp.h))),
+                |mut c| black_box(c.step(&meas(r, 20, cp.h)).unwrap()),
                 BatchSize::SmallInput,
             )
         });

@@ -49,7 +49,9 @@ fn run(case: &Case, dir: &Path) -> Result<String, Box<dyn std::error::Error>> {
     let n = (case.t_end / h).round() as usize;
     for _ in 0..=n {
         let t = plant.time();
-        let out = ctl.step(&Measurement::attitude(*plant.r_body().matrix(), t));
+        let out = ctl
+            .step(&Measurement::attitude(*plant.r_body().matrix(), t))
+            .unwrap();
         if out.fire && t_fire.is_none() {
             t_fire = Some(t);
             err_fire = out.theta_err;

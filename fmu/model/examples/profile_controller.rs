@@ -12,7 +12,7 @@ fn main() {
     for _ in 0..100 {
         let mut ctl = Controller::new(cp.clone()).expect("default controller");
         for (k, r) in rs.iter().enumerate() {
-            fired += usize::from(ctl.step(&meas(*r, k, cp.h)).fire);
+            fired += usize::from(ctl.step(&meas(*r, k, cp.h)).unwrap().fire);
         }
     }
     println!("{fired} fire samples");

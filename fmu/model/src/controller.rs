@@ -94,6 +94,18 @@ use crate::sym3::min_eigenvalue_sym3;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
+/// Smallest accepted allocation ratio (`rho`, `rho_x/y/z`, `rho_min`): the allocation divides
+/// by it.
+pub const RATIO_MIN: f64 = 1e-6;
+
+/// The controller's nominal model failed at a sample: a singular matrix or a non-finite value
+/// where the model needs an inverse. Impossible for validated parameters
+/// ([`crate::params::MASS_CONDITION_MAX`], [`RATIO_MIN`]) and finite inputs; reported instead
+/// of going on with zeros.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("controller nominal model: {0}")]
+pub struct ControllerError(pub String);
+
 /// Controller configuration. Field names are the FMU's parameter names (DESIGN section 7), with
 /// vectors as arrays (`k_r = [K_R_x, K_R_y, K_R_z]`, `rho_axes = [rho_x, rho_y, rho_z]`).
 /// Angles in rad, rates in rad/s.
@@ -207,6 +219,8 @@ impl ControllerParams {
             }
         }
         let pos = |x: f64| x.is_finite() && x > 0.0;
+        // Allocation ratios are inverted: at least RATIO_MIN keeps the inverse finite.
+        let ratio = |x: f64| x.is_finite() && x >= RATIO_MIN;
         check(
             self.h.is_finite() && self.h > 0.0 && self.h <= 0.1,
             "h",
@@ -230,14 +244,24 @@ impl ControllerParams {
             "must be >= 0 (1/s)",
         )?;
         check(
-            pos(self.rho),
+            ratio(self.rho),
             "rho",
             self.rho,
-            "must be > 0 (body rate per joint rate)",
+            "must be >= 1e-6 (body rate per joint rate)",
         )?;
-        check(pos(self.rho_min), "rho_min", self.rho_min, "must be > 0")?;
+        check(
+            ratio(self.rho_min),
+            "rho_min",
+            self.rho_min,
+            "must be >= 1e-6",
+        )?;
         for (i, name) in ["rho_x", "rho_y", "rho_z"].iter().enumerate() {
-            check(pos(self.rho_axes[i]), name, self.rho_axes[i], "must be > 0")?;
+            check(
+                ratio(self.rho_axes[i]),
+                name,
+                self.rho_axes[i],
+                "must be >= 1e-6",
+            )?;
         }
         check(
             pos(self.omega_max),
@@ -623,15 +647,16 @@ impl JointModel {
 
     /// The body rate at zero momentum with the joint at `est`: `-A^-1 C omega_rel` (zero for
     /// the locked joint).
-    pub fn body_rate(&self, est: &JointEstimate) -> Vector3<f64> {
+    pub fn body_rate(&self, est: &JointEstimate) -> Result<Vector3<f64>, ControllerError> {
         match self.geo.joint {
-            JointKind::Locked => Vector3::zeros(),
+            JointKind::Locked => Ok(Vector3::zeros()),
             // Revolute: A W + side theta' = 0 with the bordered mass matrix's blocks.
             JointKind::Revolute => self
                 .geo
                 .revolute_body_rate_per_joint_rate(est.theta)
-                .map_or_else(Vector3::zeros, |r| r * self.geo.n.dot(&est.rate)),
-            JointKind::Spherical => -(self.blocks(&est.q).ratio * est.rate),
+                .map(|r| r * self.geo.n.dot(&est.rate))
+                .ok_or_else(|| not_definite(est.theta)),
+            JointKind::Spherical => Ok(-(self.blocks(&est.q)?.ratio * est.rate)),
         }
     }
 
@@ -640,7 +665,8 @@ impl JointModel {
     /// semi-implicit sub-steps of at most 1 ms), or with `servo` false by integrating the
     /// command. With `velocity_terms` the revolute joint moves as the nominal model does at zero
     /// momentum, `I(theta) theta'' = tau - 1/2 I'(theta) theta'^2` (the product term matters at
-    /// the 100 rad/s of a flip); the spherical joint's are not modelled.
+    /// the 100 rad/s of a flip); the spherical joint's are not modelled. A singular inertia is an
+    /// error (`est` then partly advanced).
     pub fn advance(
         &self,
         est: &mut JointEstimate,
@@ -649,11 +675,11 @@ impl JointModel {
         h: f64,
         servo: bool,
         velocity_terms: bool,
-    ) {
+    ) -> Result<(), ControllerError> {
         let geo = &self.geo;
         let kind = geo.joint;
         if kind == JointKind::Locked {
-            return;
+            return Ok(());
         }
         let n_sub = (h / 1e-3).ceil().max(1.0) as usize;
         let dt = h / n_sub as f64;
@@ -668,15 +694,14 @@ impl JointModel {
             let rate = if !servo {
                 cmd
             } else if kind == JointKind::Revolute {
-                // The mass matrix is positive definite for a validated model; should it not
-                // be, the appendage's own inertia about the axis stands in.
+                // The mass matrix is positive definite for a validated model (its Schur
+                // complement, the joint inertia, is then > 0).
                 let (i, di) = if velocity_terms {
                     geo.revolute_joint_inertia_slope(est.theta)
                 } else {
                     geo.revolute_joint_inertia(est.theta).map(|i| (i, 0.0))
                 }
-                .unwrap_or_else(|| (geo.n.dot(&(geo.m_aa * geo.n)), 0.0));
-                let i = i.max(1e-12);
+                .ok_or_else(|| not_definite(est.theta))?;
                 let w = geo.n.dot(&est.rate);
                 let tau = (kv * (geo.n.dot(&cmd) - w) / (1.0 + kv * dt / i))
                     .clamp(-m.servo_tau_max, m.servo_tau_max);
@@ -687,12 +712,12 @@ impl JointModel {
                 };
                 (w + dt * (tau - product) / i) * geo.n
             } else {
-                let i_eff = self.blocks(&est.q).eff_inertia;
-                let i_inv = i_eff.try_inverse().unwrap_or_else(Matrix3::zeros);
-                let lin = (Matrix3::identity() + kv * dt * i_inv)
-                    .try_inverse()
-                    .map(|mi| mi * (kv * (cmd - est.rate)))
-                    .unwrap_or_else(Vector3::zeros);
+                let i_eff = self.blocks(&est.q)?.eff_inertia;
+                let i_inv = inverse(&i_eff, "effective joint inertia")?;
+                let lin = inverse(
+                    &(Matrix3::identity() + kv * dt * i_inv),
+                    "implicit servo matrix I + k_v dt I_eff^-1",
+                )? * (kv * (cmd - est.rate));
                 let (tau, _) = clamp_norm(lin, m.servo_tau_max);
                 est.rate + dt * (i_inv * tau)
             };
@@ -706,10 +731,12 @@ impl JointModel {
                     .atan2(0.5 * (est.q.matrix().trace() - 1.0));
             }
         }
+        Ok(())
     }
 
-    /// `A`, `A^-1 C` and `I_eff` at `Q`.
-    pub fn blocks(&self, q: &So3) -> JointBlocks {
+    /// `A`, `A^-1 C` and `I_eff` at `Q`; an error if `A`, the locked inertia, has no finite
+    /// inverse (never for a validated model and a finite `Q`).
+    pub fn blocks(&self, q: &So3) -> Result<JointBlocks, ControllerError> {
         let g = &self.geo;
         let (mbb, maa) = (&g.m_bb, &g.m_aa);
         let qm = q.matrix();
@@ -717,14 +744,28 @@ impl JointModel {
         let d = qm * maa * qm.transpose();
         let c = mba * qm.transpose() + d;
         let a = mbb + mba * qm.transpose() + qm * mba.transpose() + d;
-        let a_inv = a.try_inverse().unwrap_or_else(Matrix3::zeros);
+        let a_inv = inverse(&a, "locked inertia")?;
         let ratio = a_inv * c;
-        JointBlocks {
+        Ok(JointBlocks {
             locked: a,
             ratio,
             eff_inertia: d - c.transpose() * ratio,
-        }
+        })
     }
+}
+
+/// `m^-1`, or an error naming `what` if it is singular or not finite.
+fn inverse(m: &Matrix3<f64>, what: &str) -> Result<Matrix3<f64>, ControllerError> {
+    m.try_inverse()
+        .filter(|i| i.iter().all(|x| x.is_finite()))
+        .ok_or_else(|| ControllerError(format!("{what} {m:?} has no finite inverse")))
+}
+
+/// The revolute mass matrix refused at `theta`.
+fn not_definite(theta: f64) -> ControllerError {
+    ControllerError(format!(
+        "revolute mass matrix not positive definite at theta = {theta}"
+    ))
 }
 
 /// The controller: parameters, the nominal joint model, the governor and the state.
@@ -748,10 +789,12 @@ pub struct ControllerSnapshot {
 }
 
 impl TryFrom<ControllerSnapshot> for Controller {
-    type Error = ParamError;
-    fn try_from(s: ControllerSnapshot) -> Result<Self, ParamError> {
-        let mut c = Controller::new(s.params)?;
-        c.state = s.state;
+    type Error = ControllerError;
+    /// Validates the parameters ([`Controller::new`]) and the state
+    /// ([`Controller::check_state`]).
+    fn try_from(s: ControllerSnapshot) -> Result<Self, ControllerError> {
+        let mut c = Controller::new(s.params).map_err(|e| ControllerError(e.to_string()))?;
+        c.set_state(s.state)?;
         Ok(c)
     }
 }
@@ -883,9 +926,65 @@ impl Controller {
     }
 
     /// Restores a state taken with [`Controller::state`] from a controller with the same
-    /// parameters.
-    pub fn set_state(&mut self, state: ControllerState) {
+    /// parameters, after [`Controller::check_state`]; on failure the controller is unchanged.
+    pub fn set_state(&mut self, state: ControllerState) -> Result<(), ControllerError> {
+        Self::check_state(&state)?;
         self.state = state;
+        Ok(())
+    }
+
+    /// Whether `s` can be a controller's state: every number finite, every rotation on SO(3)
+    /// (to 1e-8), the model track at most [`ModelTrack::LEN`] points at increasing times, the
+    /// identification's sums >= 0.
+    pub fn check_state(s: &ControllerState) -> Result<(), ControllerError> {
+        let bad = |what: &str| Err(ControllerError(format!("invalid controller state: {what}")));
+        let finite = |xs: &[f64]| xs.iter().all(|x| x.is_finite());
+        let finite3 = |v: &Vector3<f64>| finite(v.as_slice());
+        let rotation = |r: &So3| r.orthogonality_error() <= 1e-8 && r.matrix().determinant() > 0.0;
+        let t = &s.track;
+        if t.len > ModelTrack::LEN {
+            return bad(&format!(
+                "model track of {} points (at most {})",
+                t.len,
+                ModelTrack::LEN
+            ));
+        }
+        let (times, rates) = (&t.times[..t.len], &t.rates[..t.len]);
+        if !finite(times) || !rates.iter().all(finite3) || times.windows(2).any(|w| w[0] >= w[1]) {
+            return bad("model track not finite or not at increasing times");
+        }
+        let d = &s.delay_id;
+        if !(finite(&d.residual) && d.excitation.is_finite())
+            || d.residual.iter().chain([&d.excitation]).any(|x| *x < 0.0)
+        {
+            return bad("delay identification sums not finite and >= 0");
+        }
+        if !finite(&[s.t_last, s.t_w_last]) || !finite3(&s.w_last) || !finite3(&s.w_c) {
+            return bad("times or rates not finite");
+        }
+        if s.r_raw_last.is_some_and(|m| !finite(m.as_slice())) {
+            return bad("last raw attitude not finite");
+        }
+        let rotations = [s.r_last, s.gamma, Some(s.joint.q), Some(s.motion.q)];
+        if !rotations.iter().flatten().all(rotation) || !rotation(&s.last.attitude) {
+            return bad("an attitude is not a rotation");
+        }
+        for e in [&s.joint, &s.motion] {
+            if !(e.theta.is_finite() && finite3(&e.rate)) {
+                return bad("joint estimate not finite");
+            }
+        }
+        let o = &s.last;
+        let outputs = [o.theta_err, o.alpha, o.delay, o.theta_est, o.rho_used];
+        if !(finite(&outputs)
+            && finite(&o.ref_q)
+            && finite3(&o.omega_cmd)
+            && finite3(&o.u)
+            && finite3(&o.omega_m))
+        {
+            return bad("last output not finite");
+        }
+        Ok(())
     }
 
     /// The last output (the initial one before the first sample).
@@ -900,16 +999,16 @@ impl Controller {
 
     /// The nominal model's body rate at zero momentum along the motion estimate:
     /// `-A^-1 C omega_rel`.
-    fn model_body_rate(&self) -> Vector3<f64> {
+    fn model_body_rate(&self) -> Result<Vector3<f64>, ControllerError> {
         self.joint.body_rate(&self.state.motion)
     }
 
     /// The allocation at the current joint estimate, and the locked inertia there.
-    fn allocation(&self) -> (Allocation, Matrix3<f64>) {
+    fn allocation(&self) -> Result<(Allocation, Matrix3<f64>), ControllerError> {
         let p = &self.params;
         let kind = self.joint.geo.joint;
         let n = self.joint.geo.n;
-        let blocks = self.joint.blocks(&self.joint.rotation(&self.state.joint));
+        let blocks = self.joint.blocks(&self.joint.rotation(&self.state.joint))?;
         let (rho, a) = if p.rho_schedule {
             let rho = n.dot(&(blocks.ratio * n)).max(p.rho_min);
             // Floor the symmetric part's eigenvalues (spherical): A -> A + max(0, rho_min -
@@ -920,20 +1019,21 @@ impl Controller {
         } else {
             (p.rho, Matrix3::from_diagonal(&Vector3::from(p.rho_axes)))
         };
-        // A degenerate schedule (never for a physical model) falls back to the fixed ratios.
-        let rho = if rho.is_finite() && rho > 1e-6 {
-            rho
-        } else {
-            p.rho
-        };
-        let a_inv = a.try_inverse().unwrap_or_else(Matrix3::zeros);
+        // rho >= rho_min >= RATIO_MIN unless the schedule is not finite; `a` (diagonal >=
+        // RATIO_MIN, or with its symmetric part floored at rho_min) is invertible.
+        if !rho.is_finite() {
+            return Err(ControllerError(format!(
+                "scheduled allocation ratio {rho} is not finite"
+            )));
+        }
+        let a_inv = inverse(&a, "allocation matrix")?;
         let kv = p.model.servo_kv;
         let lead = if p.servo_lead && kv > 0.0 {
             blocks.eff_inertia / kv
         } else {
             Matrix3::zeros()
         };
-        (
+        Ok((
             Allocation {
                 kind,
                 n,
@@ -943,7 +1043,7 @@ impl Controller {
                 lead,
             },
             blocks.locked,
-        )
+        ))
     }
 
     /// Checks and re-normalises a raw attitude.
@@ -971,7 +1071,20 @@ impl Controller {
     /// already scheduled to apply in between (nothing to predict when the sample is new and the
     /// delay 0). A sample that repeats the last raw attitude bit for bit is no new measurement:
     /// the rate estimate is held and the prediction starts from that attitude's own time.
-    pub fn step(&mut self, meas: &Measurement) -> ControllerOutput {
+    ///
+    /// A failure of the nominal model ([`ControllerError`], impossible for validated parameters
+    /// and finite inputs) leaves the state as it was before the call.
+    pub fn step(&mut self, meas: &Measurement) -> Result<ControllerOutput, ControllerError> {
+        let before = self.state.clone();
+        let result = self.step_unchecked(meas);
+        if result.is_err() {
+            self.state = before;
+        }
+        result
+    }
+
+    /// [`Controller::step`] without restoring the state on failure.
+    fn step_unchecked(&mut self, meas: &Measurement) -> Result<ControllerOutput, ControllerError> {
         self.state.samples += 1;
         let h = self.params.h;
         let rate_input = if self.params.use_rate_input {
@@ -1034,7 +1147,8 @@ impl Controller {
         // The state when the command applies: predicted over the loop delay (and the age of a
         // repeated attitude), at most `ModelTrack::LEN` samples.
         let t_apply = meas.time + delay;
-        self.state.track.push(t_apply, self.model_body_rate());
+        let model_rate = self.model_body_rate()?;
+        self.state.track.push(t_apply, model_rate);
         if delay_min < delay && !repeat && rate_input.is_none() && self.state.r_last.is_some() {
             let dw = w_meas - self.state.w_last;
             self.state.delay_id.update(
@@ -1064,7 +1178,7 @@ impl Controller {
         let early = (t_apply > t_m).then_some((r_m, w_meas));
         // 3. Governor.
         let gamma_prev = self.state.gamma.unwrap_or(r_p);
-        let (alloc, locked) = self.allocation();
+        let (alloc, locked) = self.allocation()?;
         let j_mv = if self.params.gov_mv_locked {
             locked
         } else {
@@ -1169,12 +1283,12 @@ impl Controller {
             self.state.t_w_last = t_w;
         }
         self.state.last = out;
-        self.propagate_joint(&omega_cmd);
-        out
+        self.propagate_joint(&omega_cmd)?;
+        Ok(out)
     }
 
     /// A refused sample: hold the command, raise the fault, fire nothing new.
-    fn hold_on_fault(&mut self, meas: &Measurement) -> ControllerOutput {
+    fn hold_on_fault(&mut self, meas: &Measurement) -> Result<ControllerOutput, ControllerError> {
         self.state.faults += 1;
         let delay = match self.state.delay_id.short {
             Some(true) => meas.delay_min,
@@ -1182,7 +1296,8 @@ impl Controller {
         };
         let t_apply = meas.time + delay;
         if t_apply.is_finite() {
-            self.state.track.push(t_apply, self.model_body_rate());
+            let model_rate = self.model_body_rate()?;
+            self.state.track.push(t_apply, model_rate);
         }
         let out = ControllerOutput {
             fault: true,
@@ -1200,18 +1315,18 @@ impl Controller {
         };
         self.state.last = out;
         let cmd = out.omega_cmd;
-        self.propagate_joint(&cmd);
-        out
+        self.propagate_joint(&cmd)?;
+        Ok(out)
     }
 
     /// Dead-reckons both joint estimates over one sample with `cmd` held.
-    fn propagate_joint(&mut self, cmd: &Vector3<f64>) {
+    fn propagate_joint(&mut self, cmd: &Vector3<f64>) -> Result<(), ControllerError> {
         let (p, h) = (&self.params, self.params.h);
         let servo = p.bob_servo_model;
         self.joint
-            .advance(&mut self.state.joint, &p.model, cmd, h, servo, false);
+            .advance(&mut self.state.joint, &p.model, cmd, h, servo, false)?;
         self.joint
-            .advance(&mut self.state.motion, &p.model, cmd, h, servo, true);
+            .advance(&mut self.state.motion, &p.model, cmd, h, servo, true)
     }
 }
 
@@ -1242,6 +1357,59 @@ mod tests {
         assert_eq!(bad(|p| p.gov_iterations = 0), "gov_iterations");
         assert_eq!(bad(|p| p.gov_mv_factor = 0.5), "gov_mv_factor");
         assert_eq!(bad(|p| p.model.m_body = -1.0), "m_body");
+        // Ratios the allocation divides by, and a nominal model too ill-conditioned to invert.
+        assert_eq!(bad(|p| p.rho = 1e-9), "rho");
+        assert_eq!(bad(|p| p.rho_min = 1e-300), "rho_min");
+        assert_eq!(bad(|p| p.rho_axes[0] = 5e-7), "rho_x");
+        assert_eq!(bad(|p| p.model.j_app = [1e-14; 3]), "J_app");
+        Controller::new(ControllerParams {
+            rho_axes: [RATIO_MIN; 3],
+            rho: RATIO_MIN,
+            ..Default::default()
+        })
+        .unwrap();
+    }
+
+    #[test]
+    fn set_state_refuses_states_that_could_panic_or_mislead() {
+        let mut c = Controller::new(ControllerParams::default()).unwrap();
+        for k in 0..5 {
+            let r = So3::ry(0.02 * k as f64);
+            c.step(&Measurement::attitude(*r.matrix(), 0.005 * k as f64))
+                .unwrap();
+        }
+        let good = c.state().clone();
+        let refused = |c: &mut Controller, s: ControllerState, needle: &str| {
+            let e = c.set_state(s).unwrap_err();
+            assert!(e.to_string().contains(needle), "{e}");
+        };
+        // A track longer than its arrays once panicked on slicing.
+        let mut s = good.clone();
+        s.track.len = ModelTrack::LEN + 1;
+        refused(&mut c, s, "model track of 9 points");
+        let mut s = good.clone();
+        s.track.times[1] = s.track.times[0];
+        refused(&mut c, s, "increasing times");
+        let mut s = good.clone();
+        s.w_c.x = f64::NAN;
+        refused(&mut c, s, "not finite");
+        let mut s = good.clone();
+        s.gamma = Some(So3::from_matrix(&(So3::ry(1.0).matrix() * 1.01), 1.0).unwrap());
+        refused(&mut c, s, "not a rotation");
+        let mut s = good.clone();
+        s.delay_id.residual[0] = -1.0;
+        refused(&mut c, s, "delay identification");
+        let mut s = good.clone();
+        s.last.omega_cmd.y = f64::INFINITY;
+        refused(&mut c, s, "last output");
+        assert_eq!(c.state(), &good, "unchanged");
+        c.set_state(good).unwrap();
+        // The serde form checks the same.
+        let mut snapshot = ControllerSnapshot::from(c.clone());
+        snapshot.state.track.len = 100;
+        let text = serde_json::to_string(&snapshot).unwrap();
+        let e = serde_json::from_str::<Controller>(&text).unwrap_err();
+        assert!(e.to_string().contains("model track of 100 points"), "{e}");
     }
 
     #[test]
@@ -1355,7 +1523,7 @@ mod tests {
     fn feedthrough_samples_predict_nothing_and_late_ones_hold_their_bounds_at_both_ends() {
         let r = Matrix3::identity();
         let mut now = Controller::new(ControllerParams::default()).unwrap();
-        let out = now.step(&Measurement::attitude(r, 0.0));
+        let out = now.step(&Measurement::attitude(r, 0.0)).unwrap();
         assert!(out.delay_known && out.delay == 0.0);
         assert_eq!(out.attitude, So3::identity());
         let mut late = Controller::new(ControllerParams::default()).unwrap();
@@ -1365,36 +1533,42 @@ mod tests {
             delay_min: 0.0,
             ..Measurement::attitude(r, 0.0)
         };
-        let out = late.step(&ambiguous);
+        let out = late.step(&ambiguous).unwrap();
         assert!(!out.delay_known && out.delay == h);
         // At rest the first prediction is the measurement; the governor's angle bound holds for
         // both.
         assert!(out.governor.prediction.angle <= late.params().gov_theta_max);
         // Timing that makes no sense is a fault, not a panic.
         for (delay, delay_min) in [(-h, -h), (h, 2.0 * h), (f64::NAN, 0.0)] {
-            let bad = late.step(&Measurement {
-                delay,
-                delay_min,
-                ..Measurement::attitude(r, h)
-            });
+            let bad = late
+                .step(&Measurement {
+                    delay,
+                    delay_min,
+                    ..Measurement::attitude(r, h)
+                })
+                .unwrap();
             assert!(bad.fault, "{delay} {delay_min}");
         }
-        let t_bad = late.step(&Measurement::attitude(r, f64::INFINITY));
+        let t_bad = late.step(&Measurement::attitude(r, f64::INFINITY)).unwrap();
         assert!(t_bad.fault);
         // A distinct attitude at a time that does not advance is refused too.
         let mut c = Controller::new(ControllerParams::default()).unwrap();
-        c.step(&Measurement::attitude(r, 0.01));
-        let back = c.step(&Measurement::attitude(*So3::rx(0.01).matrix(), 0.005));
+        c.step(&Measurement::attitude(r, 0.01)).unwrap();
+        let back = c
+            .step(&Measurement::attitude(*So3::rx(0.01).matrix(), 0.005))
+            .unwrap();
         assert!(back.fault);
     }
 
     #[test]
     fn first_sample_has_zero_rate_and_the_reference_starts_at_the_measurement() {
         let mut c = Controller::new(ControllerParams::default()).unwrap();
-        let out = c.step(&Measurement {
-            arm: false,
-            ..Measurement::attitude(Matrix3::identity(), 0.0)
-        });
+        let out = c
+            .step(&Measurement {
+                arm: false,
+                ..Measurement::attitude(Matrix3::identity(), 0.0)
+            })
+            .unwrap();
         assert_eq!(out.omega_m, Vector3::zeros());
         assert!(!out.fault && !out.fire);
         // Gamma moved from R_m[0] = I towards Ry(pi) by at most gov_theta_max, about +y.

@@ -85,6 +85,41 @@ impl Gear {
         });
     }
 
+    /// Checks a restored gear against `expected`, the gear of the plant's parameters: the same
+    /// speed, ceiling and gravity (bit for bit), and a flight of finite values at a time >= 0.
+    pub fn check(&self, expected: &Gear) -> Result<(), String> {
+        let same = self.speed.to_bits() == expected.speed.to_bits()
+            && self.ceiling.to_bits() == expected.ceiling.to_bits()
+            && self.gravity.to_bits() == expected.gravity.to_bits();
+        if !same {
+            return Err(format!(
+                "gear of speed {} m/s, ceiling {} m, gravity {} m/s^2 for a plant with {}, {}, {}",
+                self.speed,
+                self.ceiling,
+                self.gravity,
+                expected.speed,
+                expected.ceiling,
+                expected.gravity
+            ));
+        }
+        if let Some(f) = &self.flight {
+            let finite3 = |v: &Vector3<f64>| v.iter().all(|x| x.is_finite());
+            let ok = f.t_fire.is_finite()
+                && f.t_fire >= 0.0
+                && finite3(&f.p0)
+                && finite3(&f.v0)
+                && finite3(&f.axis)
+                && (f.axis.norm() - 1.0).abs() <= 1e-9
+                && f.t_hit.is_none_or(|t| t.is_finite() && t >= f.t_fire)
+                && f.hit_angle.is_finite()
+                && f.gravity.to_bits() == self.gravity.to_bits();
+            if !ok {
+                return Err(format!("gear flight {f:?} is not consistent"));
+            }
+        }
+        Ok(())
+    }
+
     /// The flight, once fired.
     pub fn flight(&self) -> Option<&GearFlight> {
         self.flight.as_ref()

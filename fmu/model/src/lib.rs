@@ -19,14 +19,14 @@ pub mod sym3;
 
 pub use continuous::{ContinuousModel, OracleState};
 pub use controller::{
-    Controller, ControllerOutput, ControllerParams, ControllerSnapshot, ControllerState,
-    JointModel, Measurement,
+    Controller, ControllerError, ControllerOutput, ControllerParams, ControllerSnapshot,
+    ControllerState, JointModel, Measurement,
 };
 pub use gear::{Gear, GearFlight};
 pub use governor::{GovernorLimits, GovernorReport, Prediction, ReferenceGovernor};
 pub use mechanics::Geometry;
 pub use moser_veselov::{MoserVeselov, MvError, MvSolver};
-pub use params::{JointKind, ParamError, PlantParams};
+pub use params::{JointKind, ParamError, PlantParams, MASS_CONDITION_MAX};
 pub use plant::{Momenta, Plant, PlantError, PlantOutputs, PlantState, Rates};
 pub use servo::RateServo;
 pub use so3::{hat, vee, So3};

@@ -277,14 +277,16 @@ impl Geometry {
     }
 
     /// Body rate per joint rate at zero momentum: the body pitch rate induced by unit joint rate
-    /// (component along `n`), at joint angle `theta`.
-    pub fn body_rate_per_joint_rate(&self, theta: f64) -> f64 {
+    /// (component along `n`), at joint angle `theta`; `None` if the locked inertia is singular
+    /// (never for validated parameters, see [`crate::params::MASS_CONDITION_MAX`]).
+    pub fn body_rate_per_joint_rate(&self, theta: f64) -> Option<f64> {
         let m4 = self.revolute_mass_matrix(theta);
         let mbb: Matrix3<f64> = m4.fixed_view::<3, 3>(0, 0).into();
         let mbt: Vector3<f64> = m4.fixed_view::<3, 1>(0, 3).into();
         // P = Mbb W_b + mbt theta_dot = 0.
-        let w = mbb.try_inverse().map(|i| -(i * mbt)).unwrap_or_default();
-        w.dot(&self.n)
+        let w = -(mbb.try_inverse()? * mbt);
+        let rate = w.dot(&self.n);
+        rate.is_finite().then_some(rate)
     }
 
     /// Kinetic energy `1/2 v^T M6 v`.
@@ -308,15 +310,20 @@ impl Geometry {
         r_b * &self.d_b.cross(w_b) - r_a * &self.d_a.cross(w_a)
     }
 
-    /// Solves `(P, p_theta) = B^T M6 B (W_b, theta_dot)`.
-    pub fn revolute_velocities(&self, theta: f64, p: &Vector3<f64>, p_theta: f64) -> Vector4<f64> {
+    /// Solves `(P, p_theta) = B^T M6 B (W_b, theta_dot)`; `None` if the revolute mass matrix is
+    /// not numerically positive definite at `theta` (never for validated parameters and a
+    /// finite `theta`, see [`crate::params::MASS_CONDITION_MAX`]).
+    pub fn revolute_velocities(
+        &self,
+        theta: f64,
+        p: &Vector3<f64>,
+        p_theta: f64,
+    ) -> Option<Vector4<f64>> {
         let (top, side, corner) = self.revolute_mass_blocks_at_angle(theta);
-        crate::bordered::Bordered3::new_spd(&top, &side, corner)
-            .map(|m| {
-                let (w, theta_dot) = m.solve(p, p_theta);
-                Vector4::new(w.x, w.y, w.z, theta_dot)
-            })
-            .unwrap_or_else(Vector4::zeros)
+        crate::bordered::Bordered3::new_spd(&top, &side, corner).map(|m| {
+            let (w, theta_dot) = m.solve(p, p_theta);
+            Vector4::new(w.x, w.y, w.z, theta_dot)
+        })
     }
 }
 
@@ -327,8 +334,11 @@ mod tests {
     #[test]
     fn body_rate_per_joint_rate_matches_design_folded_and_extended() {
         let g = Geometry::new(&PlantParams::harpoon_v2()).unwrap();
-        let folded = g.body_rate_per_joint_rate(0.0).abs();
-        let extended = g.body_rate_per_joint_rate(std::f64::consts::PI).abs();
+        let folded = g.body_rate_per_joint_rate(0.0).unwrap().abs();
+        let extended = g
+            .body_rate_per_joint_rate(std::f64::consts::PI)
+            .unwrap()
+            .abs();
         // DESIGN section 5 / issue 3: 0.014 folded, 0.37 extended.
         assert!((folded - 0.014).abs() < 0.001, "{folded}");
         assert!((extended - 0.37).abs() < 0.01, "{extended}");
@@ -413,7 +423,7 @@ mod tests {
         let g = Geometry::new(&PlantParams::harpoon_v2()).unwrap();
         for theta in [0.0, 0.9, 2.2, 3.1, -1.4] {
             let w = g.revolute_body_rate_per_joint_rate(theta).unwrap();
-            assert!((w.dot(&g.n) - g.body_rate_per_joint_rate(theta)).abs() < 1e-14);
+            assert!((w.dot(&g.n) - g.body_rate_per_joint_rate(theta).unwrap()).abs() < 1e-14);
             // Zero total momentum: M4 (W_b, theta') = (0, p_theta) has no body part.
             let m4 = g.revolute_mass_matrix(theta);
             let v = Vector4::new(w.x, w.y, w.z, 1.0);

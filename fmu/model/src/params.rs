@@ -67,6 +67,20 @@ impl ParamError {
     }
 }
 
+/// Largest accepted [`PlantParams::mass_condition_bound`].
+///
+/// For every rotation `Q` and `v = (W_b, W_a)`,
+/// `v^T M6(Q) v = W_b^T J_b W_b + W_a^T J_a W_a + mu |hat(d_b) W_b - Q hat(d_a) W_a|^2`,
+/// so `J_min |v|^2 <= v^T M6 v <= (J_max + 2 mu d_max^2) |v|^2` and
+/// `cond(M6) <= mass_condition_bound`. The revolute mass matrix `B^T M6 B` (`B^T B` has
+/// eigenvalues in `[0.38, 2.62]`) and its leading block, the locked inertia, are within a
+/// factor 6.9 of that, and so is the spherical joint's effective inertia. With the bound at 1e4
+/// the factorisations the plant and the controller rely on cannot fail in floating point:
+/// Cholesky needs `cond < 1e14` (6x6), and the closed-form bordered solve (cofactor inverse of
+/// the 3x3 block, then its Schur complement) has a relative error below `163 u cond^3 < 0.02`.
+/// The Harpoon's own set is at about 170.
+pub const MASS_CONDITION_MAX: f64 = 1e4;
+
 /// Physical and numerical parameters of the body-appendage plant (SI units).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -244,6 +258,26 @@ impl PlantParams {
                 "the joint axis must be a non-zero vector",
             ));
         }
+        let kappa = self.mass_condition_bound();
+        // NaN (non-finite or non-positive moments) is refused too.
+        if kappa.is_nan() || kappa > MASS_CONDITION_MAX {
+            // Name the body with the smallest moment: it sets the denominator.
+            let min = |j: &[f64; 3]| j.iter().copied().fold(f64::INFINITY, f64::min);
+            let (name, j) = if min(&self.j_app) < min(&self.j_body) {
+                ("J_app", &self.j_app)
+            } else {
+                ("J_body", &self.j_body)
+            };
+            return Err(ParamError::new(
+                name,
+                j,
+                &format!(
+                    "the mass properties are too ill-conditioned: (J_max + 2 mu d_max^2) / J_min \
+                     = {kappa:.3e} over the principal moments of body and appendage must be at \
+                     most {MASS_CONDITION_MAX:e}"
+                ),
+            ));
+        }
         non_negative(
             "servo_kv",
             self.servo_kv,
@@ -274,6 +308,25 @@ impl PlantParams {
         non_negative("gear_speed", self.gear_speed, "must be >= 0 (m/s)")?;
         non_negative("gravity", self.gravity, "must be >= 0 (m/s^2)")?;
         Ok(())
+    }
+
+    /// `(J_max + 2 mu d_max^2) / J_min`, `J_max` and `J_min` over the six principal moments of
+    /// body and appendage, `d_max = max(|d_body|, |d_app|)`, `mu = m_b m_a / (m_b + m_a)`: an
+    /// upper bound on the condition number of the mass matrix `M6(Q)` at every `Q` (see
+    /// [`MASS_CONDITION_MAX`]). NaN for non-finite or non-positive values.
+    pub fn mass_condition_bound(&self) -> f64 {
+        let moments = self.j_body.iter().chain(&self.j_app).copied();
+        let j_min = moments.clone().fold(f64::INFINITY, f64::min);
+        let j_max = moments.fold(0.0, f64::max);
+        let norm = |d: &[f64; 3]| d.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let d_max = norm(&self.d_body).max(norm(&self.d_app));
+        let mu = self.m_app * self.m_body / (self.m_app + self.m_body);
+        let kappa = (j_max + 2.0 * mu * d_max * d_max) / j_min;
+        if j_min > 0.0 && kappa.is_finite() {
+            kappa
+        } else {
+            f64::NAN
+        }
     }
 
     /// The joint axis, normalised.
@@ -318,6 +371,30 @@ mod tests {
         let mut p = PlantParams::harpoon_v2();
         p.h_max = 0.0;
         assert_eq!(p.validate().unwrap_err().field, "h_max");
+    }
+
+    #[test]
+    fn ill_conditioned_mass_properties_are_refused_naming_the_smaller_body() {
+        let p = PlantParams::harpoon_v2();
+        let kappa = p.mass_condition_bound();
+        assert!((100.0..300.0).contains(&kappa), "{kappa}");
+        // A point-like appendage: its moments 1e-7 of the default.
+        let mut q = p.clone();
+        q.j_app = q.j_app.map(|j| j * 1e-7);
+        let e = q.validate().unwrap_err();
+        assert_eq!(e.field, "J_app");
+        assert!(e.expected.contains("ill-conditioned"), "{e}");
+        // A long joint arm: 2 mu d^2 dominates.
+        let mut q = p.clone();
+        q.d_body = [0.0, 0.0, 5.0];
+        let e = q.validate().unwrap_err();
+        assert_eq!(e.field, "J_app");
+        assert!(q.mass_condition_bound() > MASS_CONDITION_MAX);
+        // A flat body (its moments satisfy the triangle inequality) with a heavy appendage.
+        let mut q = p;
+        q.j_body = [1e-12, 1e-6, 1e-6];
+        q.j_app = [1e-5; 3];
+        assert_eq!(q.validate().unwrap_err().field, "J_body");
     }
 
     #[test]

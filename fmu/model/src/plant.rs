@@ -28,7 +28,7 @@ use crate::moser_veselov::{MoserVeselov, MvError};
 use crate::params::{JointKind, ParamError, PlantParams};
 use crate::servo::RateServo;
 use crate::so3::{compose_increments, exp_minus_identity, hat, increment_log, So3};
-use nalgebra::{Matrix3, SMatrix, Vector3, Vector6};
+use nalgebra::{Cholesky, Matrix3, SMatrix, Vector3, Vector6, U3};
 
 /// Why the plant could not be built or stepped.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -57,6 +57,11 @@ pub enum PlantError {
     /// A step size or command was not finite, or the step not positive.
     #[error("invalid step input: {0}")]
     BadInput(String),
+    /// A state given to [`Plant::set_state`] does not belong to this plant (another joint
+    /// type, non-finite values, attitudes off SO(3) or inconsistent with the joint angle, a
+    /// gear of other parameters), or a mass matrix could not be factorised.
+    #[error("invalid plant state: {0}")]
+    InvalidState(String),
 }
 
 /// Momenta, the LGVI's state besides the attitudes.
@@ -226,14 +231,29 @@ pub struct Plant {
     params: PlantParams,
     geo: Geometry,
     servo: RateServo,
-    /// Locked-joint map (locked joint only), built at `theta0`.
-    mv_lock: Option<MoserVeselov>,
+    /// The locked joint's map and inverse inertia (locked joint only), built at `theta0`.
+    lock: Option<LockedJoint>,
     /// Total angular momentum at release (world).
     pi0: Vector3<f64>,
     state: PlantState,
     /// Newton stopping tolerance (rad), [`NEWTON_TOL`] unless changed for accuracy studies.
     newton_tol: f64,
 }
+
+/// What the locked joint needs besides the geometry: one rigid body of the locked inertia at
+/// `theta0`.
+#[derive(Debug, Clone)]
+struct LockedJoint {
+    /// The Moser-Veselov map of the locked inertia.
+    mv: MoserVeselov,
+    /// The locked inertia's Cholesky factor (body rate from momentum).
+    inertia: Cholesky<f64, U3>,
+}
+
+/// Largest `||R^T R - I||_F` of a restored attitude, and of `R_b^T R_a - E(theta)` for the
+/// locked and revolute joints: far above what 1e6 steps of round-off reach (1e-13), far below
+/// anything that changes the physics.
+const STATE_ROTATION_TOL: f64 = 1e-8;
 
 /// `vee(F hat(x) Jd - (F hat(x) Jd)^T)` as a matrix in `x`: the derivative of `mv(F, Jd)`
 /// under `F <- F (I + hat x)`, for `Jd = diag(jd)`. Closed form `(tr(F Jd) I - F Jd) F` (from
@@ -332,16 +352,21 @@ impl Plant {
             },
             JointKind::Spherical => Momenta::Spherical { p_b, p_a },
         };
-        let mv_lock = if params.joint_type == JointKind::Locked {
-            Some(
-                MoserVeselov::new(geo.locked_inertia(params.theta0)).map_err(|e| {
-                    PlantError::Param(ParamError::new(
-                        "J_body",
-                        params.j_body,
-                        &format!("locked inertia unusable: {e}"),
-                    ))
-                })?,
-            )
+        let lock = if params.joint_type == JointKind::Locked {
+            let unusable = |e: &dyn std::fmt::Display| {
+                PlantError::Param(ParamError::new(
+                    "J_body",
+                    params.j_body,
+                    &format!("locked inertia unusable: {e}"),
+                ))
+            };
+            let mv =
+                MoserVeselov::new(geo.locked_inertia(params.theta0)).map_err(|e| unusable(&e))?;
+            let inertia = mv
+                .inertia()
+                .cholesky()
+                .ok_or_else(|| unusable(&"not positive definite"))?;
+            Some(LockedJoint { mv, inertia })
         } else {
             None
         };
@@ -356,7 +381,7 @@ impl Plant {
             params,
             geo,
             servo,
-            mv_lock,
+            lock,
             newton_tol: NEWTON_TOL,
             state: PlantState {
                 t: 0.0,
@@ -376,7 +401,7 @@ impl Plant {
         };
         plant.state.theta = plant.params.theta0;
         plant.pi0 = plant.angular_momentum();
-        let rates = plant.rates();
+        let rates = plant.try_rates()?;
         plant.state.tau = plant.servo_torque(&Vector3::zeros(), &rates);
         Ok(plant)
     }
@@ -403,8 +428,124 @@ impl Plant {
     }
 
     /// Restores a state taken with [`Plant::state`] from a plant with the same parameters.
-    pub fn set_state(&mut self, state: PlantState) {
+    /// The state is checked first ([`Plant::check_state`]); a state that does not fit is
+    /// [`PlantError::InvalidState`] and the plant is unchanged.
+    pub fn set_state(&mut self, state: PlantState) -> Result<(), PlantError> {
+        self.check_state(&state)?;
         self.state = state;
+        Ok(())
+    }
+
+    /// Whether `state` can be a state of this plant: its momenta are of this joint type; every
+    /// number is finite; the time is >= 0; the attitudes are rotations (`||R^T R - I||_F` to
+    /// 1e-8) related by the joint angle (locked, revolute; the locked joint's angle is
+    /// `theta0`); the torque is within the servo's limit (along the axis for the revolute
+    /// joint, zero for the locked); the gear has this plant's parameters; and the rates can be
+    /// computed from the momenta.
+    pub fn check_state(&self, s: &PlantState) -> Result<(), PlantError> {
+        let bad = |m: String| Err(PlantError::InvalidState(m));
+        let finite3 = |v: &Vector3<f64>| v.iter().all(|x| x.is_finite());
+        let joint = self.geo.joint;
+        let fits = matches!(
+            (joint, &s.momenta),
+            (JointKind::Locked, Momenta::Locked { .. })
+                | (JointKind::Revolute, Momenta::Revolute { .. })
+                | (JointKind::Spherical, Momenta::Spherical { .. })
+        );
+        if !fits {
+            return bad(format!(
+                "momenta of another joint type ({}) for a {joint:?} joint",
+                match s.momenta {
+                    Momenta::Locked { .. } => "locked",
+                    Momenta::Revolute { .. } => "revolute",
+                    Momenta::Spherical { .. } => "spherical",
+                }
+            ));
+        }
+        let momenta_finite = match s.momenta {
+            Momenta::Locked { p } => finite3(&p),
+            Momenta::Revolute { p, p_theta } => finite3(&p) && p_theta.is_finite(),
+            Momenta::Spherical { p_b, p_a } => finite3(&p_b) && finite3(&p_a),
+        };
+        if !momenta_finite {
+            return bad("momenta not finite".into());
+        }
+        if !(s.t.is_finite() && s.t >= 0.0) {
+            return bad(format!("time t = {} must be finite and >= 0", s.t));
+        }
+        if !s.theta.is_finite() {
+            return bad(format!("joint angle theta = {} is not finite", s.theta));
+        }
+        for (name, v) in [
+            ("tau", &s.tau),
+            ("tau_cmd", &s.tau_cmd),
+            ("cmd", &s.cmd),
+            ("x_c0", &s.x_c0),
+            ("v_c0", &s.v_c0),
+        ] {
+            if !finite3(v) {
+                return bad(format!("{name} = {v:?} is not finite"));
+            }
+        }
+        for (name, r) in [("R_b", &s.r_b), ("R_a", &s.r_a)] {
+            let e = r.orthogonality_error();
+            if e.is_nan() || e > STATE_ROTATION_TOL || r.matrix().determinant() <= 0.0 {
+                return bad(format!("{name} is not a rotation (||R^T R - I|| = {e:e})"));
+            }
+        }
+        if joint != JointKind::Spherical {
+            let e = self.geo.joint_rotation(s.theta);
+            let off = (s.r_b.matrix().transpose() * s.r_a.matrix() - e.matrix()).norm();
+            if off.is_nan() || off > STATE_ROTATION_TOL {
+                return bad(format!(
+                    "R_b^T R_a is {off:e} away from the joint rotation at theta = {}",
+                    s.theta
+                ));
+            }
+        }
+        if joint == JointKind::Locked && s.theta != self.params.theta0 {
+            return bad(format!(
+                "the locked joint's angle is theta0 = {}, not {}",
+                self.params.theta0, s.theta
+            ));
+        }
+        let tau_max = self.servo.tau_max * (1.0 + 1e-12);
+        let tau_ok = match joint {
+            JointKind::Locked => s.tau == Vector3::zeros(),
+            JointKind::Revolute => {
+                let along = self.geo.n.dot(&s.tau);
+                along.abs() <= tau_max
+                    && (s.tau - along * self.geo.n).norm() <= 1e-12 * s.tau.norm()
+            }
+            JointKind::Spherical => s.tau.norm() <= tau_max,
+        };
+        if !tau_ok {
+            return bad(format!(
+                "motor torque {:?} does not fit a {joint:?} joint with tau_max = {}",
+                s.tau, self.servo.tau_max
+            ));
+        }
+        if let Some(g) = &s.guess {
+            let ok = g.h.is_finite()
+                && g.h > 0.0
+                && finite3(&g.f_b)
+                && finite3(&g.f_a)
+                && g.dtheta.is_finite()
+                && g.prev
+                    .is_none_or(|(b, a, d)| finite3(&b) && finite3(&a) && d.is_finite());
+            if !ok {
+                return bad("the Newton predictor is not finite".into());
+            }
+        }
+        let expected = Gear::new(
+            self.params.gear_speed,
+            self.params.ceiling_height,
+            self.params.gravity,
+        );
+        s.gear.check(&expected).map_err(PlantError::InvalidState)?;
+        // With all of the above the mass matrices factorise (see `Plant::rates`); checked all
+        // the same, on the state itself.
+        self.rates_of(s).map(|_| ())
     }
 
     /// Time (s).
@@ -450,17 +591,37 @@ impl Plant {
     }
 
     /// Rates from the momenta (continuous Legendre map inverted).
+    ///
+    /// Never fails for a plant: the mass matrices factorise at every attitude and joint angle
+    /// because [`PlantParams::validate`] bounds their condition number (see
+    /// [`crate::params::MASS_CONDITION_MAX`]), the plant's attitudes and joint angle are finite
+    /// (built by [`Plant::new`], checked by [`Plant::set_state`], and steps commit only
+    /// converged, finite solutions), and its momenta are of its joint type (the same).
     pub fn rates(&self) -> Rates {
-        let s = &self.state;
+        self.try_rates()
+            .expect("the rates of a validated plant exist (PlantParams::validate, set_state)")
+    }
+
+    /// [`Plant::rates`], with the (unreachable) failures as errors.
+    fn try_rates(&self) -> Result<Rates, PlantError> {
+        self.rates_of(&self.state)
+    }
+
+    /// The rates of state `s` with this plant's geometry.
+    fn rates_of(&self, s: &PlantState) -> Result<Rates, PlantError> {
         let g = &self.geo;
-        match s.momenta {
+        let singular = |what: &str| {
+            PlantError::InvalidState(format!(
+                "{what} mass matrix not positive definite at t = {}",
+                s.t
+            ))
+        };
+        Ok(match s.momenta {
             Momenta::Locked { p } => {
-                let j = self
-                    .mv_lock
-                    .as_ref()
-                    .map(|m| *m.inertia())
-                    .unwrap_or_else(|| g.locked_inertia(s.theta));
-                let w_b = j.cholesky().map(|c| c.solve(&p)).unwrap_or_default();
+                let lock = self.lock.as_ref().ok_or_else(|| {
+                    PlantError::InvalidState(format!("locked momenta for a {:?} joint", g.joint))
+                })?;
+                let w_b = lock.inertia.solve(&p);
                 let e = g.joint_rotation(s.theta);
                 Rates {
                     w_b,
@@ -470,7 +631,9 @@ impl Plant {
                 }
             }
             Momenta::Revolute { p, p_theta } => {
-                let x = g.revolute_velocities(s.theta, &p, p_theta);
+                let x = g
+                    .revolute_velocities(s.theta, &p, p_theta)
+                    .ok_or_else(|| singular("revolute"))?;
                 let w_b = Vector3::new(x[0], x[1], x[2]);
                 let e = g.joint_rotation(s.theta);
                 Rates {
@@ -484,7 +647,10 @@ impl Plant {
                 let q = s.r_b.transpose() * s.r_a;
                 let m = g.mass_matrix(&q);
                 let rhs = Vector6::new(p_b.x, p_b.y, p_b.z, p_a.x, p_a.y, p_a.z);
-                let v = m.cholesky().map(|c| c.solve(&rhs)).unwrap_or_default();
+                let v = m
+                    .cholesky()
+                    .map(|c| c.solve(&rhs))
+                    .ok_or_else(|| singular("spherical"))?;
                 let w_b: Vector3<f64> = v.fixed_rows::<3>(0).into();
                 let w_a: Vector3<f64> = v.fixed_rows::<3>(3).into();
                 let omega_rel = q * w_a - w_b;
@@ -495,7 +661,7 @@ impl Plant {
                     omega_rel,
                 }
             }
-        }
+        })
     }
 
     fn servo_torque(&self, cmd: &Vector3<f64>, rates: &Rates) -> Vector3<f64> {
@@ -681,7 +847,7 @@ impl Plant {
             )));
         }
         if c0 != self.state.tau_cmd {
-            let rates = self.rates();
+            let rates = self.try_rates()?;
             self.state.tau = self.servo_torque(&c0, &rates);
             self.state.tau_cmd = c0;
         }
@@ -703,7 +869,14 @@ impl Plant {
     }
 
     fn step_locked(&mut self, h: f64, p: Vector3<f64>) -> Result<(), PlantError> {
-        let mv = self.mv_lock.as_ref().expect("locked joint has its map");
+        // Locked momenta come with the locked joint's map (`new`, `check_state`).
+        let Some(lock) = self.lock.as_ref() else {
+            return Err(PlantError::InvalidState(format!(
+                "locked momenta for a {:?} joint",
+                self.geo.joint
+            )));
+        };
+        let mv = &lock.mv;
         let t = self.state.t;
         let f = match self.params.mv_solver {
             crate::MvSolver::NewtonRodrigues => {
@@ -751,7 +924,7 @@ impl Plant {
                 (exp_minus_identity(&fb), dt)
             }
             None => {
-                let r = self.rates();
+                let r = self.try_rates()?;
                 let f = MoserVeselov::new(g.locked_inertia(theta0))
                     .and_then(|mv| mv.solve(h, &p, self.params.mv_solver))
                     .unwrap_or_else(|_| So3::exp(&(h * r.w_b)));
@@ -832,6 +1005,13 @@ impl Plant {
         let x_b = exp_minus_identity(&f_b);
         // Forward Legendre transform at the converged point.
         let theta1 = theta0 + dtheta;
+        if !theta1.is_finite() {
+            return Err(PlantError::Solver {
+                t: self.state.t,
+                h,
+                detail: format!("joint angle {theta0} + {dtheta} is not finite"),
+            });
+        }
         // E1 = E0 exp(dtheta hat n) as a product: E0 itself is re-derived from theta every step,
         // so round-off does not accumulate in the joint rotation.
         let x_d = exp_minus_identity(&(dtheta * n));
@@ -895,7 +1075,7 @@ impl Plant {
                 (exp_minus_identity(&fb), exp_minus_identity(&fa))
             }
             None => {
-                let r = self.rates();
+                let r = self.try_rates()?;
                 (
                     exp_minus_identity(&(h * r.w_b)),
                     exp_minus_identity(&(h * r.w_a)),

@@ -212,11 +212,13 @@ fn simulate_timed(
         }
         history.push(r);
         let r_meas = history[history.len().saturating_sub(1 + sensor.delay)];
-        let out = ctl.step(&Measurement {
-            delay: told as f64 * h,
-            delay_min: told_min as f64 * h,
-            ..Measurement::attitude(r_meas, t)
-        });
+        let out = ctl
+            .step(&Measurement {
+                delay: told as f64 * h,
+                delay_min: told_min as f64 * h,
+                ..Measurement::attitude(r_meas, t)
+            })
+            .unwrap();
         assert!(out.omega_cmd.norm() <= cp.omega_max + 1e-9);
         assert!(!out.fault, "t = {t}: valid measurement refused");
         if told == 0 && sensor.delay == 0 && sensor.noise == 0.0 {
@@ -406,8 +408,8 @@ fn robust_to_inertia_mismatch_delay_and_noise() {
             "robust body x{fb} appendage x{fa} (rho extended {:.3} vs nominal {:.3}), 5 ms delay, \
              0.1 deg noise: fired at {t_fire:.3} s, error at firing {:.2} deg (measured), gear \
              hit {} at {:.2} deg, governor margins missed at {} samples",
-            -g.body_rate_per_joint_rate(std::f64::consts::PI),
-            -g0.body_rate_per_joint_rate(std::f64::consts::PI),
+            -g.body_rate_per_joint_rate(std::f64::consts::PI).unwrap(),
+            -g0.body_rate_per_joint_rate(std::f64::consts::PI).unwrap(),
             run.err_at_fire / DEG,
             run.hit,
             run.hit_angle / DEG,
@@ -455,7 +457,7 @@ fn bad_measurements_hold_the_command_raise_a_fault_never_fire_and_recover() {
         } else {
             truth
         };
-        let out = ctl.step(&Measurement::attitude(r, t));
+        let out = ctl.step(&Measurement::attitude(r, t)).unwrap();
         if bad {
             faults += 1;
             if err_now < 5.0 * DEG {
@@ -502,19 +504,23 @@ fn bad_measurements_hold_the_command_raise_a_fault_never_fire_and_recover() {
         ..flip(180.0)
     })
     .unwrap();
-    let ok = ctl.step(&Measurement {
-        omega: Some(Vector3::zeros()),
-        ..Measurement::attitude(Matrix3::identity(), 0.0)
-    });
+    let ok = ctl
+        .step(&Measurement {
+            omega: Some(Vector3::zeros()),
+            ..Measurement::attitude(Matrix3::identity(), 0.0)
+        })
+        .unwrap();
     assert!(!ok.fault);
     for (k, omega) in [None, Some(Vector3::new(f64::NAN, 0.0, 0.0))]
         .into_iter()
         .enumerate()
     {
-        let out = ctl.step(&Measurement {
-            omega,
-            ..Measurement::attitude(Matrix3::identity(), (k + 1) as f64 * 0.005)
-        });
+        let out = ctl
+            .step(&Measurement {
+                omega,
+                ..Measurement::attitude(Matrix3::identity(), (k + 1) as f64 * 0.005)
+            })
+            .unwrap();
         assert!(out.fault && !out.fire && out.omega_cmd == ok.omega_cmd);
     }
 }
@@ -527,10 +533,12 @@ fn state_save_and_restore_is_bit_exact() {
     let drive = |ctl: &mut Controller, plant: &mut Plant, n: usize| {
         let mut outs = Vec::new();
         for _ in 0..n {
-            let out = ctl.step(&Measurement::attitude(
-                *plant.r_body().matrix(),
-                plant.time(),
-            ));
+            let out = ctl
+                .step(&Measurement::attitude(
+                    *plant.r_body().matrix(),
+                    plant.time(),
+                ))
+                .unwrap();
             plant.set_command(out.omega_cmd);
             plant.do_step(cp.h).unwrap();
             outs.push(out);
@@ -547,11 +555,11 @@ fn state_save_and_restore_is_bit_exact() {
     // Restore from text into a fresh controller, and by set_state into the running one.
     let mut restored: Controller = toml::from_str(&text).unwrap();
     assert_eq!(restored.state(), &saved_state);
-    plant.set_state(saved_plant.clone());
+    plant.set_state(saved_plant.clone()).unwrap();
     let b = drive(&mut restored, &mut plant, 40);
     assert_eq!(a, b, "serde restore not bit-exact");
-    ctl.set_state(saved_state);
-    plant.set_state(saved_plant);
+    ctl.set_state(saved_state).unwrap();
+    plant.set_state(saved_plant).unwrap();
     let c = drive(&mut ctl, &mut plant, 40);
     assert_eq!(a, c, "set_state restore not bit-exact");
 }
@@ -647,7 +655,9 @@ fn a_repeated_attitude_is_no_new_sample() {
     let w = Vector3::new(0.0, 2.0, 0.0);
     for k in 0..8 {
         let taken = So3::exp(&((k / 2) as f64 * 0.010 * w));
-        let out = ctl.step(&Measurement::attitude(*taken.matrix(), k as f64 * 0.005));
+        let out = ctl
+            .step(&Measurement::attitude(*taken.matrix(), k as f64 * 0.005))
+            .unwrap();
         if k == 0 {
             assert_eq!(out.omega_m, Vector3::zeros(), "released at rest");
         } else if k % 2 == 0 {
@@ -684,7 +694,7 @@ fn a_plant_stepped_every_other_sample_still_flies() {
         if k % 2 == 0 {
             r = *plant.r_body().matrix();
         }
-        let out = ctl.step(&Measurement::attitude(r, t));
+        let out = ctl.step(&Measurement::attitude(r, t)).unwrap();
         if k > 0 {
             assert!(out.omega_m.norm() > 0.0, "k = {k}: zero rate");
         }

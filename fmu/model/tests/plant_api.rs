@@ -1,6 +1,6 @@
 //! The plant's interface: sub-stepping, bad input, state save/restore, free fall and the gear.
 
-use harpoon_model::{JointKind, Plant, PlantError, PlantParams, PlantState};
+use harpoon_model::{JointKind, Momenta, Plant, PlantError, PlantParams, PlantState, So3};
 use nalgebra::Vector3;
 
 #[test]
@@ -53,16 +53,87 @@ fn saved_state_restores_a_bit_identical_continuation_also_through_json() {
             plant.do_step(5e-3).unwrap();
         }
         let reference = plant.outputs();
-        plant.set_state(saved);
+        plant.set_state(saved).unwrap();
         for _ in 0..20 {
             plant.do_step(5e-3).unwrap();
         }
         assert_eq!(plant.outputs(), reference, "{joint:?}");
-        plant.set_state(serde_json::from_str::<PlantState>(&json).unwrap());
+        plant
+            .set_state(serde_json::from_str::<PlantState>(&json).unwrap())
+            .unwrap();
         for _ in 0..20 {
             plant.do_step(5e-3).unwrap();
         }
         assert_eq!(plant.outputs(), reference, "{joint:?} via JSON");
+    }
+}
+
+/// A state that does not fit the plant is refused, naming why, and the plant is unchanged:
+/// momenta of another joint type (once a panic for the locked joint, silently the wrong
+/// physics for the others), non-finite values, attitudes off SO(3) or not related by the joint
+/// angle, a torque beyond the servo, a gear of other parameters.
+#[test]
+fn set_state_refuses_states_that_do_not_fit_the_plant() {
+    let plant_of = |joint| {
+        let mut p = PlantParams::harpoon_v2();
+        p.joint_type = joint;
+        p.omega_b0 = [0.3, 1.0, -0.2];
+        let mut plant = Plant::new(p).unwrap();
+        plant.set_command(Vector3::new(1.0, 30.0, -2.0));
+        plant.do_step(5e-3).unwrap();
+        plant
+    };
+    let joints = [JointKind::Locked, JointKind::Revolute, JointKind::Spherical];
+    for joint in joints {
+        let mut plant = plant_of(joint);
+        let before = plant.state().clone();
+        let refused = |plant: &mut Plant, state: PlantState, needle: &str| {
+            let e = plant.set_state(state).unwrap_err();
+            assert!(matches!(e, PlantError::InvalidState(_)), "{e:?}");
+            assert!(e.to_string().contains(needle), "{joint:?}: {e}");
+        };
+        for other in joints.into_iter().filter(|j| *j != joint) {
+            let foreign = plant_of(other).state().clone();
+            refused(&mut plant, foreign, "momenta of another joint type");
+        }
+        let mut s = before.clone();
+        s.momenta = match s.momenta {
+            Momenta::Locked { p } => Momenta::Locked { p: p * f64::NAN },
+            Momenta::Revolute { p, .. } => Momenta::Revolute {
+                p,
+                p_theta: f64::INFINITY,
+            },
+            Momenta::Spherical { p_a, .. } => Momenta::Spherical {
+                p_b: Vector3::new(f64::NAN, 0.0, 0.0),
+                p_a,
+            },
+        };
+        refused(&mut plant, s, "momenta not finite");
+        let mut s = before.clone();
+        s.t = -1.0;
+        refused(&mut plant, s, "time");
+        let mut s = before.clone();
+        s.cmd.y = f64::NAN;
+        refused(&mut plant, s, "cmd");
+        // A matrix 1e-6 off SO(3), accepted by a loose conversion.
+        let mut s = before.clone();
+        let m = s.r_b.matrix() * 1.000001;
+        s.r_b = So3::from_matrix(&m, 1.0).unwrap();
+        refused(&mut plant, s, "R_b is not a rotation");
+        let mut s = before.clone();
+        s.tau = Vector3::new(0.0, 1.0, 0.0);
+        refused(&mut plant, s, "motor torque");
+        let mut s = before.clone();
+        s.gear = harpoon_model::Gear::new(6.0, 2.0, 9.81);
+        refused(&mut plant, s, "gear of speed 6");
+        if joint != JointKind::Spherical {
+            let mut s = before.clone();
+            s.theta += 0.1;
+            refused(&mut plant, s, "joint rotation");
+        }
+        assert_eq!(plant.state(), &before, "{joint:?}: unchanged");
+        plant.set_state(before.clone()).unwrap();
+        plant.do_step(5e-3).unwrap();
     }
 }
 

@@ -146,6 +146,19 @@ impl Model for PlantFmu {
         Ok(())
     }
 
+    /// `joint_type=<code>`: a state restores only into a plant of the same joint type.
+    fn snapshot_kind(snapshot: &PlantSnapshot) -> String {
+        joint_kind(snapshot.params.joint_type)
+    }
+
+    fn state_kind(&self) -> String {
+        joint_kind(self.params.joint_type)
+    }
+
+    fn is_initialized(&self) -> bool {
+        self.plant.is_some()
+    }
+
     fn snapshot(&self) -> PlantSnapshot {
         PlantSnapshot {
             params: self.params.clone(),
@@ -156,11 +169,23 @@ impl Model for PlantFmu {
         }
     }
 
+    /// Restores a snapshot: without a plant state, the parameters and inputs as they are (they
+    /// are validated at initialization, as set ones are); with one, the plant is rebuilt from
+    /// the snapshot's parameters (validated) and the state checked against it
+    /// ([`Plant::set_state`]: joint type, finite values, rotations, gear).
     fn restore(&mut self, s: PlantSnapshot) -> Result<(), ModelError> {
+        if !s.omega_cmd.iter().all(|x| x.is_finite()) || !s.start_time.is_finite() {
+            return Err(ModelError(format!(
+                "the snapshot's inputs {:?} or startTime {} are not finite",
+                s.omega_cmd, s.start_time
+            )));
+        }
         let plant = match s.state {
             Some(state) => {
                 let mut plant = Plant::new(s.params.clone()).map_err(|e| describe_error(&e))?;
-                plant.set_state(state);
+                plant
+                    .set_state(state)
+                    .map_err(|e| ModelError(e.to_string()))?;
                 Some(plant)
             }
             None => None,
@@ -173,6 +198,11 @@ impl Model for PlantFmu {
         self.refresh();
         Ok(())
     }
+}
+
+/// The plant's state kind: its joint type as the FMU variable.
+fn joint_kind(joint: JointKind) -> String {
+    format!("joint_type={}", joint.code())
 }
 
 /// A plant error with the parameter named as FMU variables (`J_body` ->
@@ -267,14 +297,14 @@ pub static VARIABLES: &[Variable<PlantFmu>] = &[
     integer_parameter!(P, "joint_type", 200, 0, 2, "Joint: 0 locked, 1 revolute (Harpoon), 2 spherical",
         m => m.params.joint_type.code(),
         (m, x) => m.params.joint_type = JointKind::from_code(x).unwrap_or(m.params.joint_type)),
-    real_parameter!(P, "m_body", 201, Some("kg"), "Body mass", m => m.params.m_body),
-    real_parameter!(P, "m_app", 202, Some("kg"), "Appendage mass", m => m.params.m_app),
-    real_parameter!(P, "J_body_xx", 203, Some("kg.m2"), "Body principal inertia about its COM, body x", m => m.params.j_body[0]),
-    real_parameter!(P, "J_body_yy", 204, Some("kg.m2"), "Body principal inertia, body y", m => m.params.j_body[1]),
-    real_parameter!(P, "J_body_zz", 205, Some("kg.m2"), "Body principal inertia, body z", m => m.params.j_body[2]),
-    real_parameter!(P, "J_app_xx", 206, Some("kg.m2"), "Appendage principal inertia about its COM, appendage x", m => m.params.j_app[0]),
-    real_parameter!(P, "J_app_yy", 207, Some("kg.m2"), "Appendage principal inertia, appendage y", m => m.params.j_app[1]),
-    real_parameter!(P, "J_app_zz", 208, Some("kg.m2"), "Appendage principal inertia, appendage z", m => m.params.j_app[2]),
+    real_parameter!(P, "m_body", 201, Some("kg"), "Body mass", min = Some(0.0), m => m.params.m_body),
+    real_parameter!(P, "m_app", 202, Some("kg"), "Appendage mass", min = Some(0.0), m => m.params.m_app),
+    real_parameter!(P, "J_body_xx", 203, Some("kg.m2"), "Body principal inertia about its COM, body x", min = Some(0.0), m => m.params.j_body[0]),
+    real_parameter!(P, "J_body_yy", 204, Some("kg.m2"), "Body principal inertia, body y", min = Some(0.0), m => m.params.j_body[1]),
+    real_parameter!(P, "J_body_zz", 205, Some("kg.m2"), "Body principal inertia, body z", min = Some(0.0), m => m.params.j_body[2]),
+    real_parameter!(P, "J_app_xx", 206, Some("kg.m2"), "Appendage principal inertia about its COM, appendage x", min = Some(0.0), m => m.params.j_app[0]),
+    real_parameter!(P, "J_app_yy", 207, Some("kg.m2"), "Appendage principal inertia, appendage y", min = Some(0.0), m => m.params.j_app[1]),
+    real_parameter!(P, "J_app_zz", 208, Some("kg.m2"), "Appendage principal inertia, appendage z", min = Some(0.0), m => m.params.j_app[2]),
     real_parameter!(P, "d_body_x", 209, Some("m"), "Body COM to joint, body x", m => m.params.d_body[0]),
     real_parameter!(P, "d_body_y", 210, Some("m"), "Body COM to joint, body y", m => m.params.d_body[1]),
     real_parameter!(P, "d_body_z", 211, Some("m"), "Body COM to joint, body z", m => m.params.d_body[2]),
@@ -284,9 +314,9 @@ pub static VARIABLES: &[Variable<PlantFmu>] = &[
     real_parameter!(P, "axis_x", 215, None, "Revolute axis, body x (normalised on use)", m => m.params.axis[0]),
     real_parameter!(P, "axis_y", 216, None, "Revolute axis, body y", m => m.params.axis[1]),
     real_parameter!(P, "axis_z", 217, None, "Revolute axis, body z", m => m.params.axis[2]),
-    real_parameter!(P, "servo_kv", 218, Some("N.m.s/rad"), "Rate-servo gain k_v (0: motor off)", m => m.params.servo_kv),
-    real_parameter!(P, "servo_tau_max", 219, Some("N.m"), "Servo torque limit", m => m.params.servo_tau_max),
-    real_parameter!(P, "servo_rate_max", 220, Some("rad/s"), "Servo command limit", m => m.params.servo_rate_max),
+    real_parameter!(P, "servo_kv", 218, Some("N.m.s/rad"), "Rate-servo gain k_v (0: motor off)", min = Some(0.0), m => m.params.servo_kv),
+    real_parameter!(P, "servo_tau_max", 219, Some("N.m"), "Servo torque limit", min = Some(0.0), m => m.params.servo_tau_max),
+    real_parameter!(P, "servo_rate_max", 220, Some("rad/s"), "Servo command limit", min = Some(0.0), m => m.params.servo_rate_max),
     real_parameter!(P, "roll0", 221, Some("rad"), "Release roll (ZYX)", m => m.params.roll0),
     real_parameter!(P, "pitch0", 222, Some("rad"), "Release pitch (ZYX)", m => m.params.pitch0),
     real_parameter!(P, "yaw0", 223, Some("rad"), "Release yaw (ZYX)", m => m.params.yaw0),

@@ -243,13 +243,21 @@ fn serialized_state_continues_identically_in_a_new_instance() {
     assert_eq!(fresh.set_state(state), Fmi2Status::Ok);
     assert_eq!(run(&fresh, 25.0 * h, 25, h), expected);
     assert_eq!(fresh.free_state(&mut state), Fmi2Status::Ok);
-    // Corrupt and truncated bytes are rejected with a message.
+    // Corrupt and truncated bytes are rejected with a message (tests/state_tampering.rs: every
+    // byte).
     assert!(fresh.deserialize(&bytes[..bytes.len() / 2]).is_err());
-    assert!(fresh.logged_error("not valid"));
+    assert!(fresh.logged_error("checksum mismatch"));
     assert!(fresh.deserialize(b"{}").is_err());
-    let mut wrong = String::from_utf8(bytes.clone()).unwrap();
-    wrong = wrong.replacen(guid(), "{00000000-0000-0000-0000-000000000000}", 1);
-    assert!(fresh.deserialize(wrong.as_bytes()).is_err());
+    assert!(fresh.logged_error("fewer than"));
+    let e = harpoon_fmi2::state_envelope::decode(&bytes).unwrap();
+    assert_eq!(e.guid, guid());
+    let wrong = harpoon_fmi2::state_envelope::encode(
+        "{00000000-0000-0000-0000-000000000000}",
+        e.kind,
+        e.payload,
+    )
+    .unwrap();
+    assert!(fresh.deserialize(&wrong).is_err());
     assert!(fresh.logged_error("GUID"));
 }
 
@@ -318,6 +326,18 @@ fn invalid_parameters_fail_initialization_naming_the_variable() {
     assert_eq!(s.set_integer(&[vr("joint_type")], &[3]), Fmi2Status::Error);
     assert!(s.logged_error("joint_type (vr 200) = 3 is above its max = 2"));
     assert_eq!(s.set_integer(&[vr("mv_solver")], &[2]), Fmi2Status::Ok);
+    // Mass properties whose mass matrices would be numerically singular: refused at
+    // fmi2ExitInitializationMode, naming the body with the smallest moments.
+    let s = slave();
+    let tiny = [vr("J_app_xx"), vr("J_app_yy"), vr("J_app_zz")];
+    assert_eq!(s.set_real(&tiny, &[1e-14; 3]), Fmi2Status::Ok);
+    assert_eq!(s.setup(0.0), Fmi2Status::Ok);
+    assert_eq!(s.enter_initialization_mode(), Fmi2Status::Ok);
+    assert_eq!(s.exit_initialization_mode(), Fmi2Status::Error);
+    assert!(s.logged_error(
+        "invalid parameter J_app (J_app_xx, J_app_yy, J_app_zz) = [1e-14, 1e-14, 1e-14]: the \
+         mass properties are too ill-conditioned"
+    ));
 }
 
 #[test]
@@ -386,7 +406,7 @@ fn in_phase(phase: Phase) -> Slave {
             assert_eq!(s.terminate(), Fmi2Status::Ok);
         }
         Phase::Error => {
-            s.set_real(&[vr("m_body")], &[-1.0]);
+            s.set_real(&[vr("m_body")], &[0.0]);
             s.setup(0.0);
             s.enter_initialization_mode();
             assert_eq!(s.exit_initialization_mode(), Fmi2Status::Error);

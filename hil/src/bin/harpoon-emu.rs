@@ -1,13 +1,17 @@
 //! `harpoon-emu`: the Harpoon robot emulator on loopback. It serves NatNet (command port, frames
 //! unicast to connected clients, optionally multicast) and the robot link, runs the plant in
-//! real time, and prints its counters when it stops (after `--duration-s`, or when killed).
+//! real time, and prints its counters (JSON) when it stops: after `--duration-s` (exit 0), or on
+//! SIGINT / SIGTERM (exit 130 / 143). Fault settings are checked by
+//! [`harpoon_hil::faults::FaultSettings::validate`], as the bench's `[unit.hil.emulator]`.
 
 use clap::Parser;
 use harpoon_hil::emu::{self, EmulatorConfig};
-use harpoon_hil::faults::Faults;
+use harpoon_hil::faults::{FaultSettings, SettingError};
 use harpoon_hil::natnet::{NatNetVersion, UpAxis, DEFAULT_MULTICAST_GROUP};
 use std::net::{Ipv4Addr, SocketAddrV4};
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// Harpoon robot emulator: the plant model in real time behind NatNet and the robot link.
@@ -71,6 +75,10 @@ struct Args {
     /// Mocap dropout window `START:END` in seconds after release (repeatable).
     #[arg(long)]
     dropout: Vec<String>,
+    /// Robot-link dropout window `START:END` in seconds after release: host frames lost, no
+    /// status sent (repeatable).
+    #[arg(long)]
+    link_dropout: Vec<String>,
     /// Seed of the fault generators.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -88,45 +96,51 @@ fn parse_version(s: &str) -> Result<NatNetVersion, String> {
     }
 }
 
-fn parse_window(s: &str) -> Result<(f64, f64), String> {
-    let (a, b) = s
+/// A window `START:END` (seconds; checked with the other settings).
+fn parse_window(option: &str, s: &str) -> Result<(f64, f64), String> {
+    let parsed = s
         .split_once(':')
-        .ok_or_else(|| format!("--dropout must be START:END in seconds, got {s:?}"))?;
-    let a: f64 = a.parse().map_err(|_| format!("bad dropout start {a:?}"))?;
-    let b: f64 = b.parse().map_err(|_| format!("bad dropout end {b:?}"))?;
-    if !(a.is_finite() && b.is_finite() && b > a) {
-        return Err(format!("dropout END must be after START, got {s:?}"));
-    }
-    Ok((a, b))
+        .and_then(|(a, b)| Some((a.trim().parse().ok()?, b.trim().parse().ok()?)));
+    parsed.ok_or_else(|| format!("--{option} must be START:END in seconds, got {s:?}"))
 }
 
-fn ms(v: f64) -> Result<Duration, String> {
-    if v.is_finite() && v >= 0.0 {
-        Ok(Duration::from_secs_f64(v / 1e3))
-    } else {
-        Err(format!("delays must be >= 0 ms, got {v}"))
-    }
+/// A settings error with the option's name (`jitter_ms` is `--jitter-ms`, `dropouts`
+/// `--dropout`).
+fn option_error(e: SettingError) -> String {
+    let option = match e.field {
+        "dropouts" => "dropout".to_string(),
+        "link_dropouts" => "link-dropout".to_string(),
+        f => f.replace('_', "-"),
+    };
+    format!("--{option} {}: {}", e.value, e.expected)
 }
 
-fn run(a: Args) -> Result<(), String> {
-    for (name, p) in [
-        ("loss", a.loss),
-        ("corrupt", a.corrupt),
-        ("duplicate", a.duplicate),
-        ("reorder", a.reorder),
-    ] {
-        if !(0.0..=1.0).contains(&p) {
-            return Err(format!("--{name} must be a probability in [0, 1], got {p}"));
-        }
-    }
-    let faults = Faults {
+fn run(a: Args, signal: &AtomicUsize) -> Result<Option<i32>, String> {
+    let settings = FaultSettings {
         loss: a.loss,
         corrupt: a.corrupt,
         duplicate: a.duplicate,
         reorder: a.reorder,
-        delay: ms(a.delay_ms)?,
-        jitter: ms(a.jitter_ms)?,
+        delay_ms: a.delay_ms,
+        jitter_ms: a.jitter_ms,
+        dropouts: a
+            .dropout
+            .iter()
+            .map(|s| parse_window("dropout", s))
+            .collect::<Result<_, _>>()?,
+        link_dropouts: a
+            .link_dropout
+            .iter()
+            .map(|s| parse_window("link-dropout", s))
+            .collect::<Result<_, _>>()?,
     };
+    let faults = settings.faults().map_err(option_error)?;
+    if !(a.duration_s.is_finite() && a.duration_s >= 0.0) {
+        return Err(format!(
+            "--duration-s {}: must be a time >= 0 s",
+            a.duration_s
+        ));
+    }
     let mut cfg = EmulatorConfig {
         bind: a.bind,
         command_port: a.command_port,
@@ -143,11 +157,8 @@ fn run(a: Args) -> Result<(), String> {
         watchdog: Duration::from_millis(a.watchdog_ms),
         max_runtime: Duration::from_secs_f64(a.duration_s.clamp(0.0, 86_400.0) + 1.0),
         seed: a.seed,
-        dropouts: a
-            .dropout
-            .iter()
-            .map(|s| parse_window(s))
-            .collect::<Result<_, _>>()?,
+        dropouts: settings.dropouts,
+        link_dropouts: settings.link_dropouts,
         ..EmulatorConfig::default()
     };
     for ch in a
@@ -175,22 +186,49 @@ fn run(a: Args) -> Result<(), String> {
         h.robot_addr()
     );
     let end = Instant::now() + Duration::from_secs_f64(a.duration_s.clamp(0.0, 86_400.0));
+    let mut stopped_by = None;
     while Instant::now() < end && h.is_running() {
-        std::thread::sleep(Duration::from_millis(50));
+        let sig = signal.load(Ordering::SeqCst);
+        if sig != 0 {
+            stopped_by = Some(sig as i32);
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
     }
     let s = h.stop();
+    if let Some(sig) = stopped_by {
+        let name = if sig == signal_hook::consts::SIGTERM {
+            "SIGTERM"
+        } else {
+            "SIGINT"
+        };
+        println!("stopped by {name}");
+    }
+    let json = |v: serde_json::Result<String>| v.unwrap_or_else(|e| format!("\"{e}\""));
     println!("state: {:?}", s.state);
-    println!("counts: {:?}", s.counts);
-    println!("faults (mocap, command, status): {:?}", s.fault_counts);
+    println!("counts: {}", json(serde_json::to_string(&s.counts)));
+    println!(
+        "faults (mocap, command, status): {}",
+        json(serde_json::to_string(&s.fault_counts))
+    );
     if let Some(e) = s.plant_error {
         println!("plant error: {e}");
     }
-    Ok(())
+    Ok(stopped_by)
 }
 
 fn main() -> ExitCode {
-    match run(Args::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
+    let args = Args::parse();
+    // SIGINT / SIGTERM: stop, print the counters, exit 128 + the signal's number.
+    let signal = Arc::new(AtomicUsize::new(0));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        if let Err(e) = signal_hook::flag::register_usize(sig, signal.clone(), sig as usize) {
+            eprintln!("harpoon-emu: warning: cannot handle signal {sig} ({e}); it will kill without counters");
+        }
+    }
+    match run(args, &signal) {
+        Ok(None) => ExitCode::SUCCESS,
+        Ok(Some(sig)) => ExitCode::from((128 + sig) as u8),
         Err(e) => {
             eprintln!("harpoon-emu: {e}");
             ExitCode::from(2)

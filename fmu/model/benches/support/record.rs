@@ -26,7 +26,7 @@ pub fn record(
     for _ in 0..n {
         let r = *plant.r_body().matrix();
         rs.push(r);
-        let out = ctl.step(&Measurement::attitude(r, plant.time()));
+        let out = ctl.step(&Measurement::attitude(r, plant.time())).unwrap();
         if out.fire {
             plant.fire();
         }
