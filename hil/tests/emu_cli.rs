@@ -62,6 +62,8 @@ fn sigint_and_sigterm_print_the_counters_and_exit_130_and_143() {
         let mut first = String::new();
         out.read_line(&mut first).unwrap();
         assert!(first.starts_with("harpoon-emu: NatNet command"), "{first}");
+        // Let the mocap clock run (200 Hz) so there are counts to print.
+        std::thread::sleep(Duration::from_millis(300));
         let sent = Command::new("kill")
             .args([&format!("-{signal}"), &child.id().to_string()])
             .status()
