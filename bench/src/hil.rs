@@ -14,8 +14,9 @@
 //! within `release_tolerance_deg`), else the robot is neither armed nor released. A stale or
 //! missing pose (> 50 ms), a lost link, a stopped robot or an operator stop (Ctrl-C) aborts the
 //! session: the motor stop is commanded, the gear is never fired on stale data, and the run ends
-//! early with the reason, its log complete; the results are written, and [`failure_of`] gives
-//! the CLI its error ([`HilFailure`], exit codes 8 to 12; signals keep 130 / 143).
+//! early with the reason, its log complete; the results are written, and the unit's
+//! [`SimulationUnit::failure`] gives the CLI its error ([`HilFailure`], exit codes 8 to 11;
+//! signals keep 130 / 143).
 //!
 //! With `emulate = true` the unit starts `harpoon-emu`'s emulator in-process on loopback; the
 //! gear and momentum outputs (`gear_hit`, `gear_hit_angle`, `t_hit`, `L_x/y/z`) are then the
@@ -165,18 +166,6 @@ fn kind_name(kind: HilFailure) -> &'static str {
     }
 }
 
-fn kind_from_name(name: &str) -> Option<HilFailure> {
-    [
-        HilFailure::Connect,
-        HilFailure::MocapLost,
-        HilFailure::RobotLink,
-        HilFailure::PoseRefused,
-        HilFailure::Operator,
-    ]
-    .into_iter()
-    .find(|k| kind_name(*k) == name)
-}
-
 /// The failure kind of a session abort.
 fn abort_kind(reason: &AbortReason) -> HilFailure {
     match reason {
@@ -220,20 +209,6 @@ fn abort_detail(
         AbortReason::Io(e) => format!("socket error: {e}"),
     };
     format!("{what}{at}; motor stop commanded")
-}
-
-/// The CLI's error for a HIL session that ended badly, from a run's `summary.json` value: the
-/// `failure` a HIL unit's report holds (kind and reason), if any. Signals are the caller's
-/// (exit 130 / 143).
-pub fn failure_of(summary: &serde_json::Value) -> Option<Error> {
-    summary.as_object()?.iter().find_map(|(unit, v)| {
-        let f = v.get("failure")?;
-        Some(Error::Hil {
-            unit: unit.clone(),
-            kind: kind_from_name(f.get("kind")?.as_str()?)?,
-            detail: f.get("detail")?.as_str()?.to_string(),
-        })
-    })
 }
 
 /// The HIL plant unit.
@@ -516,15 +491,6 @@ impl HilUnit {
         Ok(())
     }
 
-    /// The error the CLI reports for the failure, if the session failed.
-    fn failure_error(&self) -> Option<Error> {
-        self.failure.as_ref().map(|f| Error::Hil {
-            unit: self.name.clone(),
-            kind: f.kind,
-            detail: f.detail.clone(),
-        })
-    }
-
     /// The session's report as JSON (timing, counts, abort reason and time, the failure), once
     /// the run has ended. Times are on the run's axis (start time + HIL time).
     pub fn report_json(&self) -> Option<serde_json::Value> {
@@ -555,7 +521,7 @@ impl HilUnit {
             );
         }
         let abort = self
-            .failure_error()
+            .failure()
             .map(|e| e.to_string())
             .or_else(|| self.close_error.clone());
         if let Some(a) = abort {
@@ -785,8 +751,13 @@ impl SimulationUnit for HilUnit {
         Some(self.time)
     }
 
-    fn end_reason(&self) -> Option<String> {
-        self.failure_error().map(|e| e.to_string())
+    /// The session's failure as the CLI reports it, if it failed.
+    fn failure(&self) -> Option<Error> {
+        self.failure.as_ref().map(|f| Error::Hil {
+            unit: self.name.clone(),
+            kind: f.kind,
+            detail: f.detail.clone(),
+        })
     }
 
     /// Against a real robot the gear's ceiling contact and the momentum are not measured.

@@ -235,9 +235,8 @@ fn execute(cli: Cli) -> Result<u8, Error> {
             );
             // A HIL session that failed (results written) names its reason first and sets the
             // exit code (8-11; a signal's 130/143 take precedence in `main`).
-            let hil_failure = bench::hil::failure_of(&outcome.summary_json);
             let mut code = 0;
-            match (&hil_failure, &outcome.report.ended_early) {
+            match (&outcome.failure, &outcome.report.ended_early) {
                 (Some(e), _) => {
                     eprintln!("harpoon-bench: error: {e}");
                     code = e.exit_code() as u8;

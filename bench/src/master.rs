@@ -536,20 +536,32 @@ impl CoSimMaster {
         Ok((None, t_next))
     }
 
-    /// The start point of a run: inputs, exchange and the first sample; the empty report.
+    /// The work at each communication point `t`: inputs from the manipulators, the exchange
+    /// along the connections, then the observers' sample.
+    fn communication_point(
+        &mut self,
+        t: f64,
+        observers: &mut [&mut dyn Observer],
+        manipulators: &mut [&mut dyn Manipulator],
+    ) -> Result<()> {
+        for m in manipulators.iter_mut() {
+            m.apply(t, &mut self.units)?;
+        }
+        self.exchange(t)?;
+        for o in observers.iter_mut() {
+            o.observe(t, &mut self.units)?;
+        }
+        Ok(())
+    }
+
+    /// The start point of a run ([`CoSimMaster::communication_point`]); the empty report.
     fn first_point(
         &mut self,
         start_time: f64,
         observers: &mut [&mut dyn Observer],
         manipulators: &mut [&mut dyn Manipulator],
     ) -> Result<RunReport> {
-        for m in manipulators.iter_mut() {
-            m.apply(start_time, &mut self.units)?;
-        }
-        self.exchange(start_time)?;
-        for o in observers.iter_mut() {
-            o.observe(start_time, &mut self.units)?;
-        }
+        self.communication_point(start_time, observers, manipulators)?;
         Ok(RunReport {
             steps: 0,
             end_time: start_time,
@@ -593,13 +605,7 @@ impl CoSimMaster {
             }
             report.steps += 1;
             report.end_time = t_next;
-            for m in manipulators.iter_mut() {
-                m.apply(t_next, &mut self.units)?;
-            }
-            self.exchange(t_next)?;
-            for o in observers.iter_mut() {
-                o.observe(t_next, &mut self.units)?;
-            }
+            self.communication_point(t_next, observers, manipulators)?;
             t = t_next;
         }
         for u in &mut self.units {
@@ -636,7 +642,7 @@ impl CoSimMaster {
         }
         let end = last_successful_time.unwrap_or(t);
         report.end_time = end;
-        report.ended_early = Some(unit.end_reason().unwrap_or_else(|| {
+        report.ended_early = Some(unit.failure().map(|e| e.to_string()).unwrap_or_else(|| {
             format!(
                 "{} returned fmi2Discard at t = {t} s ({}; last successful time {end} s): run \
                  ended early",
@@ -740,13 +746,7 @@ impl CoSimMaster {
             }
             report.steps += 1;
             report.end_time = t_next;
-            for m in manipulators.iter_mut() {
-                m.apply(t_next, &mut self.units)?;
-            }
-            self.exchange(t_next)?;
-            for o in observers.iter_mut() {
-                o.observe(t_next, &mut self.units)?;
-            }
+            self.communication_point(t_next, observers, manipulators)?;
         }
         for u in &mut self.units {
             u.terminate()?;

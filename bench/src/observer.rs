@@ -320,8 +320,9 @@ impl Observer for TimeSeriesRecorder {
 }
 
 /// The perching-flip summary: fire time and error, gear hit, command peak, momentum drift.
-/// Serialized as these fields in this order; the [`FlipSummary::unmeasured`] ones as null.
-#[derive(Debug, Clone, Default, PartialEq)]
+/// What the plant cannot measure (a HIL unit against a real robot: the gear's ceiling contact,
+/// the momentum) is `None`, null in `summary.json`.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct FlipSummary {
     /// Whether the controller fired the gear.
     pub fired: bool,
@@ -332,8 +333,8 @@ pub struct FlipSummary {
     /// Attitude error then (rad): of the plant's attitude against the controller's target
     /// (`roll_d`, `pitch_d`, `yaw_d`) where both are there, else `controller.theta_err`.
     pub theta_err_at_fire: Option<f64>,
-    /// `plant.gear_hit` at the end.
-    pub gear_hit: bool,
+    /// `plant.gear_hit` at the end; `None` if not measured.
+    pub gear_hit: Option<bool>,
     /// `plant.gear_hit_angle` at the end (rad), if hit.
     pub gear_hit_angle: Option<f64>,
     /// `plant.t_hit` at the end (s), if hit.
@@ -341,8 +342,9 @@ pub struct FlipSummary {
     /// Max over the run of the commands' components (rad/s): `plant.cmd_applied_{x,y,z}` (what
     /// the plant applied) where the plant reports them, else `controller.omega_cmd_{x,y,z}`.
     pub max_abs_omega_cmd: f64,
-    /// Max over the run of |L(t) - L(0)| of plant.L_{x,y,z} (kg m^2/s).
-    pub momentum_drift: f64,
+    /// Max over the run of |L(t) - L(0)| of plant.L_{x,y,z} (kg m^2/s); `None` if not
+    /// measured.
+    pub momentum_drift: Option<f64>,
     /// Macro steps.
     pub steps: u64,
     /// Wall-clock time of the stepping loop (s).
@@ -355,50 +357,6 @@ pub struct FlipSummary {
     pub end_time: f64,
     /// Why the run ended early, if it did.
     pub ended_early: Option<String>,
-    /// Fields the plant cannot measure, written as null (a HIL unit against a real robot:
-    /// `gear_hit`, `gear_hit_angle`, `t_hit`, `momentum_drift`); not serialized themselves.
-    pub unmeasured: Vec<&'static str>,
-}
-
-impl serde::Serialize for FlipSummary {
-    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
-        /// The serialized form: what is not measured is `None`.
-        #[derive(serde::Serialize)]
-        struct Fields<'a> {
-            fired: bool,
-            t_fire: Option<f64>,
-            theta_err_at_fire: Option<f64>,
-            gear_hit: Option<bool>,
-            gear_hit_angle: Option<f64>,
-            t_hit: Option<f64>,
-            max_abs_omega_cmd: f64,
-            momentum_drift: Option<f64>,
-            steps: u64,
-            wall_s: f64,
-            steps_per_s: f64,
-            real_time_factor: f64,
-            end_time: f64,
-            ended_early: &'a Option<String>,
-        }
-        let measured = |name: &str| !self.unmeasured.contains(&name);
-        Fields {
-            fired: self.fired,
-            t_fire: self.t_fire,
-            theta_err_at_fire: self.theta_err_at_fire,
-            gear_hit: measured("gear_hit").then_some(self.gear_hit),
-            gear_hit_angle: self.gear_hit_angle.filter(|_| measured("gear_hit_angle")),
-            t_hit: self.t_hit.filter(|_| measured("t_hit")),
-            max_abs_omega_cmd: self.max_abs_omega_cmd,
-            momentum_drift: measured("momentum_drift").then_some(self.momentum_drift),
-            steps: self.steps,
-            wall_s: self.wall_s,
-            steps_per_s: self.steps_per_s,
-            real_time_factor: self.real_time_factor,
-            end_time: self.end_time,
-            ended_early: &self.ended_early,
-        }
-        .serialize(serializer)
-    }
 }
 
 /// Samples the flip's variables (units `plant` and `controller` by default).
@@ -508,7 +466,7 @@ impl FlipSummaryObserver {
         let mut x = [0.0; 2];
         p.get_real(&[self.gear.1, self.gear.2], &mut x)?;
         let s = &mut self.summary;
-        s.gear_hit = hit[0];
+        s.gear_hit = Some(hit[0]);
         if hit[0] {
             s.gear_hit_angle = Some(x[0]);
             s.t_hit = Some(x[1]);
@@ -528,18 +486,11 @@ impl FlipSummaryObserver {
         s.end_time = report.end_time;
         s.ended_early = report.ended_early.clone();
         let p = &units[self.plant];
-        s.unmeasured.clear();
-        if !p.measures("gear_hit") {
-            s.unmeasured.push("gear_hit");
-        }
-        if !p.measures("gear_hit_angle") {
-            s.unmeasured.push("gear_hit_angle");
-        }
-        if !p.measures("t_hit") {
-            s.unmeasured.push("t_hit");
-        }
+        s.gear_hit = s.gear_hit.filter(|_| p.measures("gear_hit"));
+        s.gear_hit_angle = s.gear_hit_angle.filter(|_| p.measures("gear_hit_angle"));
+        s.t_hit = s.t_hit.filter(|_| p.measures("t_hit"));
         if !["L_x", "L_y", "L_z"].iter().all(|n| p.measures(n)) {
-            s.unmeasured.push("momentum_drift");
+            s.momentum_drift = None;
         }
         Ok(())
     }
@@ -656,7 +607,7 @@ impl Observer for FlipSummaryObserver {
         p.get_real(&self.momentum, &mut l)?;
         let l0 = *self.l0.get_or_insert(l);
         let d = ((l[0] - l0[0]).powi(2) + (l[1] - l0[1]).powi(2) + (l[2] - l0[2]).powi(2)).sqrt();
-        self.summary.momentum_drift = self.summary.momentum_drift.max(d);
+        self.summary.momentum_drift = Some(self.summary.momentum_drift.map_or(d, |m| m.max(d)));
         Ok(())
     }
 }

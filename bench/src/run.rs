@@ -25,6 +25,8 @@ pub struct SystemOutcome {
     pub wall_s: f64,
     /// The summary as JSON.
     pub summary_json: serde_json::Value,
+    /// A unit's own failure that ended the run (a HIL abort), reported after the results.
+    pub failure: Option<Error>,
 }
 
 /// Runs a system file (TOML, or an SSP 1.0 archive `*.ssp`: [`crate::ssp`]); with `out` writes
@@ -107,6 +109,7 @@ pub fn run_system(
             obj.insert(u.name().to_string(), r);
         }
     }
+    let failure = master.units().iter().find_map(|u| u.failure());
     drop(master);
     drop(fmus);
     recorder.finish()?;
@@ -127,6 +130,7 @@ pub fn run_system(
         recorder,
         wall_s,
         summary_json,
+        failure,
     })
 }
 

@@ -372,11 +372,12 @@ pub fn sample_row(r: &SampleResult) -> String {
         s.fired as i32,
         opt(s.t_fire),
         opt(s.theta_err_at_fire),
-        s.gear_hit as i32,
+        // A sweep's plants are simulated: the gear is always measured.
+        s.gear_hit.unwrap_or(false) as i32,
         opt(s.gear_hit_angle),
         opt(s.t_hit),
         crate::observer::format_real(s.max_abs_omega_cmd),
-        crate::observer::format_real(s.momentum_drift),
+        opt(s.momentum_drift),
         r.error.as_deref().unwrap_or("").replace([',', '\n'], ";")
     ));
     row

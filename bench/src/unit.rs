@@ -134,9 +134,10 @@ pub trait SimulationUnit: Send {
     fn paced_time(&self) -> Option<f64> {
         None
     }
-    /// Why the unit ended the run, when its step returned a terminating discard (a HIL abort);
-    /// the master reports it as the run's `ended_early`. `None` (default): the generic text.
-    fn end_reason(&self) -> Option<String> {
+    /// How the unit failed, when it ended the run by a terminating discard (a HIL abort): the
+    /// master reports it as the run's `ended_early`, the CLI exits with its code after writing
+    /// the results. `None` (default): no failure of its own.
+    fn failure(&self) -> Option<Error> {
         None
     }
     /// Whether the output `name` is measured (default: all are). A HIL unit against a real

@@ -65,6 +65,11 @@ pub fn read_model_description(dir: &Path, fmu: &Path) -> Result<ModelDescription
     Ok(md)
 }
 
+/// The archive path of an FMU's linux64 shared library.
+fn linux64_library(model_identifier: &str) -> String {
+    format!("binaries/linux64/{model_identifier}.so")
+}
+
 /// What `harpoon-bench info` shows of an FMU without loading its binary.
 #[derive(Debug, Clone)]
 pub struct FmuListing {
@@ -93,7 +98,7 @@ pub fn inspect(fmu: &Path) -> Result<FmuListing> {
     let runs_here = md.co_simulation.as_ref().is_some_and(|cs| {
         extracted
             .path()
-            .join(format!("binaries/linux64/{}.so", cs.model_identifier))
+            .join(linux64_library(&cs.model_identifier))
             .is_file()
     });
     Ok(FmuListing {
@@ -110,7 +115,7 @@ impl ImportedFmu {
         let extracted = ExtractedFmu::extract(fmu)?;
         let md = read_model_description(extracted.path(), fmu)?;
         let cs = md.co_simulation.as_ref().ok_or(Error::NotCoSimulation)?;
-        let entry = format!("binaries/linux64/{}.so", cs.model_identifier);
+        let entry = linux64_library(&cs.model_identifier);
         let lib_path = extracted.path().join(&entry);
         // Errors name the library inside the FMU, not the temporary copy (gone by then).
         let shown = fmu.join(&entry);

@@ -10,20 +10,9 @@ use harpoon_plant::PlantFmu;
 use nalgebra::Vector3;
 use std::ptr::{null, null_mut};
 
-fn vr(name: &str) -> u32 {
-    harpoon_plant::INFO
-        .variable_by_name(name)
-        .unwrap_or_else(|| panic!("no variable {name}"))
-        .value_reference
-}
+mod common;
 
-fn guid() -> &'static str {
-    harpoon_fmi2::xml::guid::<PlantFmu>()
-}
-
-fn slave() -> Slave {
-    Slave::instantiate(FUNCTIONS, "plant", guid(), false).expect("instantiate")
-}
+use common::{guid, slave, vr};
 
 /// Every Real output's value reference.
 fn real_outputs() -> Vec<u32> {

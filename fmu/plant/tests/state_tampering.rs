@@ -5,24 +5,11 @@
 use harpoon_fmi2::abi::*;
 use harpoon_fmi2::state_envelope::{self, OVERHEAD};
 use harpoon_fmi2::testing::Slave;
-use harpoon_plant::fmi2_exports::FUNCTIONS;
-use harpoon_plant::PlantFmu;
 use serde_json::Value;
 
-fn vr(name: &str) -> u32 {
-    harpoon_plant::INFO
-        .variable_by_name(name)
-        .unwrap_or_else(|| panic!("no variable {name}"))
-        .value_reference
-}
+mod common;
 
-fn guid() -> &'static str {
-    harpoon_fmi2::xml::guid::<PlantFmu>()
-}
-
-fn slave() -> Slave {
-    Slave::instantiate(FUNCTIONS, "plant", guid(), false).expect("instantiate")
-}
+use common::{guid, slave, vr};
 
 /// An instance of `joint_type`, initialized and stepped `steps` times under a command.
 fn running(joint_type: i32, steps: usize) -> Slave {
