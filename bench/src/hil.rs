@@ -418,7 +418,7 @@ impl HilUnit {
             tolerance: self.spec.release_tolerance_deg.to_radians(),
         });
         if let Some(dir) = self.log_path.parent() {
-            std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+            std::fs::create_dir_all(dir).map_err(|e| Error::output(dir, e))?;
         }
         cfg.log_path = Some(self.log_path.clone());
         Ok(cfg)
