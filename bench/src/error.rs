@@ -218,6 +218,15 @@ pub enum Error {
         /// What the OS said.
         detail: String,
     },
+    /// A results file a command reads back (`compare`'s run directories, a session log) is
+    /// missing or malformed.
+    #[error("{path}: {detail}")]
+    BadResults {
+        /// The file or directory.
+        path: PathBuf,
+        /// What is wrong and what to do.
+        detail: String,
+    },
     /// A unit kind that this build cannot provide.
     #[error("unit '{unit}': {detail}")]
     UnitUnavailable {
@@ -316,6 +325,7 @@ impl Error {
             | Error::BadStart { .. }
             | Error::BadConnection { .. }
             | Error::SystemFile { .. }
+            | Error::BadResults { .. }
             | Error::UnitUnavailable { .. } => 4,
             Error::Usage(_) => 2,
             Error::InstantiateFailed { .. }

@@ -4,11 +4,14 @@
 //! systems and single FMUs ([`run`]) and parallel Monte Carlo sweeps ([`sweep`]).
 //! The CLI is `harpoon-bench` (`src/main.rs`); see `bench/README.md`.
 
+pub mod compare;
 pub mod error;
+pub mod figures;
 pub mod fmi2;
 pub mod hil;
 pub mod master;
 pub mod observer;
+pub mod report;
 pub mod run;
 pub mod ssp;
 pub mod stop;

@@ -21,7 +21,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run a system file; writes DIR/results.csv, DIR/summary.json and PNG plots.
+    /// Run a system file; writes DIR/results.csv, summary.json, run.json, the figures
+    /// (DIR/figures/*.png, *.svg) and DIR/report.html.
     Run {
         /// The system file (TOML), or an SSP 1.0 archive (*.ssp).
         system: PathBuf,
@@ -31,8 +32,8 @@ enum Command {
         /// Extra start value `unit.variable=value` (repeatable).
         #[arg(long = "set", value_name = "UNIT.NAME=VALUE")]
         set: Vec<String>,
-        /// Skip the PNG plots.
-        #[arg(long)]
+        /// Skip the figures (report.html is still written, without them).
+        #[arg(long, alias = "no-figures")]
         no_plots: bool,
     },
     /// Simulate a single FMU (fmusim/FMPy style); CSV with `time` then the outputs.
@@ -78,7 +79,7 @@ enum Command {
         /// Run only shard K of N (1-based), e.g. $SLURM_ARRAY_TASK_ID/$N.
         #[arg(long, value_name = "K/N")]
         shard: Option<String>,
-        /// Output directory (samples.csv, sweep.json, table.txt, histograms).
+        /// Output directory (samples.csv, sweep.json, table.txt, system.toml, figures/, report.html).
         #[arg(long)]
         out: PathBuf,
         /// Worker threads (default: all cores).
@@ -99,6 +100,16 @@ enum Command {
         /// The system file (TOML).
         system: PathBuf,
         /// The archive to write (*.ssp).
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Overlay run directories (of `run`) on the same flip figures and tabulate the differences
+    /// of their summaries: DIR/figures, compare.json, table.txt, report.html.
+    Compare {
+        /// Run directories (two or more); the first is the baseline of the differences.
+        #[arg(num_args = 2.., required = true)]
+        runs: Vec<PathBuf>,
+        /// Output directory.
         #[arg(long)]
         out: PathBuf,
     },
@@ -246,10 +257,21 @@ fn execute(cli: Cli) -> Result<u8, Error> {
             }
             eprintln!("{}", flip_headline(&outcome.summary_json));
             eprintln!(
-                "harpoon-bench: results.csv, summary.json and plots in {}",
-                out.display()
+                "harpoon-bench: results, figures and report in {}; open {}",
+                out.display(),
+                out.join("report.html").display()
             );
             Ok(code)
+        }
+        Command::Compare { runs, out } => {
+            let (_, table) = bench::compare::compare(&runs, &out)?;
+            out!("{}", table.trim_end());
+            eprintln!(
+                "harpoon-bench: compare.json, table.txt, figures and report in {}; open {}",
+                out.display(),
+                out.join("report.html").display()
+            );
+            Ok(0)
         }
         Command::Simulate {
             fmu,

@@ -5,10 +5,13 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use crate::error::{Error, Result};
+use crate::figures::flip::{FlipParameters, FlipRun};
+use crate::figures::{self, Figure};
 use crate::fmi2::model_description::Variability;
 use crate::fmi2::{ImportedFmu, ModelDescription};
 use crate::master::{Algorithm, CoSimMaster, Experiment, Manipulator, Observer, RunReport};
-use crate::observer::{write_plot, FlipSummary, FlipSummaryObserver, TimeSeriesRecorder};
+use crate::observer::{FlipSummary, FlipSummaryObserver, TimeSeriesRecorder};
+use crate::report::{PageFigure, Provenance, Report};
 use crate::system::{LoadedSystem, SystemFile};
 use crate::unit::{FmuUnit, SimulationUnit, Value};
 
@@ -30,7 +33,8 @@ pub struct SystemOutcome {
 }
 
 /// Runs a system file (TOML, or an SSP 1.0 archive `*.ssp`: [`crate::ssp`]); with `out` writes
-/// `results.csv`, `summary.json` and PNG plots there. `overrides` are `unit.variable=value`
+/// `results.csv`, `summary.json`, `run.json` (provenance, figure parameters) and `report.html`
+/// there, and with `plots` the figures (`figures/*.png`, `*.svg`: [`crate::figures`]). `overrides` are `unit.variable=value`
 /// start values applied after the file's.
 pub fn run_system(
     path: &Path,
@@ -53,10 +57,21 @@ pub fn run_system(
         file,
         fmus,
     } = LoadedSystem::load_with_hil(path, file, overrides, out.unwrap_or(Path::new(".")))?;
-    let mut recorder = TimeSeriesRecorder::new(master.units(), &file.record, true)?;
+    let flip_run = file.summary.as_deref() == Some("flip");
+    let mut record = file.record.clone();
+    if flip_run && !record.is_empty() {
+        let hil: Vec<&str> = file
+            .units
+            .iter()
+            .filter(|u| u.hil.is_some())
+            .map(|u| u.name.as_str())
+            .collect();
+        record.extend(figure_variables(master.units(), &hil));
+    }
+    let mut recorder = TimeSeriesRecorder::new(master.units(), &record, true)?;
     if plots {
         // Before the run (a HIL flight cannot be repeated for a typo in a plot).
-        check_plots(path, &file, &recorder)?;
+        check_plots(path, &file, &recorder, flip_run)?;
     }
     if let Some(dir) = out {
         // Rows go to disk as they are taken; the directory must be writable before a (real)
@@ -110,6 +125,32 @@ pub fn run_system(
         }
     }
     let failure = master.units().iter().find_map(|u| u.failure());
+    let params = flip
+        .is_some()
+        .then(|| FlipParameters::read(master.units_mut()));
+    let units_of: std::collections::HashMap<String, String> = master
+        .units()
+        .iter()
+        .flat_map(|u| {
+            u.variables()
+                .iter()
+                .filter_map(move |v| Some((format!("{}.{}", u.name(), v.name), v.unit.clone()?)))
+        })
+        .collect();
+    let provenance = Provenance::now(
+        file.units
+            .iter()
+            .filter(|u| u.kind.as_deref() != Some("hil"))
+            .zip(&fmus)
+            .map(|(u, f)| {
+                (
+                    u.name.clone(),
+                    f.path().display().to_string(),
+                    f.model_description().guid.clone(),
+                )
+            })
+            .collect(),
+    );
     drop(master);
     drop(fmus);
     recorder.finish()?;
@@ -120,9 +161,21 @@ pub fn run_system(
             path: summary_path.clone(),
             detail: e.to_string(),
         })?;
-        if plots {
-            write_system_plots(&file, &recorder, dir)?;
-        }
+        let figures = if plots {
+            run_figures(&file, &recorder, &summary_json, params.clone(), |n| {
+                units_of.get(n).cloned()
+            })?
+        } else {
+            Vec::new()
+        };
+        write_report(
+            dir,
+            path,
+            &summary_json,
+            &figures,
+            params.as_ref(),
+            &provenance,
+        )?;
     }
     Ok(SystemOutcome {
         report,
@@ -134,54 +187,178 @@ pub fn run_system(
     })
 }
 
-/// Every `[[plot]]` variable is a recorded numeric column.
-fn check_plots(path: &Path, file: &SystemFile, rec: &TimeSeriesRecorder) -> Result<()> {
+/// Every `[[plot]]` variable is a recorded numeric column, and no `[[plot]]` takes the name of a
+/// figure the bench draws itself.
+fn check_plots(path: &Path, file: &SystemFile, rec: &TimeSeriesRecorder, flip: bool) -> Result<()> {
+    let bad = |detail: String| Error::SystemFile {
+        path: path.to_path_buf(),
+        detail,
+    };
     for p in &file.plots {
+        if flip && figures::BUILT_IN.contains(&p.name.as_str()) {
+            return Err(bad(format!(
+                "[[plot]] '{}': a flip run draws a figure of that name itself (built in: {}); \
+                 give this plot another name",
+                p.name,
+                figures::BUILT_IN.join(", ")
+            )));
+        }
         for v in &p.variables {
             if rec.numeric(v).is_none() {
                 let recorded: Vec<&str> = rec.columns.iter().map(|c| c.name.as_str()).collect();
-                return Err(Error::SystemFile {
-                    path: path.to_path_buf(),
-                    detail: format!(
-                        "[[plot]] '{}': {v} is not a recorded numeric variable (recorded: {}); add it to record or fix the name",
-                        p.name,
-                        recorded.join(", ")
-                    ),
-                });
+                return Err(bad(format!(
+                    "[[plot]] '{}': {v} is not a recorded numeric variable (recorded: {}); add it to record or fix the name",
+                    p.name,
+                    recorded.join(", ")
+                )));
             }
         }
     }
     Ok(())
 }
 
-fn write_system_plots(file: &SystemFile, rec: &TimeSeriesRecorder, dir: &Path) -> Result<()> {
-    if file.plots.is_empty() {
-        let names: Vec<String> = rec
-            .columns
-            .iter()
-            .filter(|c| matches!(c.data, crate::observer::ColumnData::Numeric(_)))
-            .take(6)
-            .map(|c| c.name.clone())
-            .collect();
-        return write_plot(
-            rec,
-            &names,
-            false,
-            false,
-            "results",
-            &dir.join("results.png"),
-        );
+/// The variables the built-in figures read that these units have ([`figures::flip::RECORDED`],
+/// the `mocap_age` of the HIL units `hil`).
+fn figure_variables(units: &[Box<dyn SimulationUnit>], hil: &[&str]) -> Vec<String> {
+    let mut names: Vec<String> = figures::flip::RECORDED
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    names.extend(hil.iter().map(|u| format!("{u}.mocap_age")));
+    names
+        .into_iter()
+        .filter(|n| {
+            // Where the unit has it and measures it (an external robot has no gear sensor).
+            crate::system::split_qualified(n).is_some_and(|(u, v)| {
+                crate::system::resolve_variable(units, &u, &v)
+                    .is_ok_and(|(i, _)| units[i].measures(&v))
+            })
+        })
+        .collect()
+}
+
+/// The figures of a run: the flip's (with its parameters), each HIL unit's timing (from its
+/// session log), the system file's `[[plot]]`s; a plot of the first recorded columns if none.
+fn run_figures(
+    file: &SystemFile,
+    rec: &TimeSeriesRecorder,
+    summary: &serde_json::Value,
+    params: Option<FlipParameters>,
+    unit_of: impl Fn(&str) -> Option<String>,
+) -> Result<Vec<Figure>> {
+    let mut out = Vec::new();
+    if let Some(params) = params {
+        let run = FlipRun::from_recorder("run", rec, params, summary.clone());
+        out.extend(figures::flip::figures(std::slice::from_ref(&run)));
+    }
+    for u in &file.units {
+        let (Some(hil), Some(log)) = (
+            &u.hil,
+            summary
+                .get(&u.name)
+                .and_then(|r| r.get("log"))
+                .and_then(serde_json::Value::as_str),
+        ) else {
+            continue;
+        };
+        let log = figures::hil::SessionLog::read(Path::new(log))?;
+        let age = rec.numeric(&format!("{}.mocap_age", u.name)).map(|a| {
+            rec.time
+                .iter()
+                .zip(a)
+                .map(|(&t, &x)| (t - file.start_time, x))
+                .collect()
+        });
+        out.extend(figures::hil::figures(&log, 1.0 / hil.mocap_rate_hz, age));
     }
     for p in &file.plots {
-        write_plot(
-            rec,
-            &p.variables,
-            p.degrees,
-            p.unwrap,
-            &p.name,
-            &dir.join(format!("{}.png", p.name)),
-        )?;
+        out.push(figures::system_plot(p, rec, &unit_of));
     }
+    if out.is_empty() {
+        let spec = crate::system::PlotSpec {
+            name: "results".into(),
+            variables: rec
+                .columns
+                .iter()
+                .filter(|c| matches!(c.data, crate::observer::ColumnData::Numeric(_)))
+                .take(6)
+                .map(|c| c.name.clone())
+                .collect(),
+            degrees: false,
+            unwrap: false,
+        };
+        let mut f = figures::system_plot(&spec, rec, &unit_of);
+        f.title = "Recorded results".into();
+        f.caption = "The first recorded numeric columns (the system file has no [[plot]]).".into();
+        out.push(f);
+    }
+    Ok(out.into_iter().filter(Figure::has_data).collect())
+}
+
+/// What `run.json` holds: what a later `compare` needs to draw the run again.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct RunRecord {
+    /// Where the results came from.
+    pub provenance: Provenance,
+    /// The system file (as given on the command line).
+    pub system: String,
+    /// The flip figures' guides, for flip runs.
+    pub flip_parameters: Option<FlipParameters>,
+    /// The figures drawn (names, under `figures/`).
+    pub figures: Vec<String>,
+}
+
+/// Renders `figures` into `dir/figures/` and writes `run.json` and `report.html`.
+fn write_report(
+    dir: &Path,
+    system: &Path,
+    summary: &serde_json::Value,
+    figures: &[Figure],
+    params: Option<&FlipParameters>,
+    provenance: &Provenance,
+) -> Result<()> {
+    let fig_dir = dir.join("figures");
+    if !figures.is_empty() {
+        std::fs::create_dir_all(&fig_dir).map_err(|e| Error::output(&fig_dir, e))?;
+    }
+    let mut page = Vec::new();
+    for f in figures {
+        f.render(&fig_dir)?;
+        page.push(PageFigure {
+            title: f.title.clone(),
+            caption: f.caption.clone(),
+            file: format!("figures/{}.svg", f.name),
+        });
+    }
+    let record = RunRecord {
+        provenance: provenance.clone(),
+        system: system.display().to_string(),
+        flip_parameters: params.cloned(),
+        figures: figures.iter().map(|f| f.name.clone()).collect(),
+    };
+    let run_json = dir.join("run.json");
+    std::fs::write(
+        &run_json,
+        serde_json::to_string_pretty(&record).unwrap_or_default() + "\n",
+    )
+    .map_err(|e| Error::output(&run_json, e))?;
+    let name = system
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    Report {
+        title: format!("harpoon-bench run {name}"),
+        headline: crate::report::run_headline(summary),
+        summary_file: "summary.json".into(),
+        summary: crate::report::run_rows(summary),
+        figures: page,
+        tables: Vec::new(),
+        system_file: std::fs::read_to_string(system)
+            .ok()
+            .map(|t| (system.display().to_string(), t)),
+        provenance: Some(provenance.clone()),
+    }
+    .write(dir)?;
     Ok(())
 }
 

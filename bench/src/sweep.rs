@@ -11,6 +11,11 @@
 //! the sweep's provenance ([`Provenance`]: the system file's SHA-256, seed, N, shard, bench
 //! version, FMU GUIDs) in `sweep.json`; `merge` refuses shards whose provenance differs, gaps,
 //! duplicates and interrupted shards, and marks a set of shards that misses some as incomplete.
+//!
+//! Every output (a sweep, a shard, a merge) also holds `system.toml` (a copy of the system
+//! file), the figures ([`crate::figures::sweep`]: histograms from the aggregate's sketches,
+//! scatter plots of at most 5,000 samples) under `figures/` and `report.html` (its samples table
+//! at most [`TABLE_ROWS`] rows), all from a [`Tally`] kept in bounded memory as the rows go by.
 
 use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
@@ -18,6 +23,7 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
+use crate::figures::sweep::{thousands, ParameterAxis, Sample, SampleSubset, SweepData};
 use crate::fmi2::ImportedFmu;
 use crate::observer::{FlipSummary, FlipSummaryObserver};
 use crate::system::{import_fmus, split_qualified, LoadedSystem, SystemFile};
@@ -108,7 +114,9 @@ pub fn draw(file: &SystemFile, nominal: &[f64], seed: u64) -> Vec<f64> {
         .collect()
 }
 
-fn nominal_values(file: &SystemFile, fmus: &[ImportedFmu]) -> Result<Vec<f64>> {
+/// The swept parameters of `file`: each spread with its nominal value (the system's start value,
+/// else the model description's) and the variable's unit and description.
+pub fn swept_parameters(file: &SystemFile, fmus: &[ImportedFmu]) -> Result<Vec<SweptParameter>> {
     let spreads = file.spreads();
     spreads
         .iter()
@@ -123,11 +131,6 @@ fn nominal_values(file: &SystemFile, fmus: &[ImportedFmu]) -> Result<Vec<f64>> {
                     .collect::<Vec<_>>()
                     .join(", "),
             })?;
-            if let Some(x) = file.units[ui].start.get(&v) {
-                if let Some(f) = x.as_float().or_else(|| x.as_integer().map(|i| i as f64)) {
-                    return Ok(f);
-                }
-            }
             let var = fmus[ui].model_description().variable(&v).ok_or_else(|| {
                 Error::UnknownVariable {
                     unit: u.clone(),
@@ -135,12 +138,26 @@ fn nominal_values(file: &SystemFile, fmus: &[ImportedFmu]) -> Result<Vec<f64>> {
                     hint: String::new(),
                 }
             })?;
-            Ok(var
-                .attributes
+            let start = file.units[ui]
                 .start
-                .as_deref()
-                .and_then(|s| s.parse().ok())
-                .unwrap_or(0.0))
+                .get(&v)
+                .and_then(|x| x.as_float().or_else(|| x.as_integer().map(|i| i as f64)));
+            let nominal = start.unwrap_or_else(|| {
+                var.attributes
+                    .start
+                    .as_deref()
+                    .and_then(|s| s.parse().ok())
+                    .unwrap_or(0.0)
+            });
+            Ok(SweptParameter {
+                variable: sp.variable.clone(),
+                nominal,
+                low: sp.low,
+                high: sp.high,
+                relative: sp.relative,
+                unit: var.attributes.unit.clone(),
+                description: var.description.clone(),
+            })
         })
         .collect()
 }
@@ -218,6 +235,28 @@ pub struct Provenance {
     pub fmus: std::collections::BTreeMap<String, String>,
 }
 
+/// One swept parameter: `variable` is set to `nominal + U(low, high)`, or with `relative` to
+/// `nominal * (1 + U(low, high))`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SweptParameter {
+    /// `unit.variable` (its `samples.csv` column).
+    pub variable: String,
+    /// The value without spread: the system's start value, else the model description's.
+    pub nominal: f64,
+    /// Lower bound of the offset.
+    pub low: f64,
+    /// Upper bound of the offset.
+    pub high: f64,
+    /// Relative (multiplicative) spread.
+    pub relative: bool,
+    /// The variable's unit in its model description.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub unit: Option<String>,
+    /// The variable's description in its model description.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+}
+
 /// What a sweep or merge produced.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SweepReport {
@@ -230,6 +269,9 @@ pub struct SweepReport {
     pub incomplete: Option<String>,
     /// The statistics.
     pub aggregate: AggregateSummary,
+    /// The swept parameters (empty in the output of an older bench).
+    #[serde(default)]
+    pub parameters: Vec<SweptParameter>,
 }
 
 /// The provenance of the sweep of `file` at `path` with these FMUs.
@@ -269,7 +311,8 @@ fn shard_indices(samples: u64, shard: Option<Shard>) -> impl Iterator<Item = u64
 }
 
 /// Runs the samples of `shard` (all when None) of a sweep of `samples` samples in parallel and
-/// writes `samples.csv`, `sweep.json`, `table.txt` and the histograms into `out` as it goes.
+/// writes `samples.csv` into `out` as it goes, then `sweep.json`, `table.txt`, `system.toml`,
+/// the figures (`figures/`) and `report.html`.
 /// `progress` is called after each finished sample. A SIGINT or SIGTERM ([`crate::stop`]) stops
 /// the sweep after the samples running then; what was computed is written, marked incomplete.
 pub fn run_sweep(
@@ -293,10 +336,12 @@ pub fn run_sweep(
     }
     let base_seed = file.sweep.as_ref().map(|s| s.seed).unwrap_or(0);
     let fmus = import_fmus(path, &file)?;
-    let nominal = nominal_values(&file, &fmus)?;
+    let parameters = swept_parameters(&file, &fmus)?;
+    let nominal: Vec<f64> = parameters.iter().map(|p| p.nominal).collect();
     let provenance = provenance(path, &file, &fmus, samples, shard)?;
+    let system_text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let mut writer = SamplesWriter::create(out, &samples_header(&file))?;
-    let mut aggregate = Aggregate::default();
+    let mut tally = Tally::new(&writer.columns);
     let mut indices = shard_indices(samples, shard);
     let mut stopped = None;
     loop {
@@ -320,7 +365,7 @@ pub fn run_sweep(
         for r in results.iter().flatten() {
             let row = sample_row(r);
             writer.row(&row)?;
-            aggregate.add_row(&writer.columns, &row);
+            tally.add_row(&writer.columns, &row);
         }
         if let Some(signal) = crate::stop::requested() {
             stopped = Some(signal);
@@ -335,12 +380,25 @@ pub fn run_sweep(
             format!(
                 "stopped by {} after {} samples; samples.csv holds those",
                 s.name(),
-                aggregate.samples
+                tally.aggregate.samples
             )
         }),
-        aggregate: aggregate.summary(),
+        aggregate: tally.aggregate.summary(),
+        parameters,
     };
-    write_outputs(out, &report, &aggregate)?;
+    let page_fmus = file
+        .units
+        .iter()
+        .zip(&fmus)
+        .map(|(u, f)| {
+            (
+                u.name.clone(),
+                f.path().display().to_string(),
+                f.model_description().guid.clone(),
+            )
+        })
+        .collect();
+    write_outputs(false, out, &report, &tally, Some(&system_text), page_fmus)?;
     Ok(report)
 }
 
@@ -383,11 +441,14 @@ pub fn sample_row(r: &SampleResult) -> String {
     row
 }
 
-/// The columns of `samples.csv` the statistics read.
-#[derive(Debug, Clone, Copy)]
+/// The columns of `samples.csv` the statistics, figures and report read.
+#[derive(Debug, Clone)]
 pub struct SampleColumns {
+    /// The swept parameters' columns (between `seed` and `fired`) and names.
+    parameters: Vec<(usize, String)>,
     fired: usize,
     hit: usize,
+    t_hit: usize,
     error: usize,
     /// t_fire, theta_err_at_fire, gear_hit_angle, max_abs_omega_cmd.
     quantities: [usize; 4],
@@ -404,9 +465,15 @@ impl SampleColumns {
                 ))
             })
         };
+        let fired = col("fired")?;
+        let seed = col("seed")?;
         Ok(SampleColumns {
-            fired: col("fired")?,
+            parameters: (seed + 1..fired)
+                .map(|i| (i, cols[i].to_string()))
+                .collect(),
+            fired,
             hit: col("gear_hit")?,
+            t_hit: col("t_hit")?,
             error: col("error")?,
             quantities: [
                 col("t_fire")?,
@@ -695,34 +762,524 @@ pub fn report_table(r: &SweepReport) -> String {
     t
 }
 
-/// Writes `sweep.json`, `table.txt` and the histograms `t_fire.png`, `gear_hit_angle.png`.
-fn write_outputs(dir: &Path, r: &SweepReport, a: &Aggregate) -> Result<()> {
+/// The copy of the system file in every sweep output (so that `merge` shows it too).
+pub const SYSTEM_COPY: &str = "system.toml";
+
+/// Rows of the report's samples table.
+pub const TABLE_ROWS: usize = 2_000;
+
+/// What a sweep's outputs are computed from, kept in bounded memory as the rows go by: the
+/// statistics, the samples the scatter plots draw, and the rows of the report's table.
+#[derive(Debug, Clone)]
+pub struct Tally {
+    /// The statistics.
+    pub aggregate: Aggregate,
+    /// The samples the scatter plots draw.
+    pub subset: SampleSubset,
+    /// The report's samples table.
+    pub table: SampleTable,
+    /// The swept parameters' names, in the order of the samples' values.
+    pub parameters: Vec<String>,
+}
+
+impl Tally {
+    /// An empty tally for rows with these columns: [`TABLE_ROWS`] table rows,
+    /// [`crate::figures::sweep::SCATTER_POINTS`] samples for the scatter plots.
+    pub fn new(cols: &SampleColumns) -> Self {
+        Tally::with_bounds(cols, TABLE_ROWS, crate::figures::sweep::SCATTER_POINTS)
+    }
+
+    /// An empty tally keeping at most `table_rows` rows for the table and `scatter_points`
+    /// samples for the scatter plots.
+    pub fn with_bounds(cols: &SampleColumns, table_rows: usize, scatter_points: usize) -> Self {
+        Tally {
+            parameters: cols.parameters.iter().map(|(_, n)| n.clone()).collect(),
+            aggregate: Aggregate::default(),
+            subset: SampleSubset::new(scatter_points),
+            table: SampleTable::new(cols, table_rows),
+        }
+    }
+
+    /// Takes one `samples.csv` row.
+    pub fn add_row(&mut self, cols: &SampleColumns, row: &str) {
+        self.aggregate.add_row(cols, row);
+        let c: Vec<&str> = row.split(',').collect();
+        let cell = |i: usize| c.get(i).copied().unwrap_or("");
+        let real = |i: usize| cell(i).parse::<f64>().ok().filter(|x| x.is_finite());
+        let sample = Sample {
+            index: cell(0).parse().unwrap_or(0),
+            values: cols
+                .parameters
+                .iter()
+                .map(|&(i, _)| real(i).unwrap_or(f64::NAN))
+                .collect(),
+            t_fire: real(cols.quantities[0]),
+            theta_err_at_fire: real(cols.quantities[1]),
+            gear_hit_angle: real(cols.quantities[2]),
+            fired: cell(cols.fired) == "1",
+            gear_hit: cell(cols.hit) == "1",
+            run_failed: !cell(cols.error).is_empty(),
+        };
+        self.table.add(&sample, &c, cols);
+        self.subset.add(sample);
+    }
+}
+
+/// The rows of the report's samples table, bounded: the first `capacity` failures and the first
+/// `capacity` others by index; [`SampleTable::rows`] shows at most `capacity`, failures first.
+#[derive(Debug, Clone)]
+pub struct SampleTable {
+    capacity: usize,
+    /// Columns 1..=parameters are the swept parameters.
+    parameters: usize,
+    headers: Vec<String>,
+    failures: Vec<Vec<String>>,
+    others: Vec<Vec<String>>,
+    failures_seen: u64,
+    others_seen: u64,
+}
+
+/// Characters of a run's error shown in the report's table (samples.csv holds all).
+const ERROR_CHARS: usize = 100;
+
+/// `s` cut to at most `n` characters, with an ellipsis where it was cut.
+fn shortened(s: &str, n: usize) -> String {
+    match s.char_indices().nth(n) {
+        Some((i, _)) => format!("{}…", s[..i].trim_end()),
+        None => s.to_string(),
+    }
+}
+
+/// A table number: `sig` significant digits, no exponent for everyday magnitudes.
+fn significant(x: f64, sig: i32) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return crate::observer::format_real(x);
+    }
+    let a = x.abs();
+    if !(1e-6..1e9).contains(&a) {
+        return format!("{x:.*e}", (sig - 1).max(0) as usize);
+    }
+    let decimals = (sig - 1 - a.log10().floor() as i32).max(0) as usize;
+    format!("{x:.decimals$}")
+}
+
+impl SampleTable {
+    /// An empty table of at most `capacity` rows for rows with these columns.
+    pub fn new(cols: &SampleColumns, capacity: usize) -> Self {
+        let mut headers = vec!["sample".to_string()];
+        headers.extend(cols.parameters.iter().map(|(_, name)| name.clone()));
+        let parameters = headers.len() - 1;
+        headers.extend(
+            [
+                "fired",
+                "fire time (s)",
+                "error at fire (deg)",
+                "gear hit",
+                "hit angle (deg)",
+                "hit time (s)",
+                "max |omega_cmd| (rad/s)",
+                "run error",
+            ]
+            .map(String::from),
+        );
+        SampleTable {
+            capacity,
+            parameters,
+            headers,
+            failures: Vec::new(),
+            others: Vec::new(),
+            failures_seen: 0,
+            others_seen: 0,
+        }
+    }
+
+    fn add(&mut self, s: &Sample, c: &[&str], cols: &SampleColumns) {
+        let failed = s.failed();
+        let (rows, seen) = if failed {
+            (&mut self.failures, &mut self.failures_seen)
+        } else {
+            (&mut self.others, &mut self.others_seen)
+        };
+        *seen += 1;
+        if rows.len() >= self.capacity {
+            return;
+        }
+        let deg = 180.0 / std::f64::consts::PI;
+        let real = |i: usize| c.get(i).and_then(|x| x.parse::<f64>().ok());
+        let num = |x: Option<f64>, k: f64, sig: i32| {
+            x.map_or_else(|| "n/a".to_string(), |x| significant(x * k, sig))
+        };
+        let yes_no = |b: bool| if b { "yes" } else { "no" }.to_string();
+        let mut cells = vec![s.index.to_string()];
+        cells.extend(s.values.iter().map(|&v| significant(v, 6)));
+        cells.extend([
+            yes_no(s.fired),
+            num(s.t_fire, 1.0, 6),
+            num(s.theta_err_at_fire, deg, 4),
+            yes_no(s.gear_hit),
+            num(s.gear_hit_angle, deg, 4),
+            num(real(cols.t_hit), 1.0, 6),
+            // A failed run measured nothing (samples.csv has the summary's default 0 there).
+            num(real(cols.quantities[3]).filter(|_| !s.run_failed), 1.0, 5),
+            shortened(c.get(cols.error).copied().unwrap_or(""), ERROR_CHARS),
+        ]);
+        rows.push(cells);
+    }
+
+    /// The rows shown (failures first) and the sentence on which they are.
+    pub fn rows(&self) -> (Vec<(Vec<String>, bool)>, String) {
+        let f = self.failures.len().min(self.capacity);
+        let o = self.others.len().min(self.capacity - f);
+        let rows = self.failures[..f]
+            .iter()
+            .map(|r| (r.clone(), true))
+            .chain(self.others[..o].iter().map(|r| (r.clone(), false)))
+            .collect();
+        let total = self.failures_seen + self.others_seen;
+        let shown = (f + o) as u64;
+        let part = |kept: usize, seen: u64, one: &str, many: &str| {
+            let what = if seen == 1 { one } else { many };
+            if kept as u64 == seen && seen == 1 {
+                format!("the 1 {what}")
+            } else if kept as u64 == seen {
+                format!("all {} {what}", thousands(seen))
+            } else if kept == 0 {
+                format!("none of the {} {what}", thousands(seen))
+            } else {
+                format!(
+                    "the first {} of the {} {what} by index",
+                    thousands(kept as u64),
+                    thousands(seen)
+                )
+            }
+        };
+        let which = if shown == total {
+            format!("All {} samples", thousands(total))
+        } else {
+            format!(
+                "{} of {} samples: {}, then {}",
+                thousands(shown),
+                thousands(total),
+                part(f, self.failures_seen, "failure", "failures"),
+                part(o, self.others_seen, "other", "others")
+            )
+        };
+        let note = format!(
+            "{which}; failures (the sample did not fire, its gear missed or its run failed) \
+             first, marked. samples.csv holds every sample with full precision (angles there in \
+             rad) and the runs' whole error messages. Click a header to sort."
+        );
+        (rows, note)
+    }
+}
+
+/// Writes `sweep.json`, `table.txt`, the copy of the system file, the figures (`figures/`,
+/// PNG and SVG) and `report.html` of a sweep or (`merged`) a merge.
+fn write_outputs(
+    merged: bool,
+    dir: &Path,
+    r: &SweepReport,
+    tally: &Tally,
+    system_text: Option<&str>,
+    page_fmus: Vec<(String, String, String)>,
+) -> Result<()> {
     let output = |p: &Path, e: std::io::Error| Error::Output {
         path: p.to_path_buf(),
         detail: e.to_string(),
     };
     std::fs::create_dir_all(dir).map_err(|e| output(dir, e))?;
+    let json_text = serde_json::to_string_pretty(r).map_err(|e| Error::Output {
+        path: dir.join("sweep.json"),
+        detail: format!("cannot serialize the sweep's report: {e}"),
+    })? + "\n";
     let json = dir.join("sweep.json");
-    std::fs::write(
-        &json,
-        serde_json::to_string_pretty(r).unwrap_or_default() + "\n",
-    )
-    .map_err(|e| output(&json, e))?;
+    std::fs::write(&json, &json_text).map_err(|e| output(&json, e))?;
     let table = dir.join("table.txt");
     std::fs::write(&table, report_table(r)).map_err(|e| output(&table, e))?;
-    let t_fire: Vec<(f64, u64)> = a.quantities[0].sketch.bins().collect();
-    let angle: Vec<(f64, u64)> = a.quantities[2]
-        .sketch
-        .bins()
-        .map(|(x, c)| (x.to_degrees(), c))
-        .collect();
-    crate::observer::write_histogram(&t_fire, "fire time (s)", &dir.join("t_fire.png"))?;
-    crate::observer::write_histogram(
-        &angle,
-        "gear hit angle (deg)",
-        &dir.join("gear_hit_angle.png"),
-    )?;
+    if let Some(text) = system_text {
+        let copy = dir.join(SYSTEM_COPY);
+        std::fs::write(&copy, text).map_err(|e| output(&copy, e))?;
+    }
+    let figures_dir = dir.join("figures");
+    std::fs::create_dir_all(&figures_dir).map_err(|e| output(&figures_dir, e))?;
+    let grid = system_text
+        .and_then(|t| toml::from_str::<SystemFile>(t).ok())
+        .map(|f| (f.start_time, f.step_size));
+    let figures = sweep_figures(r, tally, grid);
+    let rendered: Vec<Result<[PathBuf; 2]>> =
+        figures.par_iter().map(|f| f.render(&figures_dir)).collect();
+    for result in rendered {
+        result?;
+    }
+    let json_value: serde_json::Value =
+        serde_json::from_str(&json_text).map_err(|e| Error::Output {
+            path: json.clone(),
+            detail: format!("cannot read back the sweep's report: {e}"),
+        })?;
+    let page = report_page(
+        merged,
+        r,
+        &json_value,
+        tally,
+        &figures,
+        system_text,
+        page_fmus,
+    );
+    page.write(dir)?;
     Ok(())
+}
+
+/// The figures of a sweep ([`crate::figures::sweep`]); the fire times lie on `grid` (start
+/// time, communication step) when the system file is known.
+fn sweep_figures(
+    r: &SweepReport,
+    tally: &Tally,
+    grid: Option<(f64, f64)>,
+) -> Vec<crate::figures::Figure> {
+    let parameters = tally
+        .parameters
+        .iter()
+        .map(|name| ParameterAxis::of(name, r.parameters.iter().find(|p| &p.variable == name)))
+        .collect();
+    let q = &tally.aggregate.quantities;
+    let a = &r.aggregate;
+    crate::figures::sweep::figures(&SweepData {
+        parameters,
+        distributions: [
+            (&q[0].sketch, &a.t_fire),
+            (&q[1].sketch, &a.theta_err_at_fire),
+            (&q[2].sketch, &a.gear_hit_angle),
+        ],
+        subset: &tally.subset,
+        fire_time_grid: grid,
+    })
+}
+
+/// The sweep's `report.html` page: headline, summary (keys into `sweep.json`), figures, the
+/// samples table, the swept parameters, the sweep's provenance, the system file and the page's
+/// provenance. `merged`: the output of `merge`.
+fn report_page(
+    merged: bool,
+    r: &SweepReport,
+    json: &serde_json::Value,
+    tally: &Tally,
+    figures: &[crate::figures::Figure],
+    system_text: Option<&str>,
+    page_fmus: Vec<(String, String, String)>,
+) -> crate::report::Report {
+    use crate::report::{number, yes_no, PageFigure, Report, SummaryRow, Table};
+    let a = &r.aggregate;
+    let p = &r.provenance;
+    let of = thousands(p.samples);
+    let scope = match (merged, p.shard) {
+        (false, Some([k, n])) => format!("shard {k}/{n} of a sweep of {of}"),
+        (false, None) => format!("a sweep of {of}"),
+        (true, _) if r.complete => format!("the merged shards of a sweep of {of}"),
+        (true, _) => format!("a partial merge of the shards of a sweep of {of}"),
+    };
+    let status = match &r.incomplete {
+        None => "Complete.".to_string(),
+        Some(why) => format!("INCOMPLETE: {why}."),
+    };
+    let without = if a.t_fire.n == 0 {
+        " No sample fired: there are no figures of the fire time, the error at fire or the hit \
+         angle."
+    } else if a.gear_hit_angle.n == 0 {
+        " No sample's gear hit: there are no figures of the hit angle."
+    } else {
+        ""
+    };
+    let headline = format!(
+        "{} samples ({scope}): {:.1} % fired, {:.1} % gear hit, {} runs failed. {status}{without}",
+        thousands(a.samples as u64),
+        100.0 * a.fired_fraction,
+        100.0 * a.gear_hit_fraction,
+        thousands(a.failed as u64),
+    );
+    let count = |v: &serde_json::Value| v.as_u64().map(thousands);
+    let mut summary: Vec<Option<SummaryRow>> = vec![
+        SummaryRow::of(json, "complete", "complete", yes_no),
+        SummaryRow::of(json, "samples in the sweep", "provenance.samples", count),
+        SummaryRow::of(json, "samples here", "aggregate.samples", count),
+        SummaryRow::of(
+            json,
+            "runs failed (FMU or master error)",
+            "aggregate.failed",
+            count,
+        ),
+        SummaryRow::of(
+            json,
+            "fired",
+            "aggregate.fired_fraction",
+            number(100.0, 1, "%"),
+        ),
+        SummaryRow::of(
+            json,
+            "gear hit",
+            "aggregate.gear_hit_fraction",
+            number(100.0, 1, "%"),
+        ),
+        SummaryRow::of(json, "seed", "provenance.seed", |v| {
+            v.as_u64().map(|n| n.to_string())
+        }),
+    ];
+    let deg = 180.0 / std::f64::consts::PI;
+    for (key, what, stats, k, decimals, unit) in [
+        ("t_fire", "fire time", &a.t_fire, 1.0, 4, "s"),
+        (
+            "theta_err_at_fire",
+            "error at fire",
+            &a.theta_err_at_fire,
+            deg,
+            3,
+            "deg",
+        ),
+        (
+            "gear_hit_angle",
+            "gear hit angle",
+            &a.gear_hit_angle,
+            deg,
+            3,
+            "deg",
+        ),
+        (
+            "max_abs_omega_cmd",
+            "max |omega_cmd|",
+            &a.max_abs_omega_cmd,
+            1.0,
+            2,
+            "rad/s",
+        ),
+    ] {
+        summary.push(SummaryRow::of(
+            json,
+            &format!("{what}: samples with a value"),
+            &format!("aggregate.{key}.n"),
+            count,
+        ));
+        // Without a value the statistics are 0 in sweep.json: shown as n/a.
+        let shown = number(k, decimals, unit);
+        let fmt = |v: &serde_json::Value| if stats.n == 0 { None } else { shown(v) };
+        for (stat, label) in [
+            ("mean", "mean"),
+            ("sd", "standard deviation"),
+            ("min", "minimum"),
+            ("p50", "median"),
+            ("p95", "95th percentile"),
+            ("max", "maximum"),
+        ] {
+            summary.push(SummaryRow::of(
+                json,
+                &format!("{what}: {label}"),
+                &format!("aggregate.{key}.{stat}"),
+                fmt,
+            ));
+        }
+    }
+    let (rows, note) = tally.table.rows();
+    let mut headers = tally.table.headers.clone();
+    for h in headers.iter_mut().skip(1).take(tally.table.parameters) {
+        if let Some(unit) = r
+            .parameters
+            .iter()
+            .find(|p| &p.variable == h)
+            .and_then(|p| p.unit.as_deref())
+        {
+            *h = format!("{h} ({unit})");
+        }
+    }
+    let samples = Table {
+        id: "samples".into(),
+        heading: "Samples".into(),
+        note,
+        headers,
+        rows,
+        sortable: true,
+    };
+    let parameters = Table {
+        id: "parameters".into(),
+        heading: "Swept parameters".into(),
+        note: "Each sample sets the variable to nominal + U(low, high), or for a relative \
+               spread to nominal x (1 + U(low, high)), from a seed that depends only on the \
+               sweep's seed and the sample's index."
+            .into(),
+        headers: [
+            "variable", "what", "nominal", "low", "high", "spread", "unit",
+        ]
+        .map(String::from)
+        .to_vec(),
+        rows: r
+            .parameters
+            .iter()
+            .map(|x| {
+                (
+                    vec![
+                        x.variable.clone(),
+                        x.description.clone().unwrap_or_default(),
+                        x.nominal.to_string(),
+                        x.low.to_string(),
+                        x.high.to_string(),
+                        if x.relative { "relative" } else { "absolute" }.into(),
+                        x.unit.clone().unwrap_or_default(),
+                    ],
+                    false,
+                )
+            })
+            .collect(),
+        sortable: false,
+    };
+    let mut prov_rows = vec![
+        vec!["system file".to_string(), p.system.clone()],
+        vec!["system file SHA-256".into(), p.system_sha256.clone()],
+        vec!["seed".into(), p.seed.to_string()],
+        vec!["samples in the sweep".into(), p.samples.to_string()],
+        vec![
+            "shard".into(),
+            p.shard.map_or_else(
+                || "none (the whole sweep)".into(),
+                |[k, n]| format!("{k}/{n}"),
+            ),
+        ],
+        vec!["bench version".into(), p.bench_version.clone()],
+    ];
+    prov_rows.extend(
+        p.fmus
+            .iter()
+            .map(|(u, g)| vec![format!("FMU GUID of {u}"), g.clone()]),
+    );
+    let provenance = Table {
+        id: "sweep-provenance".into(),
+        heading: "Sweep provenance".into(),
+        note: "What the samples depend on (sweep.json's provenance): two outputs with the same \
+               provenance hold the same samples, and merge refuses shards whose provenance \
+               differs."
+            .into(),
+        headers: vec!["what".into(), "value".into()],
+        rows: prov_rows.into_iter().map(|r| (r, false)).collect(),
+        sortable: false,
+    };
+    let mut tables = vec![samples];
+    if !r.parameters.is_empty() {
+        tables.push(parameters);
+    }
+    tables.push(provenance);
+    Report {
+        title: format!("Sweep of {}", p.system),
+        headline,
+        summary_file: "sweep.json".into(),
+        summary: summary.into_iter().flatten().collect(),
+        figures: figures
+            .iter()
+            .map(|f| PageFigure {
+                title: f.title.clone(),
+                caption: f.caption.clone(),
+                file: format!("figures/{}.svg", f.name),
+            })
+            .collect(),
+        tables,
+        system_file: system_text.map(|t| (p.system.clone(), t.to_string())),
+        provenance: Some(crate::report::Provenance::now(page_fmus)),
+    }
 }
 
 /// One shard output read back: its report and its `samples.csv` rows, streamed.
@@ -777,6 +1334,28 @@ impl ShardInput {
         Ok(s)
     }
 
+    /// The text of the shard's copy of the system file (`system.toml`), if it is there and its
+    /// SHA-256 is the provenance's.
+    fn system_text(&self) -> Option<String> {
+        use sha2::Digest;
+        let path = self.dir.join(SYSTEM_COPY);
+        let text = std::fs::read_to_string(&path).ok()?;
+        let digest: String = sha2::Sha256::digest(text.as_bytes())
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect();
+        if digest == self.report.provenance.system_sha256 {
+            Some(text)
+        } else {
+            log::warn!(
+                "{}: not the system file of the sweep (SHA-256 differs); the merged report \
+                 leaves the system file out",
+                path.display()
+            );
+            None
+        }
+    }
+
     /// Reads the next row (skipping blank lines).
     fn advance(&mut self) -> Result<()> {
         self.next = None;
@@ -802,7 +1381,8 @@ impl ShardInput {
 
 /// Merges shard outputs (their directories, or their `samples.csv`) into `out`: the same
 /// provenance but the shard, each shard complete, every index exactly once and where its shard
-/// puts it. A set that misses shards is merged and marked incomplete.
+/// puts it. A set that misses shards is merged and marked incomplete. Writes what a sweep does
+/// (the system file and the swept parameters come from the first shard).
 pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<SweepReport> {
     if inputs.is_empty() {
         return Err(Error::Usage("merge: name at least one shard output".into()));
@@ -885,7 +1465,7 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<SweepReport> {
     }
     let missing: Vec<u64> = (1..=n).filter(|k| !seen_k.contains(k)).collect();
     let mut writer = SamplesWriter::create(out, &shards[0].header)?;
-    let mut aggregate = Aggregate::default();
+    let mut tally = Tally::new(&writer.columns);
     // Each shard k holds k-1, k-1+n, ...: check that as the rows go by, in index order.
     let mut expected: Vec<u64> = shards
         .iter()
@@ -912,7 +1492,7 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<SweepReport> {
         }
         expected[pick] += n;
         writer.row(&row)?;
-        aggregate.add_row(&writer.columns, &row);
+        tally.add_row(&writer.columns, &row);
         shards[pick].advance()?;
     }
     for (s, e) in shards.iter().zip(&expected) {
@@ -941,7 +1521,8 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<SweepReport> {
                     .join(", ")
             )
         }),
-        aggregate: aggregate.summary(),
+        aggregate: tally.aggregate.summary(),
+        parameters: shards[0].report.parameters.clone(),
     };
     // Partial merges keep the shard count, so they are told apart from the whole sweep.
     let report = if report.complete {
@@ -955,13 +1536,99 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<SweepReport> {
             ..report
         }
     };
-    write_outputs(out, &report, &aggregate)?;
+    let system_text = shards[0].system_text();
+    let written: Option<SystemFile> = system_text.as_deref().and_then(|t| toml::from_str(t).ok());
+    let page_fmus = first
+        .fmus
+        .iter()
+        .map(|(unit, guid)| {
+            let fmu = written
+                .as_ref()
+                .and_then(|f| f.units.iter().find(|u| &u.name == unit))
+                .and_then(|u| u.fmu.clone())
+                .map(|f| format!("{f} (as the system file names it)"))
+                .unwrap_or_else(|| "not recorded (see the shards' report.html)".into());
+            (unit.clone(), fmu, guid.clone())
+        })
+        .collect();
+    write_outputs(
+        true,
+        out,
+        &report,
+        &tally,
+        system_text.as_deref(),
+        page_fmus,
+    )?;
     Ok(report)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A `samples.csv` row of sample `i` with one parameter: fired and hit unless told.
+    fn row(i: u64, fired: bool, hit: bool, error: &str) -> String {
+        let (t, e, a) = if fired {
+            ("0.2", "0.04", if hit { "0.05" } else { "" })
+        } else {
+            ("", "", "")
+        };
+        format!(
+            "{i},{},0.01,{},{t},{e},{},{a},,135,,{error}",
+            sample_seed(1, i),
+            fired as i32,
+            (fired && hit) as i32
+        )
+    }
+
+    const HEADER: &str = "sample,seed,plant.roll0,fired,t_fire,theta_err_at_fire,gear_hit,\
+                          gear_hit_angle,t_hit,max_abs_omega_cmd,momentum_drift,error";
+
+    #[test]
+    fn the_samples_table_is_bounded_and_lists_failures_first() {
+        let cols = SampleColumns::of(HEADER).unwrap();
+        let mut tally = Tally::with_bounds(&cols, 10, 50);
+        for i in 0..1000 {
+            let r = match i % 97 {
+                5 => row(i, false, false, ""),
+                6 => row(i, true, false, ""),
+                7 => row(i, false, false, "plant: fmi2DoStep failed; really"),
+                _ => row(i, true, true, ""),
+            };
+            tally.add_row(&cols, &r);
+        }
+        let (rows, note) = tally.table.rows();
+        assert_eq!(rows.len(), 10);
+        // 33 failures (3 in every 97 rows): the first 10 fill the table.
+        assert!(rows.iter().all(|r| r.1));
+        assert_eq!(rows[0].0[0], "5");
+        let run_failed = rows.iter().find(|r| r.0[0] == "7").unwrap();
+        assert_eq!(run_failed.0[8], "n/a", "a failed run measured no command");
+        assert_eq!(run_failed.0[9], "plant: fmi2DoStep failed; really");
+        assert!(note.starts_with("10 of 1,000 samples: the first 10 of the 33 failures by index, then none of the 967 others;"), "{note}");
+        let mut tally = Tally::with_bounds(&cols, 10, 50);
+        for i in 0..100 {
+            tally.add_row(&cols, &row(i, i != 42, i != 42, ""));
+        }
+        let (rows, note) = tally.table.rows();
+        assert_eq!(
+            rows.iter()
+                .map(|r| (r.0[0].as_str(), r.1))
+                .collect::<Vec<_>>()[..3],
+            [("42", true), ("0", false), ("1", false)]
+        );
+        assert_eq!(rows.len(), 10);
+        assert!(
+            note.starts_with(
+                "10 of 100 samples: the 1 failure, then the first 9 of the 99 others by index;"
+            ),
+            "{note}"
+        );
+        assert_eq!(rows[0].0[1], "0.0100000");
+        assert_eq!(&rows[0].0[2..5], ["no", "n/a", "n/a"]);
+        assert!(tally.subset.held() <= 100);
+        assert_eq!(tally.parameters, ["plant.roll0"]);
+    }
 
     #[test]
     fn sketch_quantiles_are_within_the_bin_width_and_order_preserving() {

@@ -426,7 +426,7 @@ fn run_writes_results_summary_and_plots() {
     assert!(stdout.contains("\"steps\": 10"), "{stdout}");
     let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
     assert!(csv.starts_with("time,a.x,b.x,b.b_out,a.s_out\n"), "{csv}");
-    assert!(out.join("summary.json").is_file() && out.join("x.png").is_file());
+    assert!(out.join("summary.json").is_file() && out.join("figures/x.png").is_file());
 }
 
 /// The exit codes of the README's table that this file triggers, each by a case below; the

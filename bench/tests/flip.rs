@@ -50,8 +50,8 @@ fn flip180_runs_and_matches_the_library_closed_loop() {
     }
     assert_eq!(summary["fired"], true);
     assert_eq!(summary["steps"], 200);
-    for png in ["attitude.png", "command.png", "error.png"] {
-        assert!(out.join(png).is_file(), "{png}");
+    for png in ["attitude.png", "command.png", "error.png", "gear.png"] {
+        assert!(out.join("figures").join(png).is_file(), "{png}");
     }
     let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
     let mut lines = csv.lines();

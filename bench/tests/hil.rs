@@ -38,11 +38,20 @@ impl Outcome {
 }
 
 fn run_cli(system: &Path, out: &Path, fmu_dir: &Path) -> Outcome {
+    run_cli_figures(system, out, fmu_dir, false)
+}
+
+/// A `harpoon-bench run`, with its figures or without (`--no-plots`).
+fn run_cli_figures(system: &Path, out: &Path, fmu_dir: &Path, figures: bool) -> Outcome {
     let _ = std::fs::remove_dir_all(out);
     let output = Command::new(common::bench_bin())
         .args(["run", &system.display().to_string(), "--out"])
         .arg(out)
-        .arg("--no-plots")
+        .args(if figures {
+            &[][..]
+        } else {
+            &["--no-plots"][..]
+        })
         .env("HARPOON_FMU_DIR", fmu_dir)
         .output()
         .unwrap();
@@ -159,12 +168,22 @@ fn result_column(dir: &Path, name: &str) -> Vec<f64> {
         .collect()
 }
 
+/// The flights run in real time against an emulator on loopback, one at a time: run together,
+/// nine flights (each a bench process, an emulator and their threads) starve each other's loops
+/// on a two-core machine, and the timing under test is no longer the emulated robot's (seen in
+/// CI: loop period p99 11.4 ms instead of 5 ms, the fire 25 ms early). Held for a whole test.
+fn realtime() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn num(s: &serde_json::Value, k: &str) -> f64 {
     s[k].as_f64().unwrap_or(f64::NAN)
 }
 
 #[test]
 fn the_emulated_flip_fires_and_hits_like_the_simulated_one() {
+    let _realtime = realtime();
     let Some(fmu_dir) = common::harpoon_fmu_dir() else {
         common::skip("project FMUs not built (scripts/build-fmus)");
         return;
@@ -175,7 +194,14 @@ fn the_emulated_flip_fires_and_hits_like_the_simulated_one() {
         &fmu_dir,
     );
     let out = common::scratch().join("hil");
-    let hil = run_ok(&root().join("systems/hil-emulated.toml"), &out, &fmu_dir);
+    let o = run_cli_figures(
+        &root().join("systems/hil-emulated.toml"),
+        &out,
+        &fmu_dir,
+        true,
+    );
+    assert_eq!(o.code, Some(0), "{}", o.stderr);
+    let hil = o.summary.expect("summary.json written");
     let f = num;
     println!(
         "simulated: fired at {:.3} s, {:.2} deg; emulated HIL: fired at {:.3} s, {:.2} deg, gear \
@@ -213,6 +239,35 @@ fn the_emulated_flip_fires_and_hits_like_the_simulated_one() {
     // The session log holds every frame, flushed as it went.
     let log = std::fs::read_to_string(out.join("session.csv")).unwrap();
     assert!(log.lines().count() > 200, "{} lines", log.lines().count());
+    // A HIL run's figures: the flip's and the session's timing; its report has the timing.
+    for name in [
+        "attitude",
+        "error",
+        "gear",
+        "hil_period",
+        "hil_latency",
+        "hil_mocap_age",
+    ] {
+        assert!(out.join(format!("figures/{name}.svg")).is_file(), "{name}");
+    }
+    let period = std::fs::read_to_string(out.join("figures/hil_period.svg")).unwrap();
+    let commands = log
+        .lines()
+        .filter(|l| l.contains(",out,link,command,"))
+        .count();
+    assert!(
+        period.contains(&format!("{} intervals", commands.saturating_sub(1)))
+            || period.contains(&format!("{} intervals", commands.saturating_sub(2))),
+        "the histogram counts the intervals between the {commands} commands logged"
+    );
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    let p99 = &hil["plant"]["timing"]["period"]["p99_us"];
+    assert!(
+        html.contains(&format!(
+            "data-key=\"plant.timing.period.p99_us\" data-value=\"{p99}\""
+        )),
+        "report's loop period p99 is summary.json's {p99}"
+    );
 }
 
 /// HIL time is the motion capture's (NatNet frame timestamps since the release frame): under
@@ -223,6 +278,7 @@ fn the_emulated_flip_fires_and_hits_like_the_simulated_one() {
 /// clock `t_s` since the release frame) to 1 ms.
 #[test]
 fn summary_times_are_the_session_log_times_under_loss_and_a_dropout() {
+    let _realtime = realtime();
     let Some(fmu_dir) = common::harpoon_fmu_dir() else {
         common::skip("project FMUs not built (scripts/build-fmus)");
         return;
@@ -335,6 +391,7 @@ fn summary_times_are_the_session_log_times_under_loss_and_a_dropout() {
 /// first stderr line (and `ended_early`) give the reason and its time, the log's.
 #[test]
 fn a_mocap_dropout_mid_flip_aborts_with_exit_9_and_the_reason() {
+    let _realtime = realtime();
     let Some(fmu_dir) = common::harpoon_fmu_dir() else {
         common::skip("project FMUs not built (scripts/build-fmus)");
         return;
@@ -343,8 +400,11 @@ fn a_mocap_dropout_mid_flip_aborts_with_exit_9_and_the_reason() {
         with_hil(b, "[unit.hil.emulator]\ndropouts = [[0.1, 0.2]]\n")
     });
     let out = system.parent().unwrap().join("out");
-    let o = run_cli(&system, &out, &fmu_dir);
+    let o = run_cli_figures(&system, &out, &fmu_dir, true);
     let s = o.summary.clone().expect("summary.json written on abort");
+    // The timing figures shade the dropout and mark the abort with its reason.
+    let latency = std::fs::read_to_string(out.join("figures/hil_latency.svg")).unwrap();
+    assert!(latency.contains("mocap dropout") && latency.contains("abort: "));
     let stop_ms = s["plant"]["stop_after_last_pose_ms"]
         .as_f64()
         .unwrap_or(f64::NAN);
@@ -392,6 +452,7 @@ fn a_mocap_dropout_mid_flip_aborts_with_exit_9_and_the_reason() {
 /// 10 with the reason first.
 #[test]
 fn a_robot_link_loss_aborts_with_exit_10() {
+    let _realtime = realtime();
     let Some(fmu_dir) = common::harpoon_fmu_dir() else {
         common::skip("project FMUs not built (scripts/build-fmus)");
         return;
@@ -431,6 +492,7 @@ fn a_robot_link_loss_aborts_with_exit_10() {
 /// id not in the stream. Each exits 8 and says which.
 #[test]
 fn connect_failures_exit_8_and_say_what_did_not_answer() {
+    let _realtime = realtime();
     let Some(fmu_dir) = common::harpoon_fmu_dir() else {
         common::skip("project FMUs not built (scripts/build-fmus)");
         return;
@@ -485,6 +547,7 @@ fn connect_failures_exit_8_and_say_what_did_not_answer() {
 /// the robot is never armed or released.
 #[test]
 fn a_pose_off_the_release_attitude_is_refused_with_exit_11() {
+    let _realtime = realtime();
     let Some(fmu_dir) = common::harpoon_fmu_dir() else {
         common::skip("project FMUs not built (scripts/build-fmus)");
         return;
@@ -519,6 +582,7 @@ fn a_pose_off_the_release_attitude_is_refused_with_exit_11() {
 /// ceiling contact and the momentum are not measured: null in summary.json, not false / 0.
 #[test]
 fn an_external_robot_reports_what_it_cannot_measure_as_null() {
+    let _realtime = realtime();
     let Some(fmu_dir) = common::harpoon_fmu_dir() else {
         common::skip("project FMUs not built (scripts/build-fmus)");
         return;
@@ -552,6 +616,7 @@ fn an_external_robot_reports_what_it_cannot_measure_as_null() {
 /// value, before anything starts (the validation `harpoon-emu` uses).
 #[test]
 fn emulator_settings_out_of_range_are_system_file_errors() {
+    let _realtime = realtime();
     for (name, table, want) in [
         (
             "emu-loss",
@@ -592,6 +657,7 @@ fn emulator_settings_out_of_range_are_system_file_errors() {
 
 #[test]
 fn sigint_and_sigterm_mid_flight_are_operator_stops() {
+    let _realtime = realtime();
     let Some(fmu_dir) = common::harpoon_fmu_dir() else {
         common::skip("project FMUs not built (scripts/build-fmus)");
         return;
