@@ -98,6 +98,14 @@ impl RunDir {
             Err(_) => None,
         };
         let (time, columns) = read_results(&dir.join("results.csv"))?;
+        let roles = record
+            .as_ref()
+            .map(|r| r.flip_units.clone())
+            .unwrap_or_default();
+        let columns = columns
+            .into_iter()
+            .filter_map(|(name, v)| Some((roles.role_of(&name)?, v)))
+            .collect();
         let params = record
             .as_ref()
             .and_then(|r| r.flip_parameters.clone())

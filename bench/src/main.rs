@@ -3,10 +3,10 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use bench::fmi2::import::{inspect, FmuListing};
-use bench::run::{run_system, simulate_fmu, SimulateOptions};
-use bench::Error;
 use clap::{Parser, Subcommand};
+use harpoon_bench::fmi2::import::{inspect, FmuListing};
+use harpoon_bench::run::{run_system, simulate_fmu, SimulateOptions};
+use harpoon_bench::Error;
 
 #[derive(Parser)]
 #[command(
@@ -235,7 +235,7 @@ fn execute(cli: Cli) -> Result<u8, Error> {
             let mut overrides = Vec::new();
             for s in &set {
                 let (lhs, rhs) = split_assignment(s)?;
-                let (u, v) = bench::system::split_qualified(&lhs)
+                let (u, v) = harpoon_bench::system::split_qualified(&lhs)
                     .ok_or_else(|| Error::Usage(format!("--set '{s}': use unit.variable=value")))?;
                 overrides.push((u, v, toml_value(&rhs)));
             }
@@ -264,7 +264,7 @@ fn execute(cli: Cli) -> Result<u8, Error> {
             Ok(code)
         }
         Command::Compare { runs, out } => {
-            let (_, table) = bench::compare::compare(&runs, &out)?;
+            let (_, table) = harpoon_bench::compare::compare(&runs, &out)?;
             out!("{}", table.trim_end());
             eprintln!(
                 "harpoon-bench: compare.json, table.txt, figures and report in {}; open {}",
@@ -300,9 +300,9 @@ fn execute(cli: Cli) -> Result<u8, Error> {
                     .collect::<Result<_, _>>()?,
                 input,
                 interpolation: if hold_inputs {
-                    bench::run::InputInterpolation::Hold
+                    harpoon_bench::run::InputInterpolation::Hold
                 } else {
-                    bench::run::InputInterpolation::Linear
+                    harpoon_bench::run::InputInterpolation::Linear
                 },
                 record,
                 logging: log,
@@ -327,7 +327,7 @@ fn execute(cli: Cli) -> Result<u8, Error> {
             out,
             jobs,
         } => {
-            use bench::sweep::*;
+            use harpoon_bench::sweep::*;
             let shard: Option<Shard> = shard.as_deref().map(str::parse).transpose()?;
             if let Some(j) = jobs {
                 rayon::ThreadPoolBuilder::new()
@@ -355,8 +355,8 @@ fn execute(cli: Cli) -> Result<u8, Error> {
             Ok(0)
         }
         Command::Merge { inputs, out } => {
-            let report = bench::sweep::merge(&inputs, &out)?;
-            out!("{}", bench::sweep::report_table(&report).trim_end());
+            let report = harpoon_bench::sweep::merge(&inputs, &out)?;
+            out!("{}", harpoon_bench::sweep::report_table(&report).trim_end());
             if let Some(why) = &report.incomplete {
                 eprintln!("harpoon-bench: warning: INCOMPLETE merge: {why}");
             }
@@ -372,7 +372,7 @@ fn execute(cli: Cli) -> Result<u8, Error> {
                     out.display()
                 )));
             }
-            bench::ssp::export(&system, &out)?;
+            harpoon_bench::ssp::export(&system, &out)?;
             eprintln!("harpoon-bench: wrote {}", out.display());
             Ok(0)
         }
@@ -402,7 +402,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     // SIGINT / SIGTERM: every command stops at its next step, writes what it computed and exits
     // 130 / 143 (a HIL session sends the motor stop first); a second signal exits at once.
-    if let Err(e) = bench::stop::install() {
+    if let Err(e) = harpoon_bench::stop::install() {
         eprintln!("harpoon-bench: warning: signals cannot be handled ({e}); Ctrl-C will kill");
     }
     let fmu_logging = matches!(cli.command, Command::Simulate { log: true, .. });
@@ -418,7 +418,7 @@ fn main() -> ExitCode {
         log::set_max_level(level);
     }
     match execute(cli) {
-        Ok(code) => match bench::stop::requested() {
+        Ok(code) => match harpoon_bench::stop::requested() {
             Some(signal) => ExitCode::from(signal.exit_code()),
             None => ExitCode::from(code),
         },

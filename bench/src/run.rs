@@ -66,7 +66,7 @@ pub fn run_system(
             .filter(|u| u.hil.is_some())
             .map(|u| u.name.as_str())
             .collect();
-        record.extend(figure_variables(master.units(), &hil));
+        record.extend(figure_variables(master.units(), &file.flip, &hil));
     }
     let mut recorder = TimeSeriesRecorder::new(master.units(), &record, true)?;
     if plots {
@@ -85,8 +85,8 @@ pub fn run_system(
     let mut flip = match file.summary.as_deref() {
         Some("flip") => Some(FlipSummaryObserver::new(
             master.units(),
-            "plant",
-            "controller",
+            &file.flip.plant,
+            &file.flip.controller,
         )?),
         _ => None,
     };
@@ -127,7 +127,7 @@ pub fn run_system(
     let failure = master.units().iter().find_map(|u| u.failure());
     let params = flip
         .is_some()
-        .then(|| FlipParameters::read(master.units_mut()));
+        .then(|| FlipParameters::read(master.units_mut(), &file.flip));
     let units_of: std::collections::HashMap<String, String> = master
         .units()
         .iter()
@@ -174,6 +174,7 @@ pub fn run_system(
             &summary_json,
             &figures,
             params.as_ref(),
+            &file.flip,
             &provenance,
         )?;
     }
@@ -217,12 +218,16 @@ fn check_plots(path: &Path, file: &SystemFile, rec: &TimeSeriesRecorder, flip: b
     Ok(())
 }
 
-/// The variables the built-in figures read that these units have ([`figures::flip::RECORDED`],
-/// the `mocap_age` of the HIL units `hil`).
-fn figure_variables(units: &[Box<dyn SimulationUnit>], hil: &[&str]) -> Vec<String> {
+/// The variables the built-in figures read that these units have ([`figures::flip::RECORDED`]
+/// of the units in the flip's roles, the `mocap_age` of the HIL units `hil`).
+fn figure_variables(
+    units: &[Box<dyn SimulationUnit>],
+    roles: &crate::system::FlipUnits,
+    hil: &[&str],
+) -> Vec<String> {
     let mut names: Vec<String> = figures::flip::RECORDED
         .iter()
-        .map(|s| s.to_string())
+        .filter_map(|s| roles.qualify(s))
         .collect();
     names.extend(hil.iter().map(|u| format!("{u}.mocap_age")));
     names
@@ -248,7 +253,7 @@ fn run_figures(
 ) -> Result<Vec<Figure>> {
     let mut out = Vec::new();
     if let Some(params) = params {
-        let run = FlipRun::from_recorder("run", rec, params, summary.clone());
+        let run = FlipRun::from_recorder("run", rec, &file.flip, params, summary.clone());
         out.extend(figures::flip::figures(std::slice::from_ref(&run)));
     }
     for u in &file.units {
@@ -304,6 +309,9 @@ pub struct RunRecord {
     pub system: String,
     /// The flip figures' guides, for flip runs.
     pub flip_parameters: Option<FlipParameters>,
+    /// The units in the flip's roles (absent in runs of earlier versions: the defaults).
+    #[serde(default)]
+    pub flip_units: crate::system::FlipUnits,
     /// The figures drawn (names, under `figures/`).
     pub figures: Vec<String>,
 }
@@ -315,6 +323,7 @@ fn write_report(
     summary: &serde_json::Value,
     figures: &[Figure],
     params: Option<&FlipParameters>,
+    roles: &crate::system::FlipUnits,
     provenance: &Provenance,
 ) -> Result<()> {
     let fig_dir = dir.join("figures");
@@ -334,6 +343,7 @@ fn write_report(
         provenance: provenance.clone(),
         system: system.display().to_string(),
         flip_parameters: params.cloned(),
+        flip_units: roles.clone(),
         figures: figures.iter().map(|f| f.name.clone()).collect(),
     };
     let run_json = dir.join("run.json");

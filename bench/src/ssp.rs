@@ -235,7 +235,12 @@ pub fn system_structure(
         file.rollback,
         file.summary
             .as_ref()
-            .map(|s| format!(r#" summary="{}""#, attr(s)))
+            .map(|s| format!(
+                r#" summary="{}" flipPlant="{}" flipController="{}""#,
+                attr(s),
+                attr(&file.flip.plant),
+                attr(&file.flip.controller)
+            ))
             .unwrap_or_default()
     );
     for r in &file.record {
@@ -660,6 +665,14 @@ fn parse_ssd(text: &str, dir: &Path, bad: &dyn Fn(String) -> Error) -> Result<Sy
         summary: ours
             .and_then(|e| e.attribute("summary"))
             .map(str::to_string),
+        flip: {
+            let d = crate::system::FlipUnits::default();
+            let a = |k: &str| ours.and_then(|e| e.attribute(k)).map(str::to_string);
+            crate::system::FlipUnits {
+                plant: a("flipPlant").unwrap_or(d.plant),
+                controller: a("flipController").unwrap_or(d.controller),
+            }
+        },
         record,
         connections,
         units,

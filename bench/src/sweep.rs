@@ -182,7 +182,8 @@ fn run_sample(
     let outcome = (|| -> Result<FlipSummary> {
         let LoadedSystem { mut master, .. } =
             LoadedSystem::build(path, file.clone(), fmus.to_vec(), &overrides)?;
-        let mut flip = FlipSummaryObserver::new(master.units(), "plant", "controller")?;
+        let mut flip =
+            FlipSummaryObserver::new(master.units(), &file.flip.plant, &file.flip.controller)?;
         let started = std::time::Instant::now();
         let report = master.run(&mut [&mut flip], &mut [])?;
         let wall = started.elapsed().as_secs_f64();

@@ -7,7 +7,7 @@
 //! algorithm = "feedthrough"     # or "parallel" (Jacobi), "gauss-seidel"; see crate::master
 //! order = ["controller", "plant"]   # unit order (default: the order of [[unit]])
 //! rollback = false
-//! summary = "flip"              # optional: flip summary (units named plant and controller)
+//! summary = "flip"              # optional: flip summary, figures (units named by [flip])
 //! record = ["plant.pitch_planar", "controller.*"]   # default: all outputs
 //! connections = ["controller.omega_cmd_y -> plant.omega_cmd_y"]
 //!
@@ -16,6 +16,10 @@
 //! fmu = "${HARPOON_FMU_DIR:-../target/fmu}/harpoon_plant.fmu"   # relative to this file
 //! [unit.start]
 //! h_max = 0.001
+//!
+//! [flip]                        # optional: which units fly the flip (these are the defaults)
+//! plant = "plant"
+//! controller = "controller"
 //!
 //! [[plot]]
 //! name = "pitch"
@@ -55,6 +59,9 @@ pub struct SystemFile {
     /// Summary kind: "flip" or none.
     #[serde(default)]
     pub summary: Option<String>,
+    /// The units in the flip's roles (`[flip]`), for the flip summary and figures.
+    #[serde(default)]
+    pub flip: FlipUnits,
     /// Recorded variables, `unit.variable` or `unit.*`; default all outputs.
     #[serde(default)]
     pub record: Vec<String>,
@@ -122,6 +129,66 @@ pub struct UnitSpec {
     /// Ask the FMU to log (fmi2SetDebugLogging / loggingOn).
     #[serde(default)]
     pub logging: bool,
+}
+
+/// The units that play the perching flip's two roles (`[flip]`; default `plant` and
+/// `controller`): the flip summary and the flip figures read the plant's and the controller's
+/// variables (their names in the Harpoon FMUs' variable tables) from these units.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct FlipUnits {
+    /// The unit in the plant's role (the plant FMU or the HIL unit).
+    #[serde(default = "FlipUnits::default_plant")]
+    pub plant: String,
+    /// The unit in the controller's role.
+    #[serde(default = "FlipUnits::default_controller")]
+    pub controller: String,
+}
+
+impl FlipUnits {
+    fn default_plant() -> String {
+        "plant".into()
+    }
+    fn default_controller() -> String {
+        "controller".into()
+    }
+
+    /// The unit that plays `role` (`"plant"` or `"controller"`), if it is one of the two.
+    pub fn unit_of(&self, role: &str) -> Option<&str> {
+        match role {
+            "plant" => Some(&self.plant),
+            "controller" => Some(&self.controller),
+            _ => None,
+        }
+    }
+
+    /// `role.variable` as this system names it: `unit.variable`.
+    pub fn qualify(&self, role_variable: &str) -> Option<String> {
+        let (role, var) = role_variable.split_once('.')?;
+        Some(format!("{}.{var}", self.unit_of(role)?))
+    }
+
+    /// `unit.variable` in a role's terms (`plant.variable`), if the unit plays one.
+    pub fn role_of(&self, unit_variable: &str) -> Option<String> {
+        let (unit, var) = unit_variable.split_once('.')?;
+        let role = if unit == self.plant {
+            "plant"
+        } else if unit == self.controller {
+            "controller"
+        } else {
+            return None;
+        };
+        Some(format!("{role}.{var}"))
+    }
+}
+
+impl Default for FlipUnits {
+    fn default() -> Self {
+        FlipUnits {
+            plant: Self::default_plant(),
+            controller: Self::default_controller(),
+        }
+    }
 }
 
 /// One `[[plot]]`.
@@ -344,6 +411,25 @@ impl SystemFile {
         if let Some(s) = &self.summary {
             if s != "flip" {
                 return Err(err(format!("summary = '{s}' is unknown (only \"flip\")")));
+            }
+            for (role, unit) in [
+                ("plant", &self.flip.plant),
+                ("controller", &self.flip.controller),
+            ] {
+                if !self.units.iter().any(|u| &u.name == unit) {
+                    let names: Vec<&str> = self.units.iter().map(|u| u.name.as_str()).collect();
+                    return Err(err(format!(
+                        "summary = \"flip\": no unit '{unit}' for the {role} (units: {}); name it \
+                         in [flip] {role} = \"...\"",
+                        names.join(", ")
+                    )));
+                }
+            }
+            if self.flip.plant == self.flip.controller {
+                return Err(err(format!(
+                    "[flip]: plant and controller are both '{}'; they must be two units",
+                    self.flip.plant
+                )));
             }
         }
         Ok(())

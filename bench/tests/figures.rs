@@ -9,8 +9,8 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use bench::figures::flip::{euler_of_quaternion, figures, FlipParameters, FlipRun};
-use bench::figures::{Marker, BUILT_IN};
+use harpoon_bench::figures::flip::{euler_of_quaternion, figures, FlipParameters, FlipRun};
+use harpoon_bench::figures::{Marker, BUILT_IN};
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -170,8 +170,9 @@ fn flip_figures_draw_the_recorded_values() {
         return;
     };
     let out = common::scratch().join("flip180-lib");
-    let o = bench::run::run_system(&system("flip180", &fmu_dir, |t| t), Some(&out), &[], false)
-        .unwrap();
+    let o =
+        harpoon_bench::run::run_system(&system("flip180", &fmu_dir, |t| t), Some(&out), &[], false)
+            .unwrap();
     let params = serde_json::from_str::<serde_json::Value>(
         &std::fs::read_to_string(out.join("run.json")).unwrap(),
     )
@@ -181,7 +182,13 @@ fn flip_figures_draw_the_recorded_values() {
     assert_eq!(params.pitch_d, Some(std::f64::consts::PI));
     assert_eq!(params.omega_max, Some(150.0));
     assert_eq!(params.ceiling_height, Some(2.0));
-    let run = FlipRun::from_recorder("run", &o.recorder, params, o.summary_json.clone());
+    let run = FlipRun::from_recorder(
+        "run",
+        &o.recorder,
+        &harpoon_bench::system::FlipUnits::default(),
+        params,
+        o.summary_json.clone(),
+    );
     let figs = figures(std::slice::from_ref(&run));
     let find = |n: &str| figs.iter().find(|f| f.name == n).unwrap();
     // The fire point is the summary's.
@@ -336,4 +343,100 @@ fn compare_tabulates_the_differences_of_the_summaries() {
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
+}
+
+/// flip180.toml with its units renamed `robot` and `pilot`, named in `[flip]`.
+fn renamed(text: String) -> String {
+    let t = text
+        .replace("\"plant.", "\"robot.")
+        .replace("\"controller.", "\"pilot.")
+        .replace("-> plant.", "-> robot.")
+        .replace("-> controller.", "-> pilot.")
+        .replace("name = \"plant\"", "name = \"robot\"")
+        .replace("name = \"controller\"", "name = \"pilot\"")
+        .replace(
+            "order = [\"controller\", \"plant\"]",
+            "order = [\"pilot\", \"robot\"]",
+        );
+    // Top-level keys first: [flip] goes before the first table.
+    t.replacen(
+        "[[unit]]",
+        "[flip]\nplant = \"robot\"\ncontroller = \"pilot\"\n\n[[unit]]",
+        1,
+    )
+}
+
+#[test]
+fn the_flip_units_are_named_by_the_system_file() {
+    let Some(fmu_dir) = common::harpoon_fmu_dir() else {
+        common::skip("project FMUs not built (scripts/build-fmus)");
+        return;
+    };
+    let nominal = common::scratch().join("roles/nominal");
+    let named = common::scratch().join("roles/named");
+    assert_eq!(
+        run_cli(
+            &system("flip180", &fmu_dir, |t| t),
+            &nominal,
+            &["--no-plots"]
+        )
+        .0,
+        0
+    );
+    let sys = system("flip180", &fmu_dir, renamed);
+    assert!(std::fs::read_to_string(&sys)
+        .unwrap()
+        .contains("\"pilot.omega_cmd_y -> robot.omega_cmd_y\""));
+    let (code, err) = run_cli(&sys, &named, &[]);
+    assert_eq!(code, 0, "{err}");
+    let (a, b) = (summary(&nominal), summary(&named));
+    for k in [
+        "fired",
+        "t_fire",
+        "theta_err_at_fire",
+        "gear_hit",
+        "gear_hit_angle",
+        "max_abs_omega_cmd",
+        "steps",
+    ] {
+        assert_eq!(
+            a[k], b[k],
+            "{k}: the same flip whatever the units are called"
+        );
+    }
+    for name in ["attitude", "command", "error", "gear", "momentum", "energy"] {
+        assert!(
+            named.join(format!("figures/{name}.svg")).is_file(),
+            "{name}"
+        );
+    }
+    // compare reads the roles back from run.json.
+    let out = common::scratch().join("roles/cmp");
+    let o = std::process::Command::new(common::bench_bin())
+        .args([
+            "compare",
+            nominal.to_str().unwrap(),
+            named.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let svg = std::fs::read_to_string(out.join("figures/error.svg")).unwrap();
+    assert!(
+        svg.contains("nominal: error") && svg.contains("named: error"),
+        "both runs drawn"
+    );
+
+    // A role without its unit: exit 4, naming the unit and the table.
+    let bad = system("flip180", &fmu_dir, |t| {
+        renamed(t).replace("plant = \"robot\"", "plant = \"rover\"")
+    });
+    let (code, err) = run_cli(&bad, &common::scratch().join("roles/bad"), &[]);
+    assert_eq!(code, 4, "{err}");
+    assert!(
+        err.contains("no unit 'rover' for the plant") && err.contains("[flip] plant"),
+        "{err}"
+    );
 }

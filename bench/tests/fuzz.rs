@@ -1,15 +1,15 @@
 //! Property-based fuzzing (bounded: a few dozen cases each) of the model description reader, the
 //! zip importer and the system-file parser: never a panic, only errors.
 //!
-//! A long run: `HARPOON_FUZZ_CASES=20000 cargo test --release -p bench --test fuzz`.
+//! A long run: `HARPOON_FUZZ_CASES=20000 cargo test --release -p harpoon-bench --test fuzz`.
 
 mod common;
 
 use std::path::{Component, Path};
 
-use bench::fmi2::archive::{safe_relative_path, ExtractedFmu};
-use bench::fmi2::ModelDescription;
-use bench::system::{parse_connection, SystemFile};
+use harpoon_bench::fmi2::archive::{safe_relative_path, ExtractedFmu};
+use harpoon_bench::fmi2::ModelDescription;
+use harpoon_bench::system::{parse_connection, SystemFile};
 use proptest::prelude::*;
 
 /// 48 cases per property, or `HARPOON_FUZZ_CASES` for a long run.
@@ -119,7 +119,7 @@ proptest! {
         m.truncate(truncate.min(m.len()));
         std::fs::write(&p, &m).unwrap();
         let _ = ExtractedFmu::extract(&p);
-        let _ = bench::fmi2::ImportedFmu::open(&p);
+        let _ = harpoon_bench::fmi2::ImportedFmu::open(&p);
     }
 
     #[test]

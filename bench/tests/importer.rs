@@ -2,9 +2,9 @@
 
 mod common;
 
-use bench::fmi2::model_description::{Causality, VariableType};
-use bench::fmi2::{Fmi2Status, ImportedFmu, Instance, StepStatus};
-use bench::Error;
+use harpoon_bench::fmi2::model_description::{Causality, VariableType};
+use harpoon_bench::fmi2::{Fmi2Status, ImportedFmu, Instance, StepStatus};
+use harpoon_bench::Error;
 
 fn ready(fmu: &ImportedFmu, name: &str) -> Instance {
     let mut i = fmu.instantiate(name, true).unwrap();
@@ -207,6 +207,6 @@ fn thread_safety_markers() {
     fn send<T: Send>() {}
     fn send_sync<T: Send + Sync>() {}
     send::<Instance>();
-    send::<bench::unit::FmuUnit>();
+    send::<harpoon_bench::unit::FmuUnit>();
     send_sync::<ImportedFmu>();
 }

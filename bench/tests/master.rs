@@ -2,7 +2,7 @@
 
 mod common;
 
-use bench::run::run_system;
+use harpoon_bench::run::run_system;
 
 fn system(name: &str, body: &str) -> std::path::PathBuf {
     let p = common::scratch().join(format!("{name}.toml"));
@@ -14,7 +14,7 @@ fn system(name: &str, body: &str) -> std::path::PathBuf {
     p
 }
 
-fn last(outcome: &bench::run::SystemOutcome, name: &str) -> f64 {
+fn last(outcome: &harpoon_bench::run::SystemOutcome, name: &str) -> f64 {
     *outcome.recorder.numeric(name).unwrap().last().unwrap()
 }
 
@@ -99,9 +99,9 @@ fn feedthrough_resolves_the_chain_at_each_point_and_parallel_delays_every_connec
     // The old name is the feedthrough algorithm.
     assert_eq!(last(&old, "c.x"), last(&ft, "c.x"));
     let text = std::fs::read_to_string(chain("chain-old", "jacobi")).unwrap();
-    let note = bench::system::deprecated_algorithm_name(&text).expect("a deprecation note");
+    let note = harpoon_bench::system::deprecated_algorithm_name(&text).expect("a deprecation note");
     assert!(note.contains("\"feedthrough\"") && note.contains("\"parallel\""));
-    assert!(bench::system::deprecated_algorithm_name(
+    assert!(harpoon_bench::system::deprecated_algorithm_name(
         &std::fs::read_to_string(chain("chain-ft", "feedthrough")).unwrap()
     )
     .is_none());

@@ -1,8 +1,8 @@
 //! The lenient modelDescription reader: what it keeps, what it refuses, and how it says so.
 
-use bench::fmi2::model_description::{Causality, Initial, Variability, VariableType};
-use bench::fmi2::ModelDescription;
-use bench::unit::unit_variables;
+use harpoon_bench::fmi2::model_description::{Causality, Initial, Variability, VariableType};
+use harpoon_bench::fmi2::ModelDescription;
+use harpoon_bench::unit::unit_variables;
 
 fn md(vars: &str, structure: &str) -> String {
     format!(

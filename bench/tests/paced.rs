@@ -3,11 +3,11 @@
 //! are its times, no unit is given a stop time, Gauss-Seidel needs the pacing unit first; runs
 //! without a pacing unit keep their fixed steps.
 
-use bench::fmi2::model_description::{Causality, VariableType};
-use bench::fmi2::StepStatus;
-use bench::master::{Algorithm, CoSimMaster, Connection, Experiment, Observer};
-use bench::unit::{SimulationUnit, UnitVariable};
-use bench::Result;
+use harpoon_bench::fmi2::model_description::{Causality, VariableType};
+use harpoon_bench::fmi2::StepStatus;
+use harpoon_bench::master::{Algorithm, CoSimMaster, Connection, Experiment, Observer};
+use harpoon_bench::unit::{SimulationUnit, UnitVariable};
+use harpoon_bench::Result;
 use std::sync::{Arc, Mutex};
 
 /// What a test unit saw: its `setup` stop time and every `do_step(t, h)` with its input.

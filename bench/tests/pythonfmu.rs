@@ -7,7 +7,7 @@ mod common;
 use std::path::Path;
 use std::process::Command;
 
-use bench::run::{simulate_fmu, SimulateOptions};
+use harpoon_bench::run::{simulate_fmu, SimulateOptions};
 
 #[test]
 fn pythonfmu_fmu_runs_all_four_types_and_ends_by_discard() {
@@ -84,7 +84,7 @@ fn pythonfmu_fmu_runs_all_four_types_and_ends_by_discard() {
     assert_eq!(rec.numeric("counter").unwrap()[7], 7.0);
     assert_eq!(rec.numeric("flag").unwrap()[6], 1.0);
     match &rec.columns[3].data {
-        bench::observer::ColumnData::Text(v) => assert!(v.iter().all(|s| s == "hey")),
+        harpoon_bench::observer::ColumnData::Text(v) => assert!(v.iter().all(|s| s == "hey")),
         other => panic!("label should be text: {other:?}"),
     }
 }

@@ -5,7 +5,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use bench::run::run_system;
+use harpoon_bench::run::run_system;
 
 /// A two-unit system of the C test FMU with every kind of start value, a connection of each
 /// type, records and a plot.
@@ -43,8 +43,8 @@ fn an_exported_ssp_reads_back_to_the_same_system_and_runs_the_same() {
     for algorithm in ["feedthrough", "parallel", "gauss-seidel"] {
         let toml = system(&format!("ssp-{algorithm}"), algorithm);
         let ssp = export(&toml, &format!("ssp-{algorithm}"));
-        let imported = bench::ssp::import(&ssp).unwrap();
-        let original = bench::system::SystemFile::read(&toml).unwrap();
+        let imported = harpoon_bench::ssp::import(&ssp).unwrap();
+        let original = harpoon_bench::system::SystemFile::read(&toml).unwrap();
         let f = &imported.file;
         assert_eq!(f.algorithm, original.algorithm);
         assert_eq!(f.order, original.order);

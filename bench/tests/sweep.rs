@@ -7,7 +7,7 @@ use std::process::Command;
 
 use serde_json::Value;
 
-use bench::sweep::{sample_seed, Shard};
+use harpoon_bench::sweep::{sample_seed, Shard};
 
 #[test]
 fn shards_parse_and_seeds_do_not_depend_on_sharding() {
@@ -273,7 +273,7 @@ fn check_report_numbers(dir: &Path) -> String {
     let shown = keyed_values(&html);
     assert!(!shown.is_empty(), "no data-key in {}", dir.display());
     for (key, value) in &shown {
-        let expected = bench::report::lookup(&json, key)
+        let expected = harpoon_bench::report::lookup(&json, key)
             .unwrap_or_else(|| panic!("data-key {key} is not in sweep.json"));
         let same = match (value.as_f64(), expected.as_f64()) {
             (Some(a), Some(b)) => a == b || (a - b).abs() <= 1e-12 * b.abs(),

@@ -1,15 +1,15 @@
 //! Throughput measurements for BENCHMARKS.md (ignored by default; run in release with
-//! `cargo test --release -p bench --test throughput -- --ignored --nocapture`).
+//! `cargo test --release -p harpoon-bench --test throughput -- --ignored --nocapture`).
 //! Prints master overhead per step on the trivial C FMU and steps/s of the flip system.
 
 mod common;
 
 use std::time::Instant;
 
-use bench::fmi2::ImportedFmu;
-use bench::master::{Algorithm, CoSimMaster, Experiment};
-use bench::run::run_system;
-use bench::unit::{FmuUnit, SimulationUnit};
+use harpoon_bench::fmi2::ImportedFmu;
+use harpoon_bench::master::{Algorithm, CoSimMaster, Experiment};
+use harpoon_bench::run::run_system;
+use harpoon_bench::unit::{FmuUnit, SimulationUnit};
 
 #[test]
 #[ignore]
@@ -71,8 +71,8 @@ fn flip_system_steps_per_second() {
     // The master alone (no observers): what the FMUs themselves cost.
     let mut bare = f64::INFINITY;
     for _ in 0..5 {
-        let file = bench::system::SystemFile::read(&system).unwrap();
-        let mut loaded = bench::system::LoadedSystem::load(&system, file, &[]).unwrap();
+        let file = harpoon_bench::system::SystemFile::read(&system).unwrap();
+        let mut loaded = harpoon_bench::system::LoadedSystem::load(&system, file, &[]).unwrap();
         let t0 = Instant::now();
         loaded.master.run(&mut [], &mut []).unwrap();
         bare = bare.min(t0.elapsed().as_secs_f64());

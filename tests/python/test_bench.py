@@ -15,7 +15,7 @@ from test_closed_loop import fmu_flip
 def test_bench_flip_equals_the_fmpy_loop(plant_fmu, controller_fmu, tmp_path):
     env = dict(os.environ, HARPOON_FMU_DIR=str(FMU_DIR))
     subprocess.run(
-        ["cargo", "run", "--release", "--quiet", "-p", "bench", "--", "run",
+        ["cargo", "run", "--release", "--quiet", "-p", "harpoon-bench", "--", "run",
          str(ROOT / "systems/flip180.toml"), "--out", str(tmp_path), "--no-plots"],
         cwd=ROOT, check=True, capture_output=True, text=True, env=env,
     )

@@ -27,7 +27,7 @@ The browser is Debian's `chromium` package (/usr/bin/chromium, or $HARPOON_CHROM
 `scripts/chromium` installs, driven by the pinned `playwright` package; playwright's own browser
 builds are never downloaded. A missing chromium skips (fails under HARPOON_REQUIRE_ALL=1, as
 `scripts/test` sets). The bench binary is $CARGO_TARGET_DIR/release/harpoon-bench
-(`cargo build --release -p bench`, which `scripts/test` builds before these tests). Set
+(`cargo build --release -p harpoon-bench`, which `scripts/test` builds before these tests). Set
 HARPOON_REPORT_OUT=DIR to keep the output directories (with the screenshots) in DIR.
 """
 
@@ -76,7 +76,7 @@ def require(condition: bool, reason: str) -> None:
 def bench(*args: str) -> None:
     """Runs the bench binary (the FMUs of scripts/build-fmus) and fails with its output."""
     if not BENCH.is_file():
-        pytest.fail(f"{BENCH} is missing: run `cargo build --release -p bench` first")
+        pytest.fail(f"{BENCH} is missing: run `cargo build --release -p harpoon-bench` first")
     env = dict(os.environ, HARPOON_FMU_DIR=str(FMU_DIR))
     p = subprocess.run([str(BENCH), *args], cwd=ROOT, capture_output=True, text=True, env=env,
                        timeout=120)

@@ -10,10 +10,12 @@ use serde::{Deserialize, Serialize};
 
 use super::{unwrap_angle, Colour, Figure, Legend, Marker, Series, Style};
 use crate::observer::{ColumnData, TimeSeriesRecorder};
+use crate::system::FlipUnits;
 use crate::unit::SimulationUnit;
 
-/// Variables the flip figures read, recorded in every flip run where the units have them (in
-/// addition to the system file's `record`).
+/// Variables the flip figures read, by role (`plant.` and `controller.`: the units of the
+/// system's `[flip]`), recorded in every flip run where the units have them (in addition to the
+/// system file's `record`).
 pub const RECORDED: &[&str] = &[
     "plant.roll",
     "plant.pitch",
@@ -61,9 +63,10 @@ pub struct FlipParameters {
 }
 
 impl FlipParameters {
-    /// Reads the parameters from the run's `plant` and `controller` units.
-    pub fn read(units: &mut [Box<dyn SimulationUnit>]) -> Self {
-        let mut get = |unit: &str, var: &str| -> Option<f64> {
+    /// Reads the parameters from the run's units in the flip's roles.
+    pub fn read(units: &mut [Box<dyn SimulationUnit>], roles: &FlipUnits) -> Self {
+        let mut get = |role: &str, var: &str| -> Option<f64> {
+            let unit = roles.unit_of(role)?;
             let u = units.iter_mut().find(|u| u.name() == unit)?;
             let vr = u.variables().iter().find(|v| v.name == var)?.vr;
             let mut x = [0.0];
@@ -95,7 +98,7 @@ pub struct FlipRun {
     pub label: String,
     /// Sample times (s).
     pub time: Vec<f64>,
-    /// Numeric columns by `unit.variable`.
+    /// Numeric columns by role and variable (`plant.pitch_planar`, `controller.theta_err`).
     pub columns: HashMap<String, Vec<f64>>,
     /// Guides.
     pub params: FlipParameters,
@@ -104,10 +107,12 @@ pub struct FlipRun {
 }
 
 impl FlipRun {
-    /// From a run's recorder (its retained samples).
+    /// From a run's recorder (its retained samples); the columns of the units in `roles` go
+    /// under their role's name.
     pub fn from_recorder(
         label: &str,
         rec: &TimeSeriesRecorder,
+        roles: &FlipUnits,
         params: FlipParameters,
         summary: serde_json::Value,
     ) -> Self {
@@ -115,7 +120,7 @@ impl FlipRun {
             .columns
             .iter()
             .filter_map(|c| match &c.data {
-                ColumnData::Numeric(v) => Some((c.name.clone(), v.clone())),
+                ColumnData::Numeric(v) => Some((roles.role_of(&c.name)?, v.clone())),
                 ColumnData::Text(_) => None,
             })
             .collect();

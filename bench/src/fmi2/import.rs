@@ -16,7 +16,7 @@ use super::Fmi2Status;
 use crate::error::{Error, Result};
 
 /// The names of all functions an FMI 2.0 Co-Simulation FMU must export.
-pub const REQUIRED_FUNCTIONS: [&str; 34] = FUNCTION_NAMES;
+pub const REQUIRED_FUNCTIONS: &[&str] = FUNCTION_NAMES;
 
 /// The loaded library; fields drop in order (functions, library, then the directory).
 struct LoadedLibrary {
@@ -159,11 +159,12 @@ impl ImportedFmu {
             }
         };
         let api = resolve(&library, &shown)?;
-        // SAFETY: both functions take no arguments and return static strings (checked non-null).
         for (function, f, want) in [
             ("fmi2GetVersion", api.get_version, "2.0"),
             ("fmi2GetTypesPlatform", api.get_types_platform, "default"),
         ] {
+            // SAFETY: both functions take no arguments and return static strings (checked
+            // non-null below).
             let p = unsafe { f() };
             let got = if p.is_null() {
                 "NULL".to_string()
@@ -343,62 +344,24 @@ fn preload_libpython() -> std::result::Result<PathBuf, String> {
         .clone()
 }
 
-/// Every required function (a missing one is named in the error), each bound by its literal C
-/// name to the field whose header type it has.
+/// Every required function, each looked up by its C name in the order of [`FUNCTION_NAMES`]
+/// (the first missing one is named in the error) into the field whose header type it has.
 fn resolve(library: &libloading::Library, path: &Path) -> Result<Fmi2Functions> {
-    for name in FUNCTION_NAMES {
-        sym::<unsafe extern "C" fn()>(library, path, name)?;
-    }
-    Ok(Fmi2Functions {
-        get_types_platform: sym(library, path, "fmi2GetTypesPlatform")?,
-        get_version: sym(library, path, "fmi2GetVersion")?,
-        set_debug_logging: sym(library, path, "fmi2SetDebugLogging")?,
-        instantiate: sym(library, path, "fmi2Instantiate")?,
-        free_instance: sym(library, path, "fmi2FreeInstance")?,
-        setup_experiment: sym(library, path, "fmi2SetupExperiment")?,
-        enter_initialization_mode: sym(library, path, "fmi2EnterInitializationMode")?,
-        exit_initialization_mode: sym(library, path, "fmi2ExitInitializationMode")?,
-        terminate: sym(library, path, "fmi2Terminate")?,
-        reset: sym(library, path, "fmi2Reset")?,
-        get_real: sym(library, path, "fmi2GetReal")?,
-        get_integer: sym(library, path, "fmi2GetInteger")?,
-        get_boolean: sym(library, path, "fmi2GetBoolean")?,
-        get_string: sym(library, path, "fmi2GetString")?,
-        set_real: sym(library, path, "fmi2SetReal")?,
-        set_integer: sym(library, path, "fmi2SetInteger")?,
-        set_boolean: sym(library, path, "fmi2SetBoolean")?,
-        set_string: sym(library, path, "fmi2SetString")?,
-        get_fmu_state: sym(library, path, "fmi2GetFMUstate")?,
-        set_fmu_state: sym(library, path, "fmi2SetFMUstate")?,
-        free_fmu_state: sym(library, path, "fmi2FreeFMUstate")?,
-        serialized_fmu_state_size: sym(library, path, "fmi2SerializedFMUstateSize")?,
-        serialize_fmu_state: sym(library, path, "fmi2SerializeFMUstate")?,
-        de_serialize_fmu_state: sym(library, path, "fmi2DeSerializeFMUstate")?,
-        get_directional_derivative: sym(library, path, "fmi2GetDirectionalDerivative")?,
-        set_real_input_derivatives: sym(library, path, "fmi2SetRealInputDerivatives")?,
-        get_real_output_derivatives: sym(library, path, "fmi2GetRealOutputDerivatives")?,
-        do_step: sym(library, path, "fmi2DoStep")?,
-        cancel_step: sym(library, path, "fmi2CancelStep")?,
-        get_status: sym(library, path, "fmi2GetStatus")?,
-        get_real_status: sym(library, path, "fmi2GetRealStatus")?,
-        get_integer_status: sym(library, path, "fmi2GetIntegerStatus")?,
-        get_boolean_status: sym(library, path, "fmi2GetBooleanStatus")?,
-        get_string_status: sym(library, path, "fmi2GetStringStatus")?,
-    })
-}
-
-/// One resolved function; `T` must be the header's function-pointer type for `name`.
-fn sym<T: Copy>(library: &libloading::Library, path: &Path, name: &'static str) -> Result<T> {
-    let c = format!("{name}\0");
-    // SAFETY: T is the function-pointer type the FMI 2.0 headers declare for `name` (the field of
-    // `Fmi2Functions` it is assigned to); the pointer is only used while the library stays loaded
-    // (LoadedLibrary owns both).
-    unsafe { library.get::<T>(c.as_bytes()) }
-        .map(|s| *s)
-        .map_err(|_| Error::MissingSymbol {
-            library: path.to_path_buf(),
-            symbol: name,
-        })
+    let missing = |symbol: &'static str| Error::MissingSymbol {
+        library: path.to_path_buf(),
+        symbol,
+    };
+    let lookup = |name: &'static str| {
+        // SAFETY: the symbol is read as a plain address (what dlsym returns); it is typed only
+        // by `Fmi2Functions::resolve`.
+        unsafe { library.get::<*const std::ffi::c_void>(name.as_bytes()) }
+            .map(|s| *s)
+            .map_err(|_| missing(name))
+    };
+    // SAFETY: an FMI 2.0 FMU's symbol of each name is the function the header declares for it
+    // (statuses as raw `int`s); the table is only used while the library stays loaded
+    // (`LoadedLibrary` owns both).
+    unsafe { Fmi2Functions::resolve(lookup, missing) }
 }
 
 fn format_log(records: &[LogRecord]) -> Option<String> {
@@ -479,12 +442,8 @@ impl Drop for Instance {
             if !state.is_null() {
                 // SAFETY: the state was created by this component and is not yet freed.
                 let s = unsafe { (api.free_fmu_state)(self.component, state) };
-                if Fmi2Status::from_raw(s) != Fmi2Status::Ok {
-                    log::warn!(
-                        "{}: fmi2FreeFMUstate returned {}",
-                        self.name,
-                        Fmi2Status::from_raw(s).name()
-                    );
+                if s != Fmi2Status::Ok {
+                    log::warn!("{}: fmi2FreeFMUstate returned {}", self.name, s.name());
                 }
             }
         }
@@ -527,12 +486,11 @@ impl Instance {
     }
 
     fn check(&mut self, function: &'static str, raw: Fmi2StatusRaw) -> Result<Fmi2Status> {
-        let status = Fmi2Status::from_raw(raw);
-        match status {
-            Fmi2Status::Ok | Fmi2Status::Warning => Ok(status),
-            Fmi2Status::Discard if function == "fmi2DoStep" => Ok(status),
-            _ => {
-                if matches!(status, Fmi2Status::Fatal | Fmi2Status::Unknown(_)) {
+        match raw.known() {
+            Some(status @ (Fmi2Status::Ok | Fmi2Status::Warning)) => Ok(status),
+            Some(Fmi2Status::Discard) if function == "fmi2DoStep" => Ok(Fmi2Status::Discard),
+            status => {
+                if matches!(status, Some(Fmi2Status::Fatal) | None) {
                     self.fatal = true;
                 }
                 let recent: Vec<LogRecord> = self
@@ -546,7 +504,7 @@ impl Instance {
                 Err(Error::FmiCall {
                     instance: self.name.clone(),
                     function,
-                    status: status.name(),
+                    status: raw.name(),
                     log: format_log(&recent)
                         .map(|l| format!("; the FMU said: {l}"))
                         .unwrap_or_default(),
@@ -663,7 +621,7 @@ impl Instance {
                         &mut terminated,
                     )
                 };
-                let terminated = Fmi2Status::from_raw(st) == Fmi2Status::Ok && terminated != 0;
+                let terminated = st == Fmi2Status::Ok && terminated != 0;
                 let mut last = 0.0;
                 // SAFETY: out-pointer to a live local.
                 let st = unsafe {
@@ -673,8 +631,7 @@ impl Instance {
                         &mut last,
                     )
                 };
-                let last_successful_time =
-                    (Fmi2Status::from_raw(st) == Fmi2Status::Ok).then_some(last);
+                let last_successful_time = (st == Fmi2Status::Ok).then_some(last);
                 Ok(StepStatus::Discarded {
                     terminated,
                     last_successful_time,

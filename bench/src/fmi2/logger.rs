@@ -6,7 +6,9 @@
 use std::ffi::{c_char, c_int, c_void, CStr};
 use std::sync::Mutex;
 
-use super::ffi::{Fmi2CallbackAllocateMemory, Fmi2CallbackFreeMemory, Fmi2CallbackLogger};
+use super::ffi::{
+    Fmi2CallbackAllocateMemory, Fmi2CallbackFreeMemory, Fmi2CallbackLogger, Fmi2StatusRaw,
+};
 use super::Fmi2Status;
 
 extern "C" {
@@ -14,7 +16,7 @@ extern "C" {
     fn harpoon_bench_fmi2_logger(
         env: *mut c_void,
         instance: *const c_char,
-        status: c_int,
+        status: Fmi2StatusRaw,
         category: *const c_char,
         message: *const c_char,
         ...
@@ -41,8 +43,8 @@ pub(crate) fn memory_callbacks() -> (Fmi2CallbackAllocateMemory, Fmi2CallbackFre
 pub struct LogRecord {
     /// The instance name the FMU passed (normally the one given at instantiation).
     pub instance: String,
-    /// The status the FMU attached to the message.
-    pub status: Fmi2Status,
+    /// The status the FMU attached to the message (any integer a foreign FMU passed).
+    pub status: Fmi2StatusRaw,
     /// The log category (e.g. `logStatusError`).
     pub category: String,
     /// The formatted message.
@@ -114,14 +116,14 @@ extern "C" fn log_sink(
         let env = unsafe { &*(env as *const LogEnv) };
         let record = LogRecord {
             instance: lossy(instance),
-            status: Fmi2Status::from_raw(status),
+            status: Fmi2StatusRaw(status),
             category: lossy(category),
             message: lossy(message),
         };
         if env.echo {
-            let level = match record.status {
-                Fmi2Status::Ok | Fmi2Status::Pending => log::Level::Info,
-                Fmi2Status::Warning | Fmi2Status::Discard => log::Level::Warn,
+            let level = match record.status.known() {
+                Some(Fmi2Status::Ok | Fmi2Status::Pending) => log::Level::Info,
+                Some(Fmi2Status::Warning | Fmi2Status::Discard) => log::Level::Warn,
                 _ => log::Level::Error,
             };
             log::log!(target: "fmu", level, "[{}] {} {:?}: {}", record.instance, record.category, record.status, record.message);

@@ -183,50 +183,9 @@ impl VariableType {
     }
 }
 
-/// `causality`.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub enum Causality {
-    /// `parameter`.
-    Parameter,
-    /// `calculatedParameter`.
-    CalculatedParameter,
-    /// `input`.
-    Input,
-    /// `output`.
-    Output,
-    /// `local` (the default).
-    #[default]
-    Local,
-    /// `independent`.
-    Independent,
-}
-
-/// `variability`.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub enum Variability {
-    /// `constant`.
-    Constant,
-    /// `fixed`.
-    Fixed,
-    /// `tunable`.
-    Tunable,
-    /// `discrete`.
-    Discrete,
-    /// `continuous` (the default).
-    #[default]
-    Continuous,
-}
-
-/// `initial`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Initial {
-    /// `exact`.
-    Exact,
-    /// `approx`.
-    Approx,
-    /// `calculated`.
-    Calculated,
-}
+/// `causality`, `variability`, `initial`: the enums of the ABI crate, shared with the FMUs'
+/// export layer (the reader below maps absent attributes to their defaults).
+pub use harpoon_fmi2_abi::{Causality, Initial, Variability};
 
 /// An enumeration `Item`.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -647,43 +606,31 @@ fn scalar_variable(node: Node) -> Result<ScalarVariable> {
     let value_reference = parse_opt(node, "valueReference")?
         .ok_or_else(|| at(node, &format!("variable '{name}' lacks valueReference")))?;
     let causality = match node.attribute("causality") {
-        None | Some("local") => Causality::Local,
-        Some("parameter") => Causality::Parameter,
-        Some("calculatedParameter") => Causality::CalculatedParameter,
-        Some("input") => Causality::Input,
-        Some("output") => Causality::Output,
-        Some("independent") => Causality::Independent,
-        Some(other) => {
-            return Err(at(
+        None => Causality::Local,
+        Some(text) => Causality::from_attribute(text).ok_or_else(|| {
+            at(
                 node,
-                &format!("variable '{name}': unknown causality=\"{other}\""),
-            ))
-        }
+                &format!("variable '{name}': unknown causality=\"{text}\""),
+            )
+        })?,
     };
     let variability = match node.attribute("variability") {
-        None | Some("continuous") => Variability::Continuous,
-        Some("constant") => Variability::Constant,
-        Some("fixed") => Variability::Fixed,
-        Some("tunable") => Variability::Tunable,
-        Some("discrete") => Variability::Discrete,
-        Some(other) => {
-            return Err(at(
+        None => Variability::Continuous,
+        Some(text) => Variability::from_attribute(text).ok_or_else(|| {
+            at(
                 node,
-                &format!("variable '{name}': unknown variability=\"{other}\""),
-            ))
-        }
+                &format!("variable '{name}': unknown variability=\"{text}\""),
+            )
+        })?,
     };
     let initial = match node.attribute("initial") {
         None => None,
-        Some("exact") => Some(Initial::Exact),
-        Some("approx") => Some(Initial::Approx),
-        Some("calculated") => Some(Initial::Calculated),
-        Some(other) => {
-            return Err(at(
+        Some(text) => Some(Initial::from_attribute(text).ok_or_else(|| {
+            at(
                 node,
-                &format!("variable '{name}': unknown initial=\"{other}\""),
-            ))
-        }
+                &format!("variable '{name}': unknown initial=\"{text}\""),
+            )
+        })?),
     };
     let element = node
         .children()

@@ -4,7 +4,7 @@
 use harpoon_controller::fmi2_exports::FUNCTIONS;
 use harpoon_controller::ControllerFmu;
 use harpoon_fmi2::abi::*;
-use harpoon_fmi2::testing::Slave;
+use harpoon_fmi2_testing::Slave;
 use harpoon_model::{Controller, ControllerParams, Measurement, Plant, PlantParams};
 
 const R: [&str; 9] = [

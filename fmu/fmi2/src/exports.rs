@@ -78,6 +78,7 @@ unsafe fn output_slice<'a, T>(ptr: *mut T, n: usize, what: &str) -> Result<&'a m
 /// # Safety
 /// `ptr` must be NULL or valid for writing one `T`.
 unsafe fn output_ref<'a, T>(ptr: *mut T, what: &str) -> Result<&'a mut T, Failure> {
+    // SAFETY: the caller's contract, for one element.
     let slice = unsafe { output_slice(ptr, 1, what)? };
     Ok(&mut slice[0])
 }
@@ -274,12 +275,12 @@ fn check_range<T: PartialOrd + std::fmt::Display + Copy>(
 // ---------------------------------------------------------------------------------------------
 
 /// `fmi2GetTypesPlatform`.
-pub fn get_types_platform() -> *const c_char {
+pub fn get_types_platform<M: Model>() -> *const c_char {
     FMI2_TYPES_PLATFORM.as_ptr()
 }
 
 /// `fmi2GetVersion`.
-pub fn get_version() -> *const c_char {
+pub fn get_version<M: Model>() -> *const c_char {
     FMI2_VERSION.as_ptr()
 }
 
@@ -544,309 +545,330 @@ pub unsafe fn reset<M: Model>(c: Fmi2Component) -> Fmi2Status {
 // Getters and setters
 // ---------------------------------------------------------------------------------------------
 
-/// `fmi2GetReal`.
-///
-/// # Safety
-/// `vr` and `value` must be NULL or valid for `nvr` elements.
-pub unsafe fn get_real<M: Model>(
-    c: Fmi2Component,
-    vr: *const Fmi2ValueReference,
-    nvr: usize,
-    value: *mut Fmi2Real,
-) -> Fmi2Status {
-    with_instance::<M>(
-        c,
-        "fmi2GetReal",
-        masks::GET,
-        || format!("nvr={nvr}"),
-        |instance| {
-            // SAFETY: FMI contract on `vr` and `value`.
-            let vrs = unsafe { input_slice(vr, nvr, "vr[]")? };
-            let out = unsafe { output_slice(value, nvr, "value[]")? };
-            get_values(
-                instance,
-                "fmi2GetReal",
-                vrs,
-                out,
-                BaseType::Real,
-                |a, m| match a {
-                    Accessor::Real { get, .. } => get(m),
-                    _ => None,
-                },
-            )
-        },
-    )
+/// An FMI 2.0 scalar type as `fmi2Get*`/`fmi2Set*` move it: the C element type of `value[]`,
+/// the function names, and where its accessor sits in the variable table. The getters and
+/// setters are one generic body each ([`get_scalars`], [`set_scalars`]) over this trait.
+pub trait Scalar {
+    /// The C element type of `value[]`.
+    type C: Copy;
+    /// The `fmi2Get*` function's name.
+    const GET: &'static str;
+    /// The `fmi2Set*` function's name.
+    const SET: &'static str;
+
+    /// Reads `vrs` into `out` (both `nvr` long).
+    fn get_into<M: Model>(
+        instance: &mut Instance<M>,
+        vrs: &[u32],
+        out: &mut [Self::C],
+    ) -> CallResult;
+
+    /// Checks, then writes `values` to `vrs` (both `nvr` long).
+    ///
+    /// # Safety
+    /// Each value must be valid per FMI 2.0 (a String NULL or NUL-terminated).
+    unsafe fn set_from<M: Model>(
+        instance: &mut Instance<M>,
+        vrs: &[u32],
+        values: &[Self::C],
+    ) -> CallResult;
 }
 
-/// `fmi2GetInteger`.
-///
-/// # Safety
-/// `vr` and `value` must be NULL or valid for `nvr` elements.
-pub unsafe fn get_integer<M: Model>(
-    c: Fmi2Component,
-    vr: *const Fmi2ValueReference,
-    nvr: usize,
-    value: *mut Fmi2Integer,
-) -> Fmi2Status {
-    with_instance::<M>(
-        c,
-        "fmi2GetInteger",
-        masks::GET,
-        || format!("nvr={nvr}"),
-        |instance| {
-            // SAFETY: FMI contract on `vr` and `value`.
-            let vrs = unsafe { input_slice(vr, nvr, "vr[]")? };
-            let out = unsafe { output_slice(value, nvr, "value[]")? };
-            get_values(
-                instance,
-                "fmi2GetInteger",
-                vrs,
-                out,
-                BaseType::Integer,
-                |a, m| match a {
-                    Accessor::Integer { get, .. } => get(m),
-                    _ => None,
-                },
-            )
-        },
-    )
-}
+/// `Real`: non-finite values and values outside `min`/`max` are refused.
+pub enum Real {}
+/// `Integer`: values outside `min`/`max` are refused.
+pub enum Integer {}
+/// `Boolean`: any non-zero value is true.
+pub enum Boolean {}
+/// `String`: NULL strings and invalid UTF-8 are refused; strings got stay valid until the next
+/// `fmi2GetString` on the instance.
+pub enum Str {}
 
-/// `fmi2GetBoolean`.
-///
-/// # Safety
-/// `vr` and `value` must be NULL or valid for `nvr` elements.
-pub unsafe fn get_boolean<M: Model>(
-    c: Fmi2Component,
-    vr: *const Fmi2ValueReference,
-    nvr: usize,
-    value: *mut Fmi2Boolean,
-) -> Fmi2Status {
-    with_instance::<M>(
-        c,
-        "fmi2GetBoolean",
-        masks::GET,
-        || format!("nvr={nvr}"),
-        |instance| {
-            // SAFETY: FMI contract on `vr` and `value`.
-            let vrs = unsafe { input_slice(vr, nvr, "vr[]")? };
-            let out = unsafe { output_slice(value, nvr, "value[]")? };
-            get_values(
-                instance,
-                "fmi2GetBoolean",
-                vrs,
-                out,
-                BaseType::Boolean,
-                |a, m| match a {
-                    Accessor::Boolean { get, .. } => get(m).map(fmi_bool),
-                    _ => None,
-                },
-            )
-        },
-    )
-}
+impl Scalar for Real {
+    type C = Fmi2Real;
+    const GET: &'static str = "fmi2GetReal";
+    const SET: &'static str = "fmi2SetReal";
 
-/// `fmi2GetString`. The strings stay valid until the next `fmi2GetString` on this instance.
-///
-/// # Safety
-/// `vr` and `value` must be NULL or valid for `nvr` elements.
-pub unsafe fn get_string<M: Model>(
-    c: Fmi2Component,
-    vr: *const Fmi2ValueReference,
-    nvr: usize,
-    value: *mut Fmi2String,
-) -> Fmi2Status {
-    with_instance::<M>(
-        c,
-        "fmi2GetString",
-        masks::GET,
-        || format!("nvr={nvr}"),
-        |instance| {
-            // SAFETY: FMI contract on `vr` and `value`.
-            let vrs = unsafe { input_slice(vr, nvr, "vr[]")? };
-            let out = unsafe { output_slice(value, nvr, "value[]")? };
-            let mut strings = vec![String::new(); nvr];
-            get_values(
-                instance,
-                "fmi2GetString",
-                vrs,
-                &mut strings,
-                BaseType::String,
-                |a, m| match a {
-                    Accessor::String { get, .. } => get(m),
-                    _ => None,
-                },
-            )?;
-            instance.strings = strings
-                .into_iter()
-                .map(|s| CString::new(s.replace('\0', "")).unwrap_or_default())
-                .collect();
-            for (slot, s) in out.iter_mut().zip(&instance.strings) {
-                *slot = s.as_ptr();
-            }
-            Ok(Fmi2Status::Ok)
-        },
-    )
-}
+    fn get_into<M: Model>(instance: &mut Instance<M>, vrs: &[u32], out: &mut [f64]) -> CallResult {
+        get_values(
+            instance,
+            Self::GET,
+            vrs,
+            out,
+            BaseType::Real,
+            |a, m| match a {
+                Accessor::Real { get, .. } => get(m),
+                _ => None,
+            },
+        )
+    }
 
-/// `fmi2SetReal`. Non-finite values and values outside `min`/`max` are rejected.
-///
-/// # Safety
-/// `vr` and `value` must be NULL or valid for `nvr` elements.
-pub unsafe fn set_real<M: Model>(
-    c: Fmi2Component,
-    vr: *const Fmi2ValueReference,
-    nvr: usize,
-    value: *const Fmi2Real,
-) -> Fmi2Status {
-    with_instance::<M>(
-        c,
-        "fmi2SetReal",
-        masks::SET,
-        || format!("nvr={nvr}"),
-        |instance| {
-            // SAFETY: FMI contract on `vr` and `value`.
-            let vrs = unsafe { input_slice(vr, nvr, "vr[]")? };
-            let values = unsafe { input_slice(value, nvr, "value[]")? };
-            set_values(
-                instance,
-                vrs,
-                values,
-                BaseType::Real,
-                |v, x| {
-                    if !x.is_finite() {
-                        return Err(format!(
-                            "{} = {x} rejected: not a finite number",
-                            describe(v)
-                        ));
-                    }
-                    match v.accessor {
-                        Accessor::Real { min, max, .. } => check_range(|| describe(v), x, min, max),
-                        _ => Ok(()),
-                    }
-                },
-                |a, m, x| {
-                    if let Accessor::Real { set: Some(set), .. } = a {
-                        set(m, x)
-                    }
-                },
-            )
-        },
-    )
-}
-
-/// `fmi2SetInteger`. Values outside `min`/`max` are rejected.
-///
-/// # Safety
-/// `vr` and `value` must be NULL or valid for `nvr` elements.
-pub unsafe fn set_integer<M: Model>(
-    c: Fmi2Component,
-    vr: *const Fmi2ValueReference,
-    nvr: usize,
-    value: *const Fmi2Integer,
-) -> Fmi2Status {
-    with_instance::<M>(
-        c,
-        "fmi2SetInteger",
-        masks::SET,
-        || format!("nvr={nvr}"),
-        |instance| {
-            // SAFETY: FMI contract on `vr` and `value`.
-            let vrs = unsafe { input_slice(vr, nvr, "vr[]")? };
-            let values = unsafe { input_slice(value, nvr, "value[]")? };
-            set_values(
-                instance,
-                vrs,
-                values,
-                BaseType::Integer,
-                |v, x| match v.accessor {
-                    Accessor::Integer { min, max, .. } => check_range(|| describe(v), x, min, max),
+    unsafe fn set_from<M: Model>(
+        instance: &mut Instance<M>,
+        vrs: &[u32],
+        values: &[f64],
+    ) -> CallResult {
+        set_values(
+            instance,
+            vrs,
+            values,
+            BaseType::Real,
+            |v, x| {
+                if !x.is_finite() {
+                    return Err(format!(
+                        "{} = {x} rejected: not a finite number",
+                        describe(v)
+                    ));
+                }
+                match v.accessor {
+                    Accessor::Real { min, max, .. } => check_range(|| describe(v), x, min, max),
                     _ => Ok(()),
-                },
-                |a, m, x| {
-                    if let Accessor::Integer { set: Some(set), .. } = a {
-                        set(m, x)
-                    }
-                },
-            )
-        },
-    )
+                }
+            },
+            |a, m, x| {
+                if let Accessor::Real { set: Some(set), .. } = a {
+                    set(m, x)
+                }
+            },
+        )
+    }
 }
 
-/// `fmi2SetBoolean` (any non-zero value is true).
+impl Scalar for Integer {
+    type C = Fmi2Integer;
+    const GET: &'static str = "fmi2GetInteger";
+    const SET: &'static str = "fmi2SetInteger";
+
+    fn get_into<M: Model>(instance: &mut Instance<M>, vrs: &[u32], out: &mut [i32]) -> CallResult {
+        get_values(
+            instance,
+            Self::GET,
+            vrs,
+            out,
+            BaseType::Integer,
+            |a, m| match a {
+                Accessor::Integer { get, .. } => get(m),
+                _ => None,
+            },
+        )
+    }
+
+    unsafe fn set_from<M: Model>(
+        instance: &mut Instance<M>,
+        vrs: &[u32],
+        values: &[i32],
+    ) -> CallResult {
+        set_values(
+            instance,
+            vrs,
+            values,
+            BaseType::Integer,
+            |v, x| match v.accessor {
+                Accessor::Integer { min, max, .. } => check_range(|| describe(v), x, min, max),
+                _ => Ok(()),
+            },
+            |a, m, x| {
+                if let Accessor::Integer { set: Some(set), .. } = a {
+                    set(m, x)
+                }
+            },
+        )
+    }
+}
+
+impl Scalar for Boolean {
+    type C = Fmi2Boolean;
+    const GET: &'static str = "fmi2GetBoolean";
+    const SET: &'static str = "fmi2SetBoolean";
+
+    fn get_into<M: Model>(
+        instance: &mut Instance<M>,
+        vrs: &[u32],
+        out: &mut [Fmi2Boolean],
+    ) -> CallResult {
+        get_values(
+            instance,
+            Self::GET,
+            vrs,
+            out,
+            BaseType::Boolean,
+            |a, m| match a {
+                Accessor::Boolean { get, .. } => get(m).map(fmi_bool),
+                _ => None,
+            },
+        )
+    }
+
+    unsafe fn set_from<M: Model>(
+        instance: &mut Instance<M>,
+        vrs: &[u32],
+        values: &[Fmi2Boolean],
+    ) -> CallResult {
+        set_values(
+            instance,
+            vrs,
+            values,
+            BaseType::Boolean,
+            |_, _| Ok(()),
+            |a, m, x| {
+                if let Accessor::Boolean { set: Some(set), .. } = a {
+                    set(m, bool_of(x))
+                }
+            },
+        )
+    }
+}
+
+impl Scalar for Str {
+    type C = Fmi2String;
+    const GET: &'static str = "fmi2GetString";
+    const SET: &'static str = "fmi2SetString";
+
+    fn get_into<M: Model>(
+        instance: &mut Instance<M>,
+        vrs: &[u32],
+        out: &mut [Fmi2String],
+    ) -> CallResult {
+        let mut strings = vec![String::new(); vrs.len()];
+        get_values(
+            instance,
+            Self::GET,
+            vrs,
+            &mut strings,
+            BaseType::String,
+            |a, m| match a {
+                Accessor::String { get, .. } => get(m),
+                _ => None,
+            },
+        )?;
+        instance.strings = strings
+            .into_iter()
+            .map(|s| CString::new(s.replace('\0', "")).unwrap_or_default())
+            .collect();
+        for (slot, s) in out.iter_mut().zip(&instance.strings) {
+            *slot = s.as_ptr();
+        }
+        Ok(Fmi2Status::Ok)
+    }
+
+    unsafe fn set_from<M: Model>(
+        instance: &mut Instance<M>,
+        vrs: &[u32],
+        values: &[Fmi2String],
+    ) -> CallResult {
+        let mut strings = Vec::with_capacity(values.len());
+        for (i, p) in values.iter().enumerate() {
+            // SAFETY: each string NULL or NUL-terminated, the caller's contract.
+            strings.push(unsafe { input_str(*p, &format!("value[{i}]"))? });
+        }
+        set_values(
+            instance,
+            vrs,
+            &strings,
+            BaseType::String,
+            |_, _| Ok(()),
+            |a, m, s| {
+                if let Accessor::String { set: Some(set), .. } = a {
+                    set(m, s)
+                }
+            },
+        )
+    }
+}
+
+/// `fmi2Get{Real,Integer,Boolean,String}`: the one body over [`Scalar`].
 ///
 /// # Safety
 /// `vr` and `value` must be NULL or valid for `nvr` elements.
-pub unsafe fn set_boolean<M: Model>(
+pub unsafe fn get_scalars<M: Model, S: Scalar>(
     c: Fmi2Component,
     vr: *const Fmi2ValueReference,
     nvr: usize,
-    value: *const Fmi2Boolean,
+    value: *mut S::C,
 ) -> Fmi2Status {
     with_instance::<M>(
         c,
-        "fmi2SetBoolean",
-        masks::SET,
+        S::GET,
+        masks::GET,
         || format!("nvr={nvr}"),
         |instance| {
-            // SAFETY: FMI contract on `vr` and `value`.
+            // SAFETY: FMI contract on `vr`.
             let vrs = unsafe { input_slice(vr, nvr, "vr[]")? };
-            let values = unsafe { input_slice(value, nvr, "value[]")? };
-            set_values(
-                instance,
-                vrs,
-                values,
-                BaseType::Boolean,
-                |_, _| Ok(()),
-                |a, m, x| {
-                    if let Accessor::Boolean { set: Some(set), .. } = a {
-                        set(m, bool_of(x))
-                    }
-                },
-            )
+            // SAFETY: FMI contract on `value`.
+            let out = unsafe { output_slice(value, nvr, "value[]")? };
+            S::get_into(instance, vrs, out)
         },
     )
 }
 
-/// `fmi2SetString`. NULL strings and invalid UTF-8 are rejected.
+/// `fmi2Set{Real,Integer,Boolean,String}`: the one body over [`Scalar`]; every value is checked
+/// before any is written.
 ///
 /// # Safety
-/// `vr` and `value` must be NULL or valid for `nvr` elements, each string NULL or
-/// NUL-terminated.
-pub unsafe fn set_string<M: Model>(
+/// `vr` and `value` must be NULL or valid for `nvr` elements (each String NULL or
+/// NUL-terminated).
+pub unsafe fn set_scalars<M: Model, S: Scalar>(
     c: Fmi2Component,
     vr: *const Fmi2ValueReference,
     nvr: usize,
-    value: *const Fmi2String,
+    value: *const S::C,
 ) -> Fmi2Status {
     with_instance::<M>(
         c,
-        "fmi2SetString",
+        S::SET,
         masks::SET,
         || format!("nvr={nvr}"),
         |instance| {
-            // SAFETY: FMI contract on `vr` and `value`.
+            // SAFETY: FMI contract on `vr`.
             let vrs = unsafe { input_slice(vr, nvr, "vr[]")? };
-            let pointers = unsafe { input_slice(value, nvr, "value[]")? };
-            let mut strings = Vec::with_capacity(nvr);
-            for (i, p) in pointers.iter().enumerate() {
-                // SAFETY: FMI contract on each string.
-                strings.push(unsafe { input_str(*p, &format!("value[{i}]"))? });
-            }
-            set_values(
-                instance,
-                vrs,
-                &strings,
-                BaseType::String,
-                |_, _| Ok(()),
-                |a, m, s| {
-                    if let Accessor::String { set: Some(set), .. } = a {
-                        set(m, s)
-                    }
-                },
-            )
+            // SAFETY: FMI contract on `value`.
+            let values = unsafe { input_slice(value, nvr, "value[]")? };
+            // SAFETY: FMI contract on each value, passed on.
+            unsafe { S::set_from(instance, vrs, values) }
         },
     )
+}
+
+/// One `fmi2Get*` / `fmi2Set*` export per scalar type, each the generic body.
+macro_rules! scalar_exports {
+    ($($get:ident, $set:ident: $scalar:ty;)*) => {
+        $(
+            #[doc = concat!("`", stringify!($get), "` for [`", stringify!($scalar), "`]: see [`get_scalars`].")]
+            ///
+            /// # Safety
+            /// `vr` and `value` must be NULL or valid for `nvr` elements.
+            pub unsafe fn $get<M: Model>(
+                c: Fmi2Component,
+                vr: *const Fmi2ValueReference,
+                nvr: usize,
+                value: *mut <$scalar as Scalar>::C,
+            ) -> Fmi2Status {
+                // SAFETY: the caller's contract, passed on.
+                unsafe { get_scalars::<M, $scalar>(c, vr, nvr, value) }
+            }
+
+            #[doc = concat!("`", stringify!($set), "` for [`", stringify!($scalar), "`]: see [`set_scalars`].")]
+            ///
+            /// # Safety
+            /// `vr` and `value` must be NULL or valid for `nvr` elements.
+            pub unsafe fn $set<M: Model>(
+                c: Fmi2Component,
+                vr: *const Fmi2ValueReference,
+                nvr: usize,
+                value: *const <$scalar as Scalar>::C,
+            ) -> Fmi2Status {
+                // SAFETY: the caller's contract, passed on.
+                unsafe { set_scalars::<M, $scalar>(c, vr, nvr, value) }
+            }
+        )*
+    };
+}
+
+scalar_exports! {
+    get_real, set_real: Real;
+    get_integer, set_integer: Integer;
+    get_boolean, set_boolean: Boolean;
+    get_string, set_string: Str;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1131,9 +1153,10 @@ pub unsafe fn de_serialize_fmu_state<M: Model>(
             if size == 0 {
                 return Err(Failure::rejected("size = 0: no serialized state given"));
             }
-            // SAFETY: FMI contract on both pointers.
+            // SAFETY: FMI contract on `serialized_state` for `size` bytes.
             let bytes =
                 unsafe { input_slice(serialized_state as *const u8, size, "serializedState")? };
+            // SAFETY: FMI contract on `fmu_state`.
             let slot = unsafe { output_ref(fmu_state, "FMUstate")? };
             let saved = deserialize(instance, bytes)?;
             store_state(instance, slot, saved)?;
@@ -1146,7 +1169,15 @@ pub unsafe fn de_serialize_fmu_state<M: Model>(
 ///
 /// # Safety
 /// `c` as for every function; the arrays are not read.
-pub unsafe fn get_directional_derivative<M: Model>(c: Fmi2Component) -> Fmi2Status {
+pub unsafe fn get_directional_derivative<M: Model>(
+    c: Fmi2Component,
+    _v_unknown_ref: *const Fmi2ValueReference,
+    _n_unknown: usize,
+    _v_known_ref: *const Fmi2ValueReference,
+    _n_known: usize,
+    _dv_known: *const Fmi2Real,
+    _dv_unknown: *mut Fmi2Real,
+) -> Fmi2Status {
     with_instance::<M>(
         c,
         "fmi2GetDirectionalDerivative",
@@ -1168,7 +1199,13 @@ pub unsafe fn get_directional_derivative<M: Model>(c: Fmi2Component) -> Fmi2Stat
 ///
 /// # Safety
 /// `c` as for every function; the arrays are not read.
-pub unsafe fn set_real_input_derivatives<M: Model>(c: Fmi2Component) -> Fmi2Status {
+pub unsafe fn set_real_input_derivatives<M: Model>(
+    c: Fmi2Component,
+    _vr: *const Fmi2ValueReference,
+    _nvr: usize,
+    _order: *const Fmi2Integer,
+    _value: *const Fmi2Real,
+) -> Fmi2Status {
     with_instance::<M>(
         c,
         "fmi2SetRealInputDerivatives",
@@ -1187,7 +1224,13 @@ pub unsafe fn set_real_input_derivatives<M: Model>(c: Fmi2Component) -> Fmi2Stat
 ///
 /// # Safety
 /// `c` as for every function; the arrays are not read.
-pub unsafe fn get_real_output_derivatives<M: Model>(c: Fmi2Component) -> Fmi2Status {
+pub unsafe fn get_real_output_derivatives<M: Model>(
+    c: Fmi2Component,
+    _vr: *const Fmi2ValueReference,
+    _nvr: usize,
+    _order: *const Fmi2Integer,
+    _value: *mut Fmi2Real,
+) -> Fmi2Status {
     with_instance::<M>(
         c,
         "fmi2GetRealOutputDerivatives",

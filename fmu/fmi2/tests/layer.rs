@@ -3,8 +3,8 @@
 //! boundary, instance in the error state, recoverable by fmi2Reset).
 
 use harpoon_fmi2::abi::*;
-use harpoon_fmi2::testing::Slave;
 use harpoon_fmi2::*;
+use harpoon_fmi2_testing::Slave;
 use serde::{Deserialize, Serialize};
 
 /// Counts steps; `mode` "discard" discards the next step halfway, "panic" panics in it.
@@ -107,6 +107,8 @@ fn probe() -> Slave {
 
 fn set_mode(s: &Slave, mode: &std::ffi::CStr) -> Fmi2Status {
     let value = [mode.as_ptr()];
+    // SAFETY: a live instance (or a handle the layer looks up, never dereferences);
+    // pointers valid for the lengths announced, or NULL where the layer checks for it.
     unsafe { (s.f.set_string)(s.c, [0u32].as_ptr(), 1, value.as_ptr()) }
 }
 
@@ -116,9 +118,12 @@ fn strings_round_trip() {
     assert_eq!(set_mode(&s, c"something"), Fmi2Status::Ok);
     let mut out: [Fmi2String; 1] = [std::ptr::null()];
     assert_eq!(
+        // SAFETY: a live instance (or a handle the layer looks up, never dereferences);
+        // pointers valid for the lengths announced, or NULL where the layer checks for it.
         unsafe { (s.f.get_string)(s.c, [0u32].as_ptr(), 1, out.as_mut_ptr()) },
         Fmi2Status::Ok
     );
+    // SAFETY: the FMU returns a NUL-terminated string (static, or kept until its next call).
     assert_eq!(unsafe { std::ffi::CStr::from_ptr(out[0]) }, c"something");
     assert!(xml::model_description::<Probe>().contains("<String start=\"normal\"/>"));
 }
@@ -136,12 +141,16 @@ fn a_discarded_step_enters_step_failed_with_the_last_successful_time() {
         .any(|r| r.status == Fmi2Status::Discard && r.message.contains("halfway")));
     let mut t = 0.0;
     assert_eq!(
+        // SAFETY: a live instance (or a handle the layer looks up, never dereferences);
+        // pointers valid for the lengths announced, or NULL where the layer checks for it.
         unsafe { (s.f.get_real_status)(s.c, FMI2_LAST_SUCCESSFUL_TIME, &mut t) },
         Fmi2Status::Ok
     );
     assert!((t - 0.15).abs() < 1e-12, "{t}");
     let mut terminated = 1;
     assert_eq!(
+        // SAFETY: a live instance (or a handle the layer looks up, never dereferences);
+        // pointers valid for the lengths announced, or NULL where the layer checks for it.
         unsafe { (s.f.get_boolean_status)(s.c, FMI2_TERMINATED, &mut terminated) },
         Fmi2Status::Ok
     );

@@ -6,7 +6,7 @@
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use harpoon_fmi2::abi::Fmi2Status;
-use harpoon_fmi2::testing::Slave;
+use harpoon_fmi2_testing::Slave;
 use harpoon_model::{Plant, PlantParams};
 use harpoon_plant::fmi2_exports::FUNCTIONS;
 use nalgebra::Vector3;
@@ -75,6 +75,7 @@ fn bench(c: &mut Criterion) {
         let s = slave();
         let mut t = 0.0;
         let mut out = [0.0; 9];
+        // SAFETY: a live instance; the arrays hold the 3 and 9 elements announced.
         b.iter(|| unsafe {
             (FUNCTIONS.set_real)(s.c, cmd.as_ptr(), 3, [0.0, black_box(CMD), 0.0].as_ptr());
             (FUNCTIONS.do_step)(s.c, t, H, 1);

@@ -2,8 +2,8 @@
 //! independence of instances, and bit-for-bit agreement with the library plant.
 
 use harpoon_fmi2::abi::*;
-use harpoon_fmi2::testing::Slave;
 use harpoon_fmi2::Model;
+use harpoon_fmi2_testing::Slave;
 use harpoon_model::{Plant, PlantParams};
 use harpoon_plant::fmi2_exports::FUNCTIONS;
 use harpoon_plant::PlantFmu;
@@ -201,6 +201,8 @@ fn get_and_set_state_continue_bit_identically() {
     assert_eq!(first, second);
     // Overwriting an existing state and restoring it again.
     assert_eq!(
+        // SAFETY: a live instance (or a handle the layer looks up, never dereferences);
+        // pointers valid for the lengths announced, or NULL where the layer checks for it.
         unsafe { (FUNCTIONS.get_fmu_state)(s.c, &mut state) },
         Fmi2Status::Ok
     );
@@ -342,6 +344,8 @@ fn debug_logging_categories_filter_messages() {
         .any(|r| r.category == "logEvents" && r.message.contains("plant built")));
     let off = [c"logAll".as_ptr()];
     assert_eq!(
+        // SAFETY: a live instance (or a handle the layer looks up, never dereferences);
+        // pointers valid for the lengths announced, or NULL where the layer checks for it.
         unsafe { (FUNCTIONS.set_debug_logging)(s.c, FMI2_FALSE, 1, off.as_ptr()) },
         Fmi2Status::Ok
     );
@@ -350,6 +354,8 @@ fn debug_logging_categories_filter_messages() {
     assert!(s.take_log().iter().all(|r| r.category != "logAll"));
     let unknown = [c"logNothing".as_ptr()];
     assert_eq!(
+        // SAFETY: a live instance (or a handle the layer looks up, never dereferences);
+        // pointers valid for the lengths announced, or NULL where the layer checks for it.
         unsafe { (FUNCTIONS.set_debug_logging)(s.c, FMI2_TRUE, 1, unknown.as_ptr()) },
         Fmi2Status::Error
     );
@@ -434,6 +440,8 @@ fn calls() -> Vec<(&'static str, &'static [Phase], Call)> {
         ("fmi2GetBoolean", GET, |s| {
             s.get_boolean(&[vr("fire")]).err().unwrap_or(Fmi2Status::Ok)
         }),
+        // SAFETY: a live instance (or a handle the layer looks up, never dereferences);
+        // pointers valid for the lengths announced, or NULL where the layer checks for it.
         ("fmi2GetString", GET, |s| unsafe {
             (FUNCTIONS.get_string)(s.c, null(), 0, null_mut())
         }),
@@ -446,39 +454,59 @@ fn calls() -> Vec<(&'static str, &'static [Phase], Call)> {
         ("fmi2SetBoolean", SET, |s| {
             s.set_boolean(&[vr("fire")], &[false])
         }),
+        // SAFETY: a live instance (or a handle the layer looks up, never dereferences);
+        // pointers valid for the lengths announced, or NULL where the layer checks for it.
         ("fmi2SetString", SET, |s| unsafe {
             (FUNCTIONS.set_string)(s.c, null(), 0, null())
         }),
+        // SAFETY: a live instance (or a handle the layer looks up, never dereferences);
+        // pointers valid for the lengths announced, or NULL where the layer checks for it.
         ("fmi2GetDirectionalDerivative", GET, |s| unsafe {
             (FUNCTIONS.get_directional_derivative)(s.c, null(), 0, null(), 0, null(), null_mut())
         }),
+        // SAFETY: a live instance (or a handle the layer looks up, never dereferences);
+        // pointers valid for the lengths announced, or NULL where the layer checks for it.
         ("fmi2SetRealInputDerivatives", &[], |s| unsafe {
             (FUNCTIONS.set_real_input_derivatives)(s.c, null(), 0, null(), null())
         }),
+        // SAFETY: a live instance (or a handle the layer looks up, never dereferences);
+        // pointers valid for the lengths announced, or NULL where the layer checks for it.
         ("fmi2GetRealOutputDerivatives", &[], |s| unsafe {
             (FUNCTIONS.get_real_output_derivatives)(s.c, null(), 0, null(), null_mut())
         }),
+        // SAFETY: a live instance (or a handle the layer looks up, never dereferences);
+        // pointers valid for the lengths announced, or NULL where the layer checks for it.
         ("fmi2CancelStep", &[], |s| unsafe {
             (FUNCTIONS.cancel_step)(s.c)
         }),
         ("fmi2GetStatus", STATUS, |s| {
             let mut v = Fmi2Status::Ok;
+            // SAFETY: a live instance (or a handle the layer looks up, never dereferences);
+            // pointers valid for the lengths announced, or NULL where the layer checks for it.
             unsafe { (FUNCTIONS.get_status)(s.c, FMI2_DO_STEP_STATUS, &mut v) }
         }),
         ("fmi2GetRealStatus", STATUS, |s| {
             let mut v = 0.0;
+            // SAFETY: a live instance (or a handle the layer looks up, never dereferences);
+            // pointers valid for the lengths announced, or NULL where the layer checks for it.
             unsafe { (FUNCTIONS.get_real_status)(s.c, FMI2_LAST_SUCCESSFUL_TIME, &mut v) }
         }),
         ("fmi2GetIntegerStatus", STATUS, |s| {
             let mut v = 0;
+            // SAFETY: a live instance (or a handle the layer looks up, never dereferences);
+            // pointers valid for the lengths announced, or NULL where the layer checks for it.
             unsafe { (FUNCTIONS.get_integer_status)(s.c, FMI2_DO_STEP_STATUS, &mut v) }
         }),
         ("fmi2GetBooleanStatus", STATUS, |s| {
             let mut v = 0;
+            // SAFETY: a live instance (or a handle the layer looks up, never dereferences);
+            // pointers valid for the lengths announced, or NULL where the layer checks for it.
             unsafe { (FUNCTIONS.get_boolean_status)(s.c, FMI2_TERMINATED, &mut v) }
         }),
         ("fmi2GetStringStatus", STATUS, |s| {
             let mut v: Fmi2String = null();
+            // SAFETY: a live instance (or a handle the layer looks up, never dereferences);
+            // pointers valid for the lengths announced, or NULL where the layer checks for it.
             unsafe { (FUNCTIONS.get_string_status)(s.c, FMI2_PENDING_STATUS, &mut v) }
         }),
     ]
@@ -544,6 +572,8 @@ fn functions_allowed_everywhere_work_in_every_state() {
         assert_eq!(s.free_state(&mut copy), Fmi2Status::Ok);
         assert_eq!(s.free_state(&mut state), Fmi2Status::Ok);
         assert_eq!(
+            // SAFETY: a live instance (or a handle the layer looks up, never dereferences);
+            // pointers valid for the lengths announced, or NULL where the layer checks for it.
             unsafe { (FUNCTIONS.set_debug_logging)(s.c, FMI2_TRUE, 0, null()) },
             Fmi2Status::Ok
         );
@@ -556,6 +586,8 @@ fn null_pointers_are_rejected_with_a_message() {
     let s = in_phase(Phase::StepComplete);
     let vrs = [vr("q_w")];
     let mut out = [0.0];
+    // SAFETY: a live instance (or a handle the layer looks up, never dereferences);
+    // pointers valid for the lengths announced, or NULL where the layer checks for it.
     unsafe {
         assert_eq!(
             (FUNCTIONS.get_real)(s.c, null(), 1, out.as_mut_ptr()),
@@ -684,6 +716,8 @@ fn null_pointers_are_rejected_with_a_message() {
 fn null_and_foreign_instances_never_crash() {
     let garbage = 0xdead_beef_usize as Fmi2Component;
     for c in [null_mut(), garbage] {
+        // SAFETY: a live instance (or a handle the layer looks up, never dereferences);
+        // pointers valid for the lengths announced, or NULL where the layer checks for it.
         unsafe {
             let mut x = 0.0;
             let v = [0u32];
@@ -720,17 +754,23 @@ fn null_and_foreign_instances_never_crash() {
     let s = slave();
     let c = s.c;
     drop(s);
+    // SAFETY: `c` is a freed handle: the layer looks it up and never dereferences it.
     assert_eq!(unsafe { (FUNCTIONS.terminate)(c) }, Fmi2Status::Error);
+    // SAFETY: `c` is a freed handle: the layer looks it up and never dereferences it.
     unsafe { (FUNCTIONS.free_instance)(c) };
     // Instantiate refuses bad arguments, logging why.
     assert!(Slave::instantiate(FUNCTIONS, "x", "{not-the-guid}", false).is_none());
+    // SAFETY: a live instance (or a handle the layer looks up, never dereferences);
+    // pointers valid for the lengths announced, or NULL where the layer checks for it.
     unsafe {
         assert!(
             (FUNCTIONS.instantiate)(c"x".as_ptr(), 1, c"g".as_ptr(), null(), null(), 0, 0)
                 .is_null()
         );
     }
+    // SAFETY: the FMU returns a NUL-terminated string (static, or kept until its next call).
     assert!(unsafe { std::ffi::CStr::from_ptr((FUNCTIONS.get_version)()) } == c"2.0");
+    // SAFETY: the FMU returns a NUL-terminated string (static, or kept until its next call).
     assert!(unsafe { std::ffi::CStr::from_ptr((FUNCTIONS.get_types_platform)()) } == c"default");
 }
 
@@ -768,12 +808,16 @@ fn unknown_references_wrong_types_and_non_finite_values_are_rejected() {
     assert_eq!(p.set_real(&[vr("h_max")], &[f64::NAN]), Fmi2Status::Error);
     assert!(p.logged_error("h_max (vr 235) = NaN rejected: not a finite number"));
     assert_eq!(
+        // SAFETY: a live instance (or a handle the layer looks up, never dereferences);
+        // pointers valid for the lengths announced, or NULL where the layer checks for it.
         unsafe { (FUNCTIONS.setup_experiment)(p.c, 0, 0.0, f64::NAN, 0, 0.0) },
         Fmi2Status::Error
     );
     assert!(p.logged_error("startTime = NaN"));
     // A stop time is enforced.
     assert_eq!(
+        // SAFETY: a live instance (or a handle the layer looks up, never dereferences);
+        // pointers valid for the lengths announced, or NULL where the layer checks for it.
         unsafe { (FUNCTIONS.setup_experiment)(p.c, 0, 0.0, 0.0, 1, 0.01) },
         Fmi2Status::Ok
     );

@@ -4,7 +4,7 @@
 
 use harpoon_fmi2::abi::*;
 use harpoon_fmi2::state_envelope::{self, OVERHEAD};
-use harpoon_fmi2::testing::Slave;
+use harpoon_fmi2_testing::Slave;
 use serde_json::Value;
 
 mod common;

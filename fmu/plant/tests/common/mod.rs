@@ -1,7 +1,7 @@
 //! Test support of the plant FMU's tests: value references by name and a fresh instance.
 #![allow(dead_code)]
 
-use harpoon_fmi2::testing::Slave;
+use harpoon_fmi2_testing::Slave;
 use harpoon_plant::fmi2_exports::FUNCTIONS;
 use harpoon_plant::PlantFmu;
 

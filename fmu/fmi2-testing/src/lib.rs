@@ -1,8 +1,14 @@
-//! Test support: drives an FMU's exported functions (an [`Fmi2Functions`] table) from Rust as an
-//! FMI master would, capturing every log message. Used by the FMU crates' tests and benchmarks.
+//! Test support (a dev-dependency only): drives an FMU's exported functions (an
+//! [`Fmi2Functions`] table, e.g. an FMU crate's `fmi2_exports::FUNCTIONS`) from Rust as an FMI
+//! master would, capturing every log message. Used by the FMU crates' tests and benchmarks.
+//!
+//! The FMUs' logger callback is variadic in C. It is the bench importer's C trampoline
+//! (`bench/src/fmi2/logger.c`, compiled by this crate's build script): it formats the message
+//! with `vsnprintf` and hands it to `capture`, a fixed-arity Rust function. No Rust function
+//! is ever called through a variadic function-pointer type.
 
-use crate::abi::*;
-use std::ffi::{c_char, CStr, CString};
+use harpoon_fmi2_abi::*;
+use std::ffi::{c_char, c_int, c_void, CStr, CString};
 use std::sync::Mutex;
 
 /// One message the FMU logged.
@@ -12,19 +18,61 @@ pub struct LogRecord {
     pub status: Fmi2Status,
     /// Log category.
     pub category: String,
-    /// Text (the `"%s"` argument).
+    /// The formatted message.
     pub message: String,
 }
 
-/// The messages of one instance.
-#[derive(Debug, Default)]
-pub struct Log(Mutex<Vec<LogRecord>>);
+/// The fixed-arity sink the C trampoline calls with the formatted message.
+type SinkFn = extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char);
+
+/// The messages of one instance: its `componentEnvironment`. `repr(C)` with the sink first, the
+/// one member the C trampoline reads.
+#[repr(C)]
+pub struct Log {
+    sink: SinkFn,
+    records: Mutex<Vec<LogRecord>>,
+}
+
+impl Default for Log {
+    fn default() -> Self {
+        Log {
+            sink: capture,
+            records: Mutex::new(Vec::new()),
+        }
+    }
+}
+
+impl std::fmt::Debug for Log {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Log")
+            .field("records", &self.records)
+            .finish()
+    }
+}
 
 impl Log {
     /// Takes the captured messages.
     pub fn take(&self) -> Vec<LogRecord> {
-        std::mem::take(&mut *self.0.lock().unwrap_or_else(|p| p.into_inner()))
+        std::mem::take(&mut *self.records.lock().unwrap_or_else(|p| p.into_inner()))
     }
+}
+
+extern "C" {
+    /// The variadic `fmi2CallbackLogger` of `logger.c`. Its `status` is a C `int`; the FMUs pass
+    /// an [`Fmi2Status`] (`repr(C)`, an `int`), always one of its values.
+    fn harpoon_bench_fmi2_logger(
+        env: Fmi2ComponentEnvironment,
+        instance: Fmi2String,
+        status: Fmi2Status,
+        category: Fmi2String,
+        message: Fmi2String,
+        ...
+    );
+}
+
+/// The C logger trampoline as the callback an FMU receives.
+pub fn capturing_logger() -> Fmi2CallbackLogger {
+    Some(harpoon_bench_fmi2_logger)
 }
 
 /// Reads a C string, or "" for NULL.
@@ -40,62 +88,39 @@ unsafe fn text(p: *const c_char) -> String {
     }
 }
 
-/// The capturing logger. It has a fixed arity and is called through the variadic
-/// `fmi2CallbackLogger` type: the layer always passes exactly one variadic argument, the message
-/// for the format `"%s"`. On the SysV x86-64 and AAPCS64 (Linux) calling conventions a variadic
-/// call passes integer/pointer arguments exactly as a fixed-arity call does, so the sixth
-/// parameter receives that argument. (The real C variadic path is exercised by the C and FMPy
-/// tests in `tests/python`.)
-unsafe extern "C" fn capture(
-    environment: Fmi2ComponentEnvironment,
-    _instance_name: Fmi2String,
-    status: Fmi2Status,
-    category: Fmi2String,
-    format: Fmi2String,
-    argument: *const c_char,
+/// Records one formatted message (called by the C trampoline; never unwinds into C).
+extern "C" fn capture(
+    environment: *mut c_void,
+    _instance_name: *const c_char,
+    status: c_int,
+    category: *const c_char,
+    message: *const c_char,
 ) {
-    // SAFETY: the environment pointer is the `Log` owned by the `Slave`, alive while the
-    // instance is; the strings are the layer's NUL-terminated strings.
-    let log = unsafe { &*(environment as *const Log) };
-    let format = unsafe { text(format) };
-    let message = if format == "%s" {
-        unsafe { text(argument) }
-    } else {
-        format
-    };
-    let record = LogRecord {
-        status,
-        category: unsafe { text(category) },
-        message,
-    };
-    log.0.lock().unwrap_or_else(|p| p.into_inner()).push(record);
-}
-
-/// The capturing logger as the variadic callback type.
-pub fn capturing_logger() -> Fmi2CallbackLogger {
-    type Fixed = unsafe extern "C" fn(
-        Fmi2ComponentEnvironment,
-        Fmi2String,
-        Fmi2Status,
-        Fmi2String,
-        Fmi2String,
-        *const c_char,
-    );
-    let fixed: Fixed = capture;
-    // SAFETY: see `capture`: same calling convention for the arguments the layer passes.
-    Some(unsafe {
-        std::mem::transmute::<
-            Fixed,
-            unsafe extern "C" fn(
-                Fmi2ComponentEnvironment,
-                Fmi2String,
-                Fmi2Status,
-                Fmi2String,
-                Fmi2String,
-                ...
-            ),
-        >(fixed)
-    })
+    let _ = std::panic::catch_unwind(|| {
+        if environment.is_null() {
+            return;
+        }
+        // SAFETY: the environment pointer is the boxed `Log` owned by the `Slave`, alive while
+        // its instance is (the instance is freed first).
+        let log = unsafe { &*(environment as *const Log) };
+        let status = Fmi2StatusRaw(status);
+        // SAFETY: the trampoline passes the FMU's category and its own formatted message,
+        // NUL-terminated (or NULL) and valid for this call.
+        let (category, mut message) = unsafe { (text(category), text(message)) };
+        let status = status.known().unwrap_or_else(|| {
+            message = format!("({}) {message}", status.name());
+            Fmi2Status::Fatal
+        });
+        let record = LogRecord {
+            status,
+            category,
+            message,
+        };
+        log.records
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .push(record);
+    });
 }
 
 /// One instance of an FMU, freed on drop.
