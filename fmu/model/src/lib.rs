@@ -1,8 +1,11 @@
-//! Harpoon physics: the SO(3) toolkit, the Moser-Veselov rigid-body map, the body-appendage
-//! plant integrated by a Lie group variational integrator (LGVI), its rate servo and landing
-//! gear, and the continuous model used as the test oracle. Nothing here knows about FMI.
+//! Harpoon physics and control. Physics: the SO(3) toolkit, the Moser-Veselov rigid-body map,
+//! the body-appendage plant integrated by a Lie group variational integrator (LGVI), its rate
+//! servo and landing gear, and the continuous model used as the test oracle. Control: the
+//! discrete geometric attitude controller ([`controller`]) and its reference governor
+//! ([`governor`]), which use the physics modules for their model of the robot. Nothing here
+//! knows about FMI.
 //!
-//! Conventions and equations: `shared/DESIGN.md` sections 2-4 and 6.
+//! Conventions and equations: `shared/DESIGN.md` sections 2-6.
 
 mod bordered;
 pub mod continuous;
