@@ -282,7 +282,8 @@ pub fn compare(dirs: &[PathBuf], out: &Path) -> Result<(Comparison, String)> {
             .collect(),
         fields,
     };
-    let table = text_table(&runs, &comparison);
+    let (headers, cells) = table_cells(&runs, &comparison);
+    let table = text_table(&headers, &cells);
     let out_err = |p: &Path, e: std::io::Error| Error::output(p, e);
     let fig_dir = out.join("figures");
     std::fs::create_dir_all(&fig_dir).map_err(|e| out_err(&fig_dir, e))?;
@@ -305,33 +306,6 @@ pub fn compare(dirs: &[PathBuf], out: &Path) -> Result<(Comparison, String)> {
     .map_err(|e| out_err(&json_path, e))?;
     let table_path = out.join("table.txt");
     std::fs::write(&table_path, &table).map_err(|e| out_err(&table_path, e))?;
-    let mut headers = vec!["field".to_string()];
-    for (i, l) in labels.iter().enumerate() {
-        headers.push(l.clone());
-        if i > 0 {
-            headers.push(format!("{l} - {}", labels[0]));
-        }
-    }
-    let rows = FIELDS
-        .iter()
-        .filter(|(k, ..)| comparison.fields.contains_key(*k))
-        .map(|&(key, label, k, unit)| {
-            let mut cells = vec![if unit.is_empty() {
-                label.to_string()
-            } else {
-                format!("{label} ({unit})")
-            }];
-            for (i, r) in runs.iter().enumerate() {
-                let v = field_number(r.summary.get(key));
-                cells.push(fmt_field(key, v.map(|x| x * k), false));
-                if i > 0 {
-                    let b = field_number(runs[0].summary.get(key));
-                    cells.push(fmt_field(key, v.zip(b).map(|(x, y)| (x - y) * k), true));
-                }
-            }
-            (cells, false)
-        })
-        .collect();
     let headline = format!(
         "{} runs compared: {}.",
         runs.len(),
@@ -358,7 +332,7 @@ pub fn compare(dirs: &[PathBuf], out: &Path) -> Result<(Comparison, String)> {
                 labels[0]
             ),
             headers,
-            rows,
+            rows: cells.into_iter().map(|r| (r, false)).collect(),
             sortable: false,
         }],
         system_file: None,
@@ -394,36 +368,44 @@ fn fmt_value(v: Option<f64>) -> String {
     }
 }
 
-/// The comparison as a text table (printed and written to `table.txt`).
-fn text_table(runs: &[RunDir], c: &Comparison) -> String {
-    let mut rows: Vec<Vec<String>> = Vec::new();
-    let mut head = vec!["field".to_string()];
+/// The comparison's table: headers (field, each run, each run's difference to the first) and
+/// one row of shown values per compared field.
+fn table_cells(runs: &[RunDir], c: &Comparison) -> (Vec<String>, Vec<Vec<String>>) {
+    let mut headers = vec!["field".to_string()];
     for (i, r) in runs.iter().enumerate() {
-        head.push(r.label.clone());
+        headers.push(r.label.clone());
         if i > 0 {
-            head.push(format!("{} - {}", r.label, runs[0].label));
+            headers.push(format!("{} - {}", r.label, runs[0].label));
         }
     }
-    rows.push(head);
-    for &(key, label, k, unit) in FIELDS {
-        if !c.fields.contains_key(key) {
-            continue;
-        }
-        let mut row = vec![if unit.is_empty() {
-            label.to_string()
-        } else {
-            format!("{label} ({unit})")
-        }];
-        let b = field_number(runs[0].summary.get(key));
-        for (i, r) in runs.iter().enumerate() {
-            let v = field_number(r.summary.get(key));
-            row.push(fmt_field(key, v.map(|x| x * k), false));
-            if i > 0 {
-                row.push(fmt_field(key, v.zip(b).map(|(x, y)| (x - y) * k), true));
+    let rows = FIELDS
+        .iter()
+        .filter(|(key, ..)| c.fields.contains_key(*key))
+        .map(|&(key, label, k, unit)| {
+            let mut row = vec![if unit.is_empty() {
+                label.to_string()
+            } else {
+                format!("{label} ({unit})")
+            }];
+            let b = field_number(runs[0].summary.get(key));
+            for (i, r) in runs.iter().enumerate() {
+                let v = field_number(r.summary.get(key));
+                row.push(fmt_field(key, v.map(|x| x * k), false));
+                if i > 0 {
+                    row.push(fmt_field(key, v.zip(b).map(|(x, y)| (x - y) * k), true));
+                }
             }
-        }
-        rows.push(row);
-    }
+            row
+        })
+        .collect();
+    (headers, rows)
+}
+
+/// The table as text, columns aligned (printed and written to `table.txt`).
+fn text_table(headers: &[String], cells: &[Vec<String>]) -> String {
+    let rows: Vec<&[String]> = std::iter::once(headers)
+        .chain(cells.iter().map(Vec::as_slice))
+        .collect();
     let widths: Vec<usize> = (0..rows[0].len())
         .map(|j| rows.iter().map(|r| r[j].chars().count()).max().unwrap_or(0))
         .collect();

@@ -128,15 +128,22 @@ pub fn run_system(
     let params = flip
         .is_some()
         .then(|| FlipParameters::read(master.units_mut(), &file.flip));
-    let units_of: std::collections::HashMap<String, String> = master
-        .units()
-        .iter()
-        .flat_map(|u| {
-            u.variables()
-                .iter()
-                .filter_map(move |v| Some((format!("{}.{}", u.name(), v.name), v.unit.clone()?)))
-        })
-        .collect();
+    // The units of measure of the recorded columns, for the y labels of `[[plot]]`s.
+    let units_of: std::collections::HashMap<String, String> = if plots && out.is_some() {
+        recorder
+            .columns
+            .iter()
+            .filter_map(|c| {
+                let v = master.units()[c.unit]
+                    .variables()
+                    .iter()
+                    .find(|v| v.name == c.variable)?;
+                Some((c.name.clone(), v.unit.clone()?))
+            })
+            .collect()
+    } else {
+        Default::default()
+    };
     let provenance = Provenance::now(
         file.units
             .iter()

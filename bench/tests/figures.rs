@@ -51,11 +51,6 @@ fn keyed_values(html: &str) -> Vec<(String, String)> {
     out
 }
 
-fn lookup<'a>(v: &'a serde_json::Value, key: &str) -> &'a serde_json::Value {
-    key.split('.')
-        .fold(v, |v, k| v.get(k).unwrap_or(&serde_json::Value::Null))
-}
-
 fn run_cli(system: &Path, out: &Path, extra: &[&str]) -> (i32, String) {
     let _ = std::fs::remove_dir_all(out);
     let o = std::process::Command::new(common::bench_bin())
@@ -135,7 +130,7 @@ fn a_flip_run_draws_every_figure_and_a_report_of_its_summary() {
         assert!(keyed.iter().any(|(key, _)| key == k), "report lacks {k}");
     }
     for (k, v) in &keyed {
-        let want = lookup(&s, k);
+        let want = harpoon_bench::report::lookup(&s, k).unwrap_or(&serde_json::Value::Null);
         assert_eq!(v, &want.to_string(), "report's {k} vs summary.json");
     }
     for name in [
