@@ -21,7 +21,7 @@ use crate::link::{
 use crate::natnet::{
     self, FrameContent, FrameSuffix, NatNetVersion, RigidBody, ServerInfo, UpAxis,
 };
-use harpoon_model::{Plant, PlantOutputs, PlantParams};
+use harpoon_dynamics::{Plant, PlantOutputs, PlantParams};
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -13,7 +13,7 @@
 
 use crate::link::status_flags;
 use crate::session::{HilSession, MocapPose, SessionConfig, SessionError, SessionReport};
-use harpoon_model::So3;
+use harpoon_dynamics::So3;
 use nalgebra::{Matrix3, Vector3};
 use std::time::{Duration, Instant};
 

@@ -29,7 +29,7 @@ use crate::link::{
 };
 use crate::natnet::{self, FrameOfData, NatNetError, NatNetVersion, ServerInfo, UpAxis};
 use crate::stats::{Series, Summary};
-use harpoon_model::So3;
+use harpoon_dynamics::So3;
 use std::fmt;
 use std::fs::File;
 use std::io::{BufWriter, Write};

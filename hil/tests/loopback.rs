@@ -373,7 +373,8 @@ fn attitude(q: [f64; 4]) -> nalgebra::Matrix3<f64> {
 /// The 180 deg flip in pure simulation (plant and controller in lock step, no network):
 /// fire time and the controller's error at firing.
 fn simulated_flip() -> (f64, f64) {
-    use harpoon_model::{Controller, ControllerParams, Measurement, Plant, PlantParams};
+    use harpoon_control::{Controller, ControllerParams, Measurement};
+    use harpoon_dynamics::{Plant, PlantParams};
     let cp = ControllerParams::default();
     let mut plant = Plant::new(PlantParams::harpoon_v2()).unwrap();
     let mut ctl = Controller::new(cp.clone()).unwrap();
@@ -393,7 +394,7 @@ fn simulated_flip() -> (f64, f64) {
 
 #[test]
 fn closed_loop_flip_against_the_emulator_fires_like_the_simulation() {
-    use harpoon_model::{Controller, ControllerParams, Measurement};
+    use harpoon_control::{Controller, ControllerParams, Measurement};
     let (t_sim, err_sim) = simulated_flip();
     let emu = start(EmulatorConfig::default());
     let mut s = session_for(&emu, None);
@@ -527,8 +528,8 @@ fn connect_to_a_silent_server_times_out_with_a_clear_error() {
 
 #[test]
 fn hil_plant_unit_flies_the_flip_by_variable_names() {
+    use harpoon_control::{Controller, ControllerParams, Measurement};
     use harpoon_hil::plant_unit::{HilPlant, OUTPUTS};
-    use harpoon_model::{Controller, ControllerParams, Measurement};
     let emu = start(EmulatorConfig::default());
     let mut plant = HilPlant::start(SessionConfig::new(
         emu.natnet_command_addr(),

@@ -7,7 +7,8 @@
 //! Per sample `k`: `out = controller.step(R(t_k))`; if `out.fire`, fire the plant's gear at
 //! `t_k`; the plant holds `out.omega_cmd` over `[t_k, t_k + h]`.
 
-use harpoon_model::{Controller, ControllerParams, Measurement, Plant, PlantParams};
+use harpoon_control::{Controller, ControllerParams, Measurement};
+use harpoon_dynamics::{Plant, PlantParams};
 
 fn main() {
     let stop: f64 = std::env::args()

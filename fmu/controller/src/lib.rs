@@ -1,5 +1,5 @@
 //! The Harpoon controller FMU (`harpoon_controller`, FMI 2.0 Co-Simulation): DESIGN section 7's
-//! controller variables mapped onto [`harpoon_model::Controller`].
+//! controller variables mapped onto [`harpoon_control::Controller`].
 //!
 //! A sampled-data controller with sampling interval `h` (parameter, default 5 ms): sample `k` is
 //! taken at `t_k = startTime + k h` from the inputs as they are then. Timing, whatever the
@@ -24,13 +24,14 @@
 //!
 //! `fmi2DoStep` commits every sample in `[t, t + step)`, later ones with the inputs held.
 
+use harpoon_control::{
+    Controller, ControllerError, ControllerOutput, ControllerParams, Measurement,
+};
+use harpoon_dynamics::JointKind;
 use harpoon_fmi2::{
     boolean_input, boolean_output, boolean_parameter, integer_parameter, real_input, real_output,
     real_parameter, DefaultExperiment, Events, Feedthrough, Model, ModelError, ModelInfo,
     StepError, UnitDefinition, Variable,
-};
-use harpoon_model::{
-    Controller, ControllerError, ControllerOutput, ControllerParams, JointKind, Measurement,
 };
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};

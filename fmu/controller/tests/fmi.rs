@@ -1,11 +1,12 @@
 //! The controller FMU through its exported C functions: bit-for-bit the library controller in the
 //! closed loop with the library plant, sampled-data semantics, FMU state, instances, misuse.
 
+use harpoon_control::{Controller, ControllerParams, Measurement};
 use harpoon_controller::fmi2_exports::FUNCTIONS;
 use harpoon_controller::ControllerFmu;
+use harpoon_dynamics::{Plant, PlantParams};
 use harpoon_fmi2::abi::*;
 use harpoon_fmi2_testing::Slave;
-use harpoon_model::{Controller, ControllerParams, Measurement, Plant, PlantParams};
 
 const R: [&str; 9] = [
     "R_11", "R_12", "R_13", "R_21", "R_22", "R_23", "R_31", "R_32", "R_33",
@@ -117,7 +118,7 @@ fn closed_loop_flip_is_bit_for_bit_the_library_controller() {
 }
 
 fn tilted(angle: f64) -> Vec<f64> {
-    let m = harpoon_model::So3::ry(angle);
+    let m = harpoon_dynamics::So3::ry(angle);
     let m = m.matrix();
     (0..3)
         .flat_map(|i| (0..3).map(move |j| m[(i, j)]))

@@ -85,10 +85,10 @@ macro_rules! __export_fmi2_wrappers {
 /// description, and `fmi2SetReal` refuses values below it).
 #[macro_export]
 macro_rules! real_parameter {
-    ($model:ty, $name:literal, $vr:expr, $unit:expr, $description:literal, $m:ident => $place:expr) => {
+    ($model:ty, $name:expr, $vr:expr, $unit:expr, $description:literal, $m:ident => $place:expr) => {
         $crate::real_parameter!($model, $name, $vr, $unit, $description, min = None, $m => $place)
     };
-    ($model:ty, $name:literal, $vr:expr, $unit:expr, $description:literal, min = $min:expr,
+    ($model:ty, $name:expr, $vr:expr, $unit:expr, $description:literal, min = $min:expr,
      $m:ident => $place:expr) => {
         $crate::Variable {
             name: $name,
@@ -113,7 +113,7 @@ macro_rules! real_parameter {
 /// m => get_expr, (m, x) => set_stmt)`.
 #[macro_export]
 macro_rules! integer_parameter {
-    ($model:ty, $name:literal, $vr:expr, $min:expr, $max:expr, $description:literal,
+    ($model:ty, $name:expr, $vr:expr, $min:expr, $max:expr, $description:literal,
      $m:ident => $get:expr, ($ms:ident, $x:ident) => $set:expr) => {
         $crate::Variable {
             name: $name,
@@ -136,7 +136,7 @@ macro_rules! integer_parameter {
 /// A `Boolean` parameter (`fixed`, `initial = exact`) stored at a place in the model.
 #[macro_export]
 macro_rules! boolean_parameter {
-    ($model:ty, $name:literal, $vr:expr, $description:literal, $m:ident => $place:expr) => {
+    ($model:ty, $name:expr, $vr:expr, $description:literal, $m:ident => $place:expr) => {
         $crate::Variable {
             name: $name,
             value_reference: $vr,
@@ -156,7 +156,7 @@ macro_rules! boolean_parameter {
 /// A continuous `Real` input stored at a place in the model.
 #[macro_export]
 macro_rules! real_input {
-    ($model:ty, $name:literal, $vr:expr, $unit:expr, $description:literal, $m:ident => $place:expr) => {
+    ($model:ty, $name:expr, $vr:expr, $unit:expr, $description:literal, $m:ident => $place:expr) => {
         $crate::Variable {
             name: $name,
             value_reference: $vr,
@@ -178,7 +178,7 @@ macro_rules! real_input {
 /// A discrete `Boolean` input stored at a place in the model.
 #[macro_export]
 macro_rules! boolean_input {
-    ($model:ty, $name:literal, $vr:expr, $description:literal, $m:ident => $place:expr) => {
+    ($model:ty, $name:expr, $vr:expr, $description:literal, $m:ident => $place:expr) => {
         $crate::Variable {
             name: $name,
             value_reference: $vr,
@@ -199,7 +199,7 @@ macro_rules! boolean_input {
 /// (`None` before initialization).
 #[macro_export]
 macro_rules! real_output {
-    ($model:ty, $name:literal, $vr:expr, $variability:ident, $unit:expr, $description:literal,
+    ($model:ty, $name:expr, $vr:expr, $variability:ident, $unit:expr, $description:literal,
      $m:ident => $get:expr) => {
         $crate::Variable {
             name: $name,
@@ -222,7 +222,7 @@ macro_rules! real_output {
 /// A calculated discrete `Boolean` output; the getter returns `Option<bool>`.
 #[macro_export]
 macro_rules! boolean_output {
-    ($model:ty, $name:literal, $vr:expr, $description:literal, $m:ident => $get:expr) => {
+    ($model:ty, $name:expr, $vr:expr, $description:literal, $m:ident => $get:expr) => {
         $crate::Variable {
             name: $name,
             value_reference: $vr,

@@ -5,9 +5,9 @@
 //! `cargo bench -p harpoon-plant --bench fmi_overhead`
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use harpoon_dynamics::{Plant, PlantParams};
 use harpoon_fmi2::abi::Fmi2Status;
 use harpoon_fmi2_testing::Slave;
-use harpoon_model::{Plant, PlantParams};
 use harpoon_plant::fmi2_exports::FUNCTIONS;
 use nalgebra::Vector3;
 use std::time::Duration;

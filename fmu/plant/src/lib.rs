@@ -1,5 +1,5 @@
 //! The Harpoon plant FMU (`harpoon_plant`, FMI 2.0 Co-Simulation): DESIGN section 7's plant
-//! variables mapped onto [`harpoon_model::Plant`]. Everything FMI is in `harpoon-fmi2`; this crate
+//! variables mapped onto [`harpoon_dynamics::Plant`]. Everything FMI is in `harpoon-fmi2`; this crate
 //! is the variable table and five small functions.
 //!
 //! Parameters are set in the instantiated and initialization states; the plant is built (and
@@ -8,12 +8,12 @@
 //! over the step (`Plant::do_step`, internal steps of at most `h_max`), and a true `fire` fires
 //! the gear at the step's start (once). No output depends directly on an input.
 
+use harpoon_dynamics::{
+    JointKind, MvSolver, Plant, PlantError, PlantOutputs, PlantParams, PlantState,
+};
 use harpoon_fmi2::{
     boolean_input, boolean_output, integer_parameter, real_input, real_output, real_parameter,
     DefaultExperiment, Events, Model, ModelError, ModelInfo, StepError, UnitDefinition, Variable,
-};
-use harpoon_model::{
-    JointKind, MvSolver, Plant, PlantError, PlantOutputs, PlantParams, PlantState,
 };
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};

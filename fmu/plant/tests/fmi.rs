@@ -1,10 +1,10 @@
 //! The plant FMU through its exported C functions: state machine, misuse matrix, FMU state,
 //! independence of instances, and bit-for-bit agreement with the library plant.
 
+use harpoon_dynamics::{Plant, PlantParams};
 use harpoon_fmi2::abi::*;
 use harpoon_fmi2::Model;
 use harpoon_fmi2_testing::Slave;
-use harpoon_model::{Plant, PlantParams};
 use harpoon_plant::fmi2_exports::FUNCTIONS;
 use harpoon_plant::PlantFmu;
 use nalgebra::Vector3;

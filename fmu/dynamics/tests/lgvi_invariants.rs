@@ -1,7 +1,7 @@
 //! Long-run invariants of the LGVI (1e6 steps at h = 1 ms): orthogonality, total angular
 //! momentum, and the bounded energy error of the free joint compared with RK4.
 
-use harpoon_model::{ContinuousModel, JointKind, Plant, PlantParams};
+use harpoon_dynamics::{ContinuousModel, JointKind, Plant, PlantParams};
 use nalgebra::Vector3;
 
 const STEPS: usize = 1_000_000;

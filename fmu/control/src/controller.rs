@@ -86,11 +86,11 @@
 //! after a gap, the rate divides by the true time since the last valid attitude.
 
 use crate::governor::{GovernorLimits, GovernorReport, Prediction, ReferenceGovernor};
-use crate::mechanics::Geometry;
-use crate::moser_veselov::{existence_brake_direction, existence_margin};
-use crate::params::{JointKind, ParamError, PlantParams};
-use crate::so3::{vee, vee2, So3};
-use crate::sym3::min_eigenvalue_sym3;
+use harpoon_dynamics::mechanics::Geometry;
+use harpoon_dynamics::moser_veselov::{existence_brake_direction, existence_margin};
+use harpoon_dynamics::params::{JointKind, ParamError, PlantParams};
+use harpoon_dynamics::so3::{vee, vee2, So3};
+use harpoon_dynamics::sym3::min_eigenvalue_sym3;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -100,7 +100,7 @@ pub const RATIO_MIN: f64 = 1e-6;
 
 /// The controller's nominal model failed at a sample: a singular matrix or a non-finite value
 /// where the model needs an inverse. Impossible for validated parameters
-/// ([`crate::params::MASS_CONDITION_MAX`], [`RATIO_MIN`]) and finite inputs; reported instead
+/// ([`harpoon_dynamics::params::MASS_CONDITION_MAX`], [`RATIO_MIN`]) and finite inputs; reported instead
 /// of going on with zeros.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("controller nominal model: {0}")]
@@ -1333,8 +1333,8 @@ impl Controller {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::moser_veselov::MoserVeselov;
-    use crate::sym3::eigenvector_sym3;
+    use harpoon_dynamics::moser_veselov::MoserVeselov;
+    use harpoon_dynamics::sym3::eigenvector_sym3;
 
     #[test]
     fn defaults_are_valid_and_validation_names_the_field() {

@@ -3,9 +3,9 @@
 //! end, and the trajectory summary is printed. Writes `trajectory.csv` to the directory given as
 //! the first argument (default `out/release`).
 //!
-//! Run: `cargo run --release -p harpoon-model --example release [OUT_DIR]`.
+//! Run: `cargo run --release -p harpoon-dynamics --example release [OUT_DIR]`.
 
-use harpoon_model::{Plant, PlantParams};
+use harpoon_dynamics::{Plant, PlantParams};
 use nalgebra::Vector3;
 use std::f64::consts::PI;
 use std::io::Write;

@@ -26,7 +26,7 @@
 //! taken, and `s = 2` reported infeasible if none is.
 //! The governor knows nothing of the controller: the caller passes the prediction as a closure.
 
-use crate::so3::So3;
+use harpoon_dynamics::so3::So3;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 

@@ -1,5 +1,5 @@
 //! Runs 20,000 revolute steps; used with `valgrind --tool=callgrind` to profile the LGVI step.
-use harpoon_model::{Plant, PlantParams};
+use harpoon_dynamics::{Plant, PlantParams};
 use nalgebra::Vector3;
 fn main() {
     let mut p = PlantParams::harpoon_v2();

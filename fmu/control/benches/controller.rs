@@ -1,5 +1,5 @@
 //! us per controller step, governor search included (goal <= 20 us, issue 3).
-//! Run: `cargo bench -p harpoon-model --bench controller`.
+//! Run: `cargo bench -p harpoon-control --bench controller`.
 //!
 //! - `flip_180_replay`: the 120 samples (0.6 s) of the closed-loop 180 deg flip replayed on a
 //!   fresh controller; divide by 120 for the mean step (`Throughput::Elements` reports it).
@@ -7,7 +7,8 @@
 //! - `spherical_step`: one step at t = 0.1 s of the 3-D roll/pitch case (spherical joint).
 
 use criterion::{black_box, criterion_group, criterion_main, BatchSize, Criterion, Throughput};
-use harpoon_model::{Controller, JointKind};
+use harpoon_control::Controller;
+use harpoon_dynamics::JointKind;
 
 #[path = "support/record.rs"]
 mod record;

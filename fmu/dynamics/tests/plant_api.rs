@@ -1,6 +1,6 @@
 //! The plant's interface: sub-stepping, bad input, state save/restore, free fall and the gear.
 
-use harpoon_model::{JointKind, Momenta, Plant, PlantError, PlantParams, PlantState, So3};
+use harpoon_dynamics::{JointKind, Momenta, Plant, PlantError, PlantParams, PlantState, So3};
 use nalgebra::Vector3;
 
 #[test]
@@ -124,7 +124,7 @@ fn set_state_refuses_states_that_do_not_fit_the_plant() {
         s.tau = Vector3::new(0.0, 1.0, 0.0);
         refused(&mut plant, s, "motor torque");
         let mut s = before.clone();
-        s.gear = harpoon_model::Gear::new(6.0, 2.0, 9.81);
+        s.gear = harpoon_dynamics::Gear::new(6.0, 2.0, 9.81);
         refused(&mut plant, s, "gear of speed 6");
         if joint != JointKind::Spherical {
             let mut s = before.clone();

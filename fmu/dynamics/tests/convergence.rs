@@ -1,7 +1,7 @@
 //! The LGVI against the continuous model (DOP853 at 1e-13): second-order convergence for every
 //! joint kind, and the zero-angular-momentum turn.
 
-use harpoon_model::{ContinuousModel, JointKind, OracleState, Plant, PlantParams};
+use harpoon_dynamics::{ContinuousModel, JointKind, OracleState, Plant, PlantParams};
 use nalgebra::Vector3;
 
 const STEPS_H: [f64; 4] = [4e-3, 2e-3, 1e-3, 5e-4];

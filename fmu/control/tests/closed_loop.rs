@@ -5,13 +5,11 @@
 //! timings of the co-simulation masters (issue 9) are checked against the plant's own
 //! trajectory.
 //!
-//! `cargo test --release -p harpoon-model --test closed_loop -- --nocapture` prints the numbers.
+//! `cargo test --release -p harpoon-control --test closed_loop -- --nocapture` prints the numbers.
 
-use harpoon_model::moser_veselov::existence_margin;
-use harpoon_model::{
-    Controller, ControllerOutput, ControllerParams, JointKind, Measurement, MoserVeselov, Plant,
-    PlantParams, So3,
-};
+use harpoon_control::{Controller, ControllerOutput, ControllerParams, Measurement};
+use harpoon_dynamics::moser_veselov::existence_margin;
+use harpoon_dynamics::{JointKind, MoserVeselov, Plant, PlantParams, So3};
 use nalgebra::{Matrix3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -386,7 +384,7 @@ fn robust_to_inertia_mismatch_delay_and_noise() {
     // body rate per joint rate seen by the fixed allocation), controller unchanged, 5 ms delay,
     // 0.1 deg (per axis, 1 sigma) attitude noise.
     let nominal = PlantParams::harpoon_v2();
-    let g0 = harpoon_model::Geometry::new(&nominal).unwrap();
+    let g0 = harpoon_dynamics::Geometry::new(&nominal).unwrap();
     for (i, (fb, fa)) in [(1.3, 0.7), (0.7, 1.3), (1.3, 1.3), (0.7, 0.7)]
         .into_iter()
         .enumerate()
@@ -396,7 +394,7 @@ fn robust_to_inertia_mismatch_delay_and_noise() {
         pp.j_body = pp.j_body.map(|j| j * fb);
         pp.m_app *= fa;
         pp.j_app = pp.j_app.map(|j| j * fa);
-        let g = harpoon_model::Geometry::new(&pp).unwrap();
+        let g = harpoon_dynamics::Geometry::new(&pp).unwrap();
         let sensor = Sensor {
             delay: 1,
             noise: 0.1 * DEG,

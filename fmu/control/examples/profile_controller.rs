@@ -1,6 +1,7 @@
 //! Replays the 180 deg flip's measurements (1 s at 200 Hz) through a fresh controller 100
 //! times; used with `valgrind --tool=callgrind` to profile `Controller::step` (BENCHMARKS.md).
-use harpoon_model::{Controller, JointKind};
+use harpoon_control::Controller;
+use harpoon_dynamics::JointKind;
 
 #[path = "../benches/support/record.rs"]
 mod record;

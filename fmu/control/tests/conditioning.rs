@@ -1,12 +1,10 @@
 //! The mass matrices' factorisations cannot fail for validated parameters
-//! (`harpoon_model::MASS_CONDITION_MAX`): checked at the edge of what validation accepts, in the
+//! (`harpoon_dynamics::MASS_CONDITION_MAX`): checked at the edge of what validation accepts, in the
 //! three ways a parameter set gets there (a point-like appendage, a long joint arm, a flat
 //! body), with a skewed axis, at many joint angles and relative attitudes.
 
-use harpoon_model::{
-    Controller, ControllerParams, Geometry, JointKind, JointModel, Plant, PlantParams, So3,
-    MASS_CONDITION_MAX,
-};
+use harpoon_control::{Controller, ControllerParams, JointModel};
+use harpoon_dynamics::{Geometry, JointKind, Plant, PlantParams, So3, MASS_CONDITION_MAX};
 use nalgebra::{Vector3, Vector6};
 
 /// Parameter sets with `mass_condition_bound` just below the limit: `set(p, s)` applied to the
@@ -116,7 +114,7 @@ fn mass_matrices_factorise_at_the_edge_of_validation() {
             let mut ctl = Controller::new(cp).unwrap();
             for j in 0..20 {
                 let r = So3::from_euler_zyx(0.0, 0.05 * j as f64, 0.0);
-                let m = harpoon_model::Measurement::attitude(*r.matrix(), 0.005 * j as f64);
+                let m = harpoon_control::Measurement::attitude(*r.matrix(), 0.005 * j as f64);
                 ctl.step(&m)
                     .unwrap_or_else(|e| panic!("{name} {kind:?}: {e}"));
             }

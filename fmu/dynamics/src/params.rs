@@ -54,11 +54,8 @@ pub struct ParamError {
 }
 
 impl ParamError {
-    pub(crate) fn new(
-        field: impl Into<String>,
-        value: impl std::fmt::Debug,
-        expected: &str,
-    ) -> Self {
+    /// `field = value` is invalid; a valid value is `expected`.
+    pub fn new(field: impl Into<String>, value: impl std::fmt::Debug, expected: &str) -> Self {
         ParamError {
             field: field.into(),
             value: format!("{value:?}"),

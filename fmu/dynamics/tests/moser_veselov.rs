@@ -1,7 +1,7 @@
 //! The two Moser-Veselov solvers against each other and against the existence condition (eq. 4),
 //! and the locked joint as a free rigid body.
 
-use harpoon_model::{JointKind, MoserVeselov, MvError, MvSolver, Plant, PlantParams, So3};
+use harpoon_dynamics::{JointKind, MoserVeselov, MvError, MvSolver, Plant, PlantParams, So3};
 use nalgebra::{Matrix3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

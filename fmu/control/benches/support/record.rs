@@ -1,7 +1,8 @@
 //! The closed-loop recording shared by the controller benchmark and the `profile_controller`
 //! example: the attitudes the controller measures while flying a case on the LGVI plant.
 
-use harpoon_model::{Controller, ControllerParams, JointKind, Measurement, Plant, PlantParams};
+use harpoon_control::{Controller, ControllerParams, Measurement};
+use harpoon_dynamics::{JointKind, Plant, PlantParams};
 use nalgebra::Matrix3;
 
 /// The `n` measured attitudes of a closed-loop run (controller at 200 Hz on the LGVI plant, the

@@ -1,8 +1,8 @@
 //! ns per internal LGVI step for each joint kind, and per Moser-Veselov solve for both solvers.
-//! Run: `cargo bench -p harpoon-model --bench plant`.
+//! Run: `cargo bench -p harpoon-dynamics --bench plant`.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
-use harpoon_model::{JointKind, MoserVeselov, MvSolver, Plant, PlantParams};
+use harpoon_dynamics::{JointKind, MoserVeselov, MvSolver, Plant, PlantParams};
 use nalgebra::{Matrix3, Vector3};
 
 fn plant_with(joint: JointKind) -> Plant {
