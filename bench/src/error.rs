@@ -56,7 +56,7 @@ pub enum Error {
         source: Box<Error>,
     },
     /// The FMU is of an FMI version the bench does not import.
-    #[error("modelDescription.xml: fmiVersion=\"{version}\" is not supported: the bench imports FMI 2.0 Co-Simulation FMUs only{hint}")]
+    #[error("modelDescription.xml: fmiVersion=\"{version}\" is not supported: the bench imports FMI 2.0 and 3.0 Co-Simulation FMUs{hint}")]
     UnsupportedFmiVersion {
         /// The declared version.
         version: String,
@@ -89,6 +89,45 @@ pub enum Error {
         library: PathBuf,
         /// The symbol.
         symbol: &'static str,
+    },
+    /// An FMI 3.0 FMU lacks a function of the common or Co-Simulation API.
+    #[error("{library}: missing FMI 3.0 function '{symbol}'; an FMI 3.0 Co-Simulation FMU must export every fmi3* function of the common and Co-Simulation API (stub unsupported ones returning fmi3Error)")]
+    MissingSymbol3 {
+        /// The shared library.
+        library: PathBuf,
+        /// The symbol.
+        symbol: &'static str,
+    },
+    /// An FMI 3.0 FMU has no binary for this platform.
+    #[error("{path}: no {entry} in the archive (binaries for: {platforms}); rebuild or re-export the FMU for x86_64-linux")]
+    MissingBinary3 {
+        /// The FMU file.
+        path: PathBuf,
+        /// The archive path looked for.
+        entry: String,
+        /// The platforms it has.
+        platforms: String,
+    },
+    /// `fmi3InstantiateCoSimulation` returned NULL.
+    #[error("fmi3InstantiateCoSimulation of '{instance}' (instantiationToken {token}) returned NULL; the FMU said: {log} (a token mismatch means modelDescription.xml and the binary come from different builds)")]
+    Instantiate3Failed {
+        /// The instance name.
+        instance: String,
+        /// The instantiation token passed.
+        token: String,
+        /// The messages the FMU logged.
+        log: String,
+    },
+    /// A get/set the importer refused before calling the FMU (a value reference not in the
+    /// model description, of another type, or a wrong number of values).
+    #[error("{instance}: {function} not called: {detail}")]
+    BadAccess {
+        /// The instance name.
+        instance: String,
+        /// The FMI function.
+        function: &'static str,
+        /// What was wrong.
+        detail: String,
     },
     /// The binary's platform/version strings do not match.
     #[error("{library}: {function} returned \"{got}\", expected \"{want}\"")]
@@ -238,6 +277,12 @@ pub enum Error {
     /// Bad CLI input not caught by the argument parser.
     #[error("{0}")]
     Usage(String),
+    /// A flight a calibration fit cannot use (exit 4).
+    #[error("fit: {0}; nothing was written")]
+    FitInput(String),
+    /// A calibration fit did not converge (exit 6).
+    #[error("fit: {0}; nothing was written")]
+    FitFailed(String),
     /// A HIL session could not start or ended by an abort (motor stop was sent).
     #[error("{unit}: {kind}: {detail}")]
     Hil {
@@ -317,6 +362,8 @@ impl Error {
             | Error::MissingBinary { .. }
             | Error::LoadLibrary { .. }
             | Error::MissingSymbol { .. }
+            | Error::MissingSymbol3 { .. }
+            | Error::MissingBinary3 { .. }
             | Error::BinaryMismatch { .. } => 3,
             Error::Io { .. }
             | Error::UnknownVariable { .. }
@@ -326,12 +373,18 @@ impl Error {
             | Error::BadConnection { .. }
             | Error::SystemFile { .. }
             | Error::BadResults { .. }
+            | Error::FitInput(_)
             | Error::UnitUnavailable { .. } => 4,
             Error::Usage(_) => 2,
             Error::InstantiateFailed { .. }
+            | Error::Instantiate3Failed { .. }
+            | Error::BadAccess { .. }
             | Error::FmiCall { .. }
             | Error::LengthMismatch { .. } => 5,
-            Error::AlgebraicLoop { .. } | Error::NonFinite { .. } | Error::Discarded { .. } => 6,
+            Error::AlgebraicLoop { .. }
+            | Error::NonFinite { .. }
+            | Error::Discarded { .. }
+            | Error::FitFailed(_) => 6,
             Error::Output { .. } => 7,
             Error::InFmu { source, .. } => source.exit_code(),
             Error::Hil { kind, .. } => kind.exit_code(),

@@ -27,23 +27,31 @@ use crate::error::{Error, HilFailure, Result};
 use crate::fmi2::model_description::{Causality, VariableType};
 use crate::fmi2::StepStatus;
 use crate::unit::{SimulationUnit, UnitVariable};
-use harpoon_hil::emu::{self, EmulatorConfig, EmulatorHandle};
+use harpoon_hil::emu::{self, EmulatorConfig, EmulatorHandle, RobotSide};
 use harpoon_hil::faults::{FaultSettings, Faults};
 use harpoon_hil::natnet::UpAxis;
 use harpoon_hil::plant_unit::{HilPlant, INPUTS, OUTPUTS};
 use harpoon_hil::session::{
     AbortReason, ReleaseCheck, SessionConfig, SessionError, SessionReport, SessionState,
 };
+use harpoon_interface::plant;
 use serde::Deserialize;
 use std::net::{Ipv4Addr, SocketAddr};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::Ordering;
 
 /// Outputs only the emulator can provide (its plant's ground truth), after the session's own.
-const GROUND_TRUTH: [&str; 6] = ["gear_hit", "gear_hit_angle", "t_hit", "L_x", "L_y", "L_z"];
+const GROUND_TRUTH: [&str; 6] = [
+    plant::GEAR_HIT,
+    plant::GEAR_HIT_ANGLE,
+    plant::T_HIT,
+    plant::L[0],
+    plant::L[1],
+    plant::L[2],
+];
 
 /// Boolean variables among the inputs and outputs.
-const BOOLEANS: [&str; 3] = ["fire", "gear_fired", "gear_hit"];
+const BOOLEANS: [&str; 3] = [plant::FIRE, plant::GEAR_FIRED, plant::GEAR_HIT];
 
 /// The `[unit.hil]` table of a system file.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -66,6 +74,10 @@ pub struct HilSpec {
     /// Streaming id of the robot's rigid body in Motive.
     #[serde(default = "default_rigid_body")]
     pub rigid_body_id: i32,
+    /// The robot's rigid body by its name in Motive (case-sensitive): the session asks for the
+    /// data descriptions and takes the id from them; with `rigid_body_id` too, both must agree.
+    #[serde(default)]
+    pub rigid_body: Option<String>,
     /// Up axis of the stream: `"y"` (Motive's default) or `"z"`.
     #[serde(default = "default_up")]
     pub up_axis: String,
@@ -94,7 +106,7 @@ pub struct HilSpec {
 }
 
 /// Fault injection of the in-process emulator (`[unit.hil.emulator]`).
-#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EmulatorSpec {
     /// Probability of losing a datagram, on every channel.
@@ -116,6 +128,28 @@ pub struct EmulatorSpec {
     /// Fault generator seed.
     #[serde(default)]
     pub seed: u64,
+    /// Which code runs the emulated robot's side of the link: `"rust"` (default, the
+    /// emulator's own) or `"c"` (the firmware's `hil/firmware/harpoon_link.c`).
+    #[serde(default = "default_robot_side")]
+    pub robot_side: String,
+}
+
+fn default_robot_side() -> String {
+    RobotSide::Rust.name().into()
+}
+
+impl Default for EmulatorSpec {
+    fn default() -> Self {
+        Self {
+            loss: 0.0,
+            corrupt: 0.0,
+            jitter_ms: 0.0,
+            dropouts: Vec::new(),
+            link_dropouts: Vec::new(),
+            seed: 0,
+            robot_side: default_robot_side(),
+        }
+    }
 }
 
 impl EmulatorSpec {
@@ -300,6 +334,15 @@ impl HilUnit {
                 format!("[unit.hil.emulator] {e}; fix the setting in the system file"),
             )
         })?;
+        spec.emulator.robot_side.parse::<RobotSide>().map_err(|e| {
+            bad(
+                name,
+                format!(
+                    "[unit.hil.emulator] robot_side = \"{}\": {e}",
+                    spec.emulator.robot_side
+                ),
+            )
+        })?;
         let mut vars = Vec::new();
         let mut push = |n: &str, causality: Causality| {
             let kind = if BOOLEANS.contains(&n) {
@@ -376,6 +419,12 @@ impl HilUnit {
                 link_dropouts: settings.link_dropouts,
                 plant,
                 seed: self.spec.emulator.seed,
+                robot_side: self
+                    .spec
+                    .emulator
+                    .robot_side
+                    .parse()
+                    .map_err(|e| bad(&self.name, format!("[unit.hil.emulator] {e}")))?,
                 ..EmulatorConfig::default()
             };
             let handle = emu::start(config)
@@ -411,6 +460,15 @@ impl HilUnit {
             })?);
         }
         cfg.rigid_body_id = self.spec.rigid_body_id;
+        if let Some(name) = &self.spec.rigid_body {
+            if name.is_empty() || name.contains('\0') {
+                return Err(bad(
+                    &self.name,
+                    format!("[unit.hil] rigid_body = {name:?}: give the rigid body's name as Motive shows it"),
+                ));
+            }
+            cfg.rigid_body_name = Some(name.clone());
+        }
         cfg.up_axis = self.up_axis();
         cfg.mocap_rate_hz = self.spec.mocap_rate_hz;
         cfg.release_check = Some(ReleaseCheck {

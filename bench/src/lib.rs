@@ -1,13 +1,18 @@
-//! Harpoon bench: an FMI 2.0 Co-Simulation importer ([`fmi2`]), a unit interface ([`unit`]) that
+//! Harpoon bench: FMI 2.0 and 3.0 Co-Simulation importers ([`fmi2`], [`fmi3`], either through
+//! [`fmu::Fmu`]), a unit interface ([`unit`](mod@unit)) that
 //! imported FMUs and the hardware-in-the-loop unit ([`hil`]) implement, a fixed-step master ([`master`]), TOML
 //! system files ([`system`]), observers that record and summarise ([`observer`]), runs of
 //! systems and single FMUs ([`run`]) and parallel Monte Carlo sweeps ([`sweep`]).
 //! The CLI is `harpoon-bench` (`src/main.rs`); see `bench/README.md`.
 
+pub mod archive;
 pub mod compare;
 pub mod error;
 pub mod figures;
+pub mod fit;
 pub mod fmi2;
+pub mod fmi3;
+pub mod fmu;
 pub mod hil;
 pub mod master;
 pub mod observer;

@@ -28,9 +28,10 @@
 //! unchanged.
 
 use crate::error::{Error, Result};
-use crate::fmi2::model_description::{Causality, VariableType};
+use crate::fmi2::model_description::Causality;
 use crate::fmi2::StepStatus;
 use crate::unit::SimulationUnit;
+use crate::unit::VariableType;
 
 /// How many times a discarded macro step is halved before giving up.
 pub const MAX_HALVINGS: u32 = 6;
@@ -207,11 +208,18 @@ impl CoSimMaster {
                 to: to.clone(),
                 detail,
             };
-            if fv.kind != tv.kind {
+            let fk = units[c.from.0].variable_type(c.from.1);
+            let tk = units[c.to.0].variable_type(c.to.1);
+            if !tk.accepts(fk) {
                 return Err(bad(format!(
-                    "type mismatch: {from} is {} but {to} is {}; connect variables of the same type",
-                    fv.kind.name(),
-                    tv.kind.name()
+                    "type mismatch: {from} is {} but {to} is {}; connect variables of the same type{}",
+                    fk.name(),
+                    tk.name(),
+                    if fk.is_fmi2() && tk.is_fmi2() {
+                        ""
+                    } else {
+                        " (or, FMI 3.0, into a type that holds every value: Float32/UInt32 into Float64 or Real, a narrower integer into a wider one)"
+                    }
                 )));
             }
             if !matches!(
@@ -287,7 +295,7 @@ impl CoSimMaster {
             let t = &mut list[idx];
             let fv = &units[c.from.0].variables()[c.from.1];
             let tv = &units[c.to.0].variables()[c.to.1];
-            match fv.kind {
+            match fv.kind.access_type() {
                 VariableType::Real => {
                     t.src_var.push(c.from.1);
                     t.real.0.push(fv.vr);
@@ -304,7 +312,7 @@ impl CoSimMaster {
                     t.boolean.1.push(tv.vr);
                     t.boolean.2.push(false);
                 }
-                VariableType::String => {
+                _ => {
                     t.string.0.push(fv.vr);
                     t.string.1.push(tv.vr);
                 }
@@ -644,9 +652,10 @@ impl CoSimMaster {
         report.end_time = end;
         report.ended_early = Some(unit.failure().map(|e| e.to_string()).unwrap_or_else(|| {
             format!(
-                "{} returned fmi2Discard at t = {t} s ({}; last successful time {end} s): run \
+                "{} returned {} at t = {t} s ({}; last successful time {end} s): run \
                  ended early",
                 unit.name(),
+                unit.discard_status(),
                 if terminated {
                     "terminated"
                 } else {

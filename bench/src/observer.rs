@@ -14,6 +14,7 @@ use crate::fmi2::model_description::{Causality, VariableType};
 use crate::master::Observer;
 use crate::system::resolve_variable;
 use crate::unit::SimulationUnit;
+use harpoon_interface::{controller, plant};
 
 /// One recorded column.
 #[derive(Debug, Clone, PartialEq)]
@@ -425,27 +426,27 @@ impl FlipSummaryObserver {
             let (ui, vi) = resolve_variable(units, u, v)?;
             Ok((ui, units[ui].variables()[vi].vr))
         };
-        let (p, _) = vr(plant, "gear_hit")?;
-        let (c, fire) = vr(controller, "fire")?;
+        let (p, _) = vr(plant, plant::GEAR_HIT)?;
+        let (c, fire) = vr(controller, controller::FIRE)?;
         Ok(FlipSummaryObserver {
             plant: p,
             controller: c,
             fire,
-            theta_err: vr(controller, "theta_err")?.1,
+            theta_err: vr(controller, controller::THETA_ERR)?.1,
             cmd: [
-                vr(controller, "omega_cmd_x")?.1,
-                vr(controller, "omega_cmd_y")?.1,
-                vr(controller, "omega_cmd_z")?.1,
+                vr(controller, controller::OMEGA_CMD[0])?.1,
+                vr(controller, controller::OMEGA_CMD[1])?.1,
+                vr(controller, controller::OMEGA_CMD[2])?.1,
             ],
             momentum: [
-                vr(plant, "L_x")?.1,
-                vr(plant, "L_y")?.1,
-                vr(plant, "L_z")?.1,
+                vr(plant, plant::L[0])?.1,
+                vr(plant, plant::L[1])?.1,
+                vr(plant, plant::L[2])?.1,
             ],
             gear: (
-                vr(plant, "gear_hit")?.1,
-                vr(plant, "gear_hit_angle")?.1,
-                vr(plant, "t_hit")?.1,
+                vr(plant, plant::GEAR_HIT)?.1,
+                vr(plant, plant::GEAR_HIT_ANGLE)?.1,
+                vr(plant, plant::T_HIT)?.1,
             ),
             l0: None,
             record: PlantRecord::resolve(units, plant, controller),
@@ -487,10 +488,12 @@ impl FlipSummaryObserver {
         s.end_time = report.end_time;
         s.ended_early = report.ended_early.clone();
         let p = &units[self.plant];
-        s.gear_hit = s.gear_hit.filter(|_| p.measures("gear_hit"));
-        s.gear_hit_angle = s.gear_hit_angle.filter(|_| p.measures("gear_hit_angle"));
-        s.t_hit = s.t_hit.filter(|_| p.measures("t_hit"));
-        if !["L_x", "L_y", "L_z"].iter().all(|n| p.measures(n)) {
+        s.gear_hit = s.gear_hit.filter(|_| p.measures(plant::GEAR_HIT));
+        s.gear_hit_angle = s
+            .gear_hit_angle
+            .filter(|_| p.measures(plant::GEAR_HIT_ANGLE));
+        s.t_hit = s.t_hit.filter(|_| p.measures(plant::T_HIT));
+        if !plant::L.iter().all(|n| p.measures(n)) {
             s.momentum_drift = None;
         }
         Ok(())
@@ -508,26 +511,23 @@ impl PlantRecord {
             let (ui, vi) = resolve_variable(units, u, v).ok()?;
             Some(units[ui].variables()[vi].vr)
         };
-        let names = [
-            "R_11", "R_12", "R_13", "R_21", "R_22", "R_23", "R_31", "R_32", "R_33",
-        ];
         let mut attitude = [0; 9];
-        for (slot, n) in attitude.iter_mut().zip(names) {
+        for (slot, n) in attitude.iter_mut().zip(plant::R) {
             *slot = vr(plant, n)?;
         }
         Some(PlantRecord {
-            t_fired: vr(plant, "t_fired")?,
-            gear_fired: vr(plant, "gear_fired")?,
+            t_fired: vr(plant, plant::T_FIRED)?,
+            gear_fired: vr(plant, plant::GEAR_FIRED)?,
             attitude,
             applied: [
-                vr(plant, "cmd_applied_x")?,
-                vr(plant, "cmd_applied_y")?,
-                vr(plant, "cmd_applied_z")?,
+                vr(plant, plant::CMD_APPLIED[0])?,
+                vr(plant, plant::CMD_APPLIED[1])?,
+                vr(plant, plant::CMD_APPLIED[2])?,
             ],
             target: [
-                vr(controller, "roll_d")?,
-                vr(controller, "pitch_d")?,
-                vr(controller, "yaw_d")?,
+                vr(controller, controller::ROLL_D)?,
+                vr(controller, controller::PITCH_D)?,
+                vr(controller, controller::YAW_D)?,
             ],
             last: [None, None],
         })

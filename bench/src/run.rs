@@ -7,13 +7,12 @@ use std::time::Instant;
 use crate::error::{Error, Result};
 use crate::figures::flip::{FlipParameters, FlipRun};
 use crate::figures::{self, Figure};
-use crate::fmi2::model_description::Variability;
-use crate::fmi2::{ImportedFmu, ModelDescription};
+use crate::fmu::Fmu;
 use crate::master::{Algorithm, CoSimMaster, Experiment, Manipulator, Observer, RunReport};
 use crate::observer::{FlipSummary, FlipSummaryObserver, TimeSeriesRecorder};
 use crate::report::{PageFigure, Provenance, Report};
 use crate::system::{LoadedSystem, SystemFile};
-use crate::unit::{FmuUnit, SimulationUnit, Value};
+use crate::unit::{SimulationUnit, Value};
 
 /// The result of a system run.
 #[derive(Debug)]
@@ -153,7 +152,7 @@ pub fn run_system(
                 (
                     u.name.clone(),
                     f.path().display().to_string(),
-                    f.model_description().guid.clone(),
+                    f.token().to_string(),
                 )
             })
             .collect(),
@@ -234,7 +233,7 @@ fn figure_variables(
 ) -> Vec<String> {
     let mut names: Vec<String> = figures::flip::RECORDED
         .iter()
-        .filter_map(|s| roles.qualify(s))
+        .filter_map(|(role, var)| roles.qualify(&format!("{role}.{var}")))
         .collect();
     names.extend(hil.iter().map(|u| format!("{u}.mocap_age")));
     names
@@ -407,13 +406,13 @@ fn same_time(a: f64, b: f64) -> bool {
 }
 
 impl CsvInput {
-    /// Reads `path` for the inputs of `units[unit]`, whose model description `md` says which
-    /// inputs are continuous Reals (interpolated under [`InputInterpolation::Linear`]).
+    /// Reads `path` for the inputs of `units[unit]`, whose FMU says which inputs are continuous
+    /// Reals or Floats (interpolated under [`InputInterpolation::Linear`]).
     pub fn read(
         path: &Path,
         units: &[Box<dyn SimulationUnit>],
         unit: usize,
-        md: &ModelDescription,
+        fmu: &Fmu,
         interpolation: InputInterpolation,
     ) -> Result<CsvInput> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
@@ -443,11 +442,7 @@ impl CsvInput {
             if var.causality != crate::fmi2::Causality::Input {
                 return Err(bad(format!("column '{name}' is not an input of the FMU")));
             }
-            let continuous = md.model_variables.iter().any(|v| {
-                v.name == *name
-                    && v.kind() == crate::fmi2::VariableType::Real
-                    && v.variability == Variability::Continuous
-            });
+            let continuous = fmu.is_continuous_float(name);
             let linear = continuous && interpolation == InputInterpolation::Linear;
             columns.push((idx, linear, Vec::new()));
         }
@@ -474,11 +469,12 @@ impl CsvInput {
             for (k, (idx, _, col)) in columns.iter_mut().enumerate() {
                 let var = &u.variables()[*idx];
                 let cell = cells[k + 1];
-                let v = Value::parse(var.kind, cell).ok_or_else(|| Error::BadValue {
+                let kind = u.variable_type(*idx);
+                let v = Value::parse(kind, cell).ok_or_else(|| Error::BadValue {
                     unit: u.name().into(),
                     variable: var.name.clone(),
                     value: format!("{cell}' (row {row} of {}", path.display()),
-                    kind: var.kind.name().into(),
+                    kind: kind.name().into(),
                 })?;
                 if v.as_f64().is_some_and(|x| !x.is_finite()) {
                     return Err(bad(format!(
@@ -559,24 +555,20 @@ pub fn simulate_fmu(
     fmu_path: &Path,
     opts: &SimulateOptions,
 ) -> Result<(TimeSeriesRecorder, RunReport)> {
-    let fmu = ImportedFmu::open(fmu_path)?;
-    let de = fmu
-        .model_description()
-        .default_experiment
-        .clone()
-        .unwrap_or_default();
+    let fmu = Fmu::open(fmu_path)?;
+    let de = fmu.default_experiment();
     let start_time = opts.start_time.or(de.start_time).unwrap_or(0.0);
     let stop_time = opts.stop_time.or(de.stop_time).unwrap_or(start_time + 1.0);
     let step_size = opts
         .step_size
         .or(de.step_size)
         .unwrap_or((stop_time - start_time) / 500.0);
-    let name = fmu.model_description().model_name.clone();
+    let name = fmu.model_name().to_string();
     for (n, v) in &opts.start_values {
         let number = v.trim().parse::<f64>().ok();
-        crate::unit::check_start_value(fmu.model_description(), &name, n, number)?;
+        fmu.check_start_value(&name, n, number)?;
     }
-    let unit: Box<dyn SimulationUnit> = Box::new(FmuUnit::new(&fmu, &name, opts.logging)?);
+    let unit: Box<dyn SimulationUnit> = fmu.unit(&name, opts.logging)?;
     let experiment = Experiment {
         start_time,
         stop_time,
@@ -590,12 +582,12 @@ pub fn simulate_fmu(
     for (n, v) in &opts.start_values {
         let u = &mut master.units_mut()[0];
         let idx = u.variable_index(n)?;
-        let var = &u.variables()[idx];
-        let value = Value::parse(var.kind, v).ok_or_else(|| Error::BadValue {
+        let kind = u.variable_type(idx);
+        let value = Value::parse(kind, v).ok_or_else(|| Error::BadValue {
             unit: name.clone(),
             variable: n.clone(),
             value: v.clone(),
-            kind: var.kind.name().into(),
+            kind: kind.name().into(),
         })?;
         u.set_value(idx, &value)?;
     }
@@ -610,7 +602,7 @@ pub fn simulate_fmu(
             p,
             master.units(),
             0,
-            fmu.model_description(),
+            &fmu,
             opts.interpolation,
         )?),
         None => None,

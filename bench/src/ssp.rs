@@ -21,7 +21,6 @@ use tempfile::TempDir;
 
 use crate::error::{Error, Result};
 use crate::fmi2::model_description::{Causality, ModelDescription, VariableType};
-use crate::fmi2::ImportedFmu;
 use crate::master::Algorithm;
 use crate::system::{
     import_fmus, parse_connection, split_qualified, PlotSpec, SystemFile, UnitSpec,
@@ -301,7 +300,19 @@ pub fn export(path: &Path, out: &Path) -> Result<()> {
             None => base,
         });
     }
-    let mds: Vec<&ModelDescription> = fmus.iter().map(ImportedFmu::model_description).collect();
+    let mds: Vec<&ModelDescription> = fmus
+        .iter()
+        .zip(&file.units)
+        .map(|(f, spec)| {
+            f.fmi2().map(|f| f.model_description()).ok_or_else(|| Error::UnitUnavailable {
+                unit: spec.name.clone(),
+                detail: format!(
+                    "{} is an FMI 3.0 FMU; SSP export writes systems of FMI 2.0 FMUs only (run the system file itself)",
+                    f.path().display()
+                ),
+            })
+        })
+        .collect::<Result<_>>()?;
     let stem = path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())

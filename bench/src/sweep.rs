@@ -24,7 +24,7 @@ use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::figures::sweep::{thousands, ParameterAxis, Sample, SampleSubset, SweepData};
-use crate::fmi2::ImportedFmu;
+use crate::fmu::Fmu;
 use crate::observer::{FlipSummary, FlipSummaryObserver};
 use crate::system::{import_fmus, split_qualified, LoadedSystem, SystemFile};
 
@@ -116,7 +116,7 @@ pub fn draw(file: &SystemFile, nominal: &[f64], seed: u64) -> Vec<f64> {
 
 /// The swept parameters of `file`: each spread with its nominal value (the system's start value,
 /// else the model description's) and the variable's unit and description.
-pub fn swept_parameters(file: &SystemFile, fmus: &[ImportedFmu]) -> Result<Vec<SweptParameter>> {
+pub fn swept_parameters(file: &SystemFile, fmus: &[Fmu]) -> Result<Vec<SweptParameter>> {
     let spreads = file.spreads();
     spreads
         .iter()
@@ -131,20 +131,19 @@ pub fn swept_parameters(file: &SystemFile, fmus: &[ImportedFmu]) -> Result<Vec<S
                     .collect::<Vec<_>>()
                     .join(", "),
             })?;
-            let var = fmus[ui].model_description().variable(&v).ok_or_else(|| {
-                Error::UnknownVariable {
+            let var = fmus[ui]
+                .variable_info(&v)
+                .ok_or_else(|| Error::UnknownVariable {
                     unit: u.clone(),
                     variable: v.clone(),
                     hint: String::new(),
-                }
-            })?;
+                })?;
             let start = file.units[ui]
                 .start
                 .get(&v)
                 .and_then(|x| x.as_float().or_else(|| x.as_integer().map(|i| i as f64)));
             let nominal = start.unwrap_or_else(|| {
-                var.attributes
-                    .start
+                var.start
                     .as_deref()
                     .and_then(|s| s.parse().ok())
                     .unwrap_or(0.0)
@@ -155,7 +154,7 @@ pub fn swept_parameters(file: &SystemFile, fmus: &[ImportedFmu]) -> Result<Vec<S
                 low: sp.low,
                 high: sp.high,
                 relative: sp.relative,
-                unit: var.attributes.unit.clone(),
+                unit: var.unit.clone(),
                 description: var.description.clone(),
             })
         })
@@ -165,7 +164,7 @@ pub fn swept_parameters(file: &SystemFile, fmus: &[ImportedFmu]) -> Result<Vec<S
 fn run_sample(
     path: &Path,
     file: &SystemFile,
-    fmus: &[ImportedFmu],
+    fmus: &[Fmu],
     index: u64,
     seed: u64,
     values: Vec<f64>,
@@ -279,7 +278,7 @@ pub struct SweepReport {
 pub fn provenance(
     path: &Path,
     file: &SystemFile,
-    fmus: &[ImportedFmu],
+    fmus: &[Fmu],
     samples: u64,
     shard: Option<Shard>,
 ) -> Result<Provenance> {
@@ -300,7 +299,7 @@ pub fn provenance(
             .units
             .iter()
             .zip(fmus)
-            .map(|(u, f)| (u.name.clone(), f.model_description().guid.clone()))
+            .map(|(u, f)| (u.name.clone(), f.token().to_string()))
             .collect(),
     })
 }
@@ -395,7 +394,7 @@ pub fn run_sweep(
             (
                 u.name.clone(),
                 f.path().display().to_string(),
-                f.model_description().guid.clone(),
+                f.token().to_string(),
             )
         })
         .collect();

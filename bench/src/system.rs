@@ -32,9 +32,9 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use crate::error::{Error, Result};
-use crate::fmi2::ImportedFmu;
+use crate::fmu::Fmu;
 use crate::master::{Algorithm, CoSimMaster, Connection, Experiment};
-use crate::unit::{FmuUnit, SimulationUnit, Value};
+use crate::unit::{SimulationUnit, Value};
 
 /// A parsed system file.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -459,11 +459,11 @@ pub struct LoadedSystem {
     /// The parsed file.
     pub file: SystemFile,
     /// The imported FMUs (kept alive with the units).
-    pub fmus: Vec<ImportedFmu>,
+    pub fmus: Vec<Fmu>,
 }
 
 /// Imports the FMU of every unit of a system file (paths relative to the file, `${VAR}` expanded).
-pub fn import_fmus(path: &Path, file: &SystemFile) -> Result<Vec<ImportedFmu>> {
+pub fn import_fmus(path: &Path, file: &SystemFile) -> Result<Vec<Fmu>> {
     let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
     let mut fmus = Vec::new();
     for spec in &file.units {
@@ -482,7 +482,7 @@ pub fn import_fmus(path: &Path, file: &SystemFile) -> Result<Vec<ImportedFmu>> {
         })?;
         let p = PathBuf::from(&expanded);
         let p = if p.is_absolute() { p } else { base.join(p) };
-        fmus.push(ImportedFmu::open(&p)?);
+        fmus.push(Fmu::open(&p)?);
     }
     Ok(fmus)
 }
@@ -494,9 +494,13 @@ pub fn start_value(
     v: &toml::Value,
 ) -> Result<(usize, Value)> {
     let idx = unit.variable_index(name)?;
-    let var = &unit.variables()[idx];
-    use crate::fmi2::VariableType as T;
-    let value = match (var.kind.access_type(), v) {
+    use crate::unit::VariableType as T;
+    let kind = unit.variable_type(idx);
+    let value = match (kind.access_type(), v) {
+        // FMI 3.0 integers of every width (Value::parse checks the type's range).
+        (_, toml::Value::Integer(i)) if !kind.is_fmi2() && kind.integer_range().is_some() => {
+            Value::parse(kind, &i.to_string())
+        }
         (T::Real, toml::Value::Float(x)) => Some(Value::Real(*x)),
         (T::Real, toml::Value::Integer(i)) => Some(Value::Real(*i as f64)),
         (T::Integer, toml::Value::Integer(i)) => i32::try_from(*i).ok().map(Value::Integer),
@@ -509,7 +513,7 @@ pub fn start_value(
         unit: unit.name().into(),
         variable: name.into(),
         value: v.to_string(),
-        kind: var.kind.name().into(),
+        kind: kind.name().into(),
     })?;
     Ok((idx, value))
 }
@@ -518,7 +522,7 @@ pub fn start_value(
 /// description, before it is instantiated ([`crate::unit::check_start_value`]).
 fn check_starts(
     spec: &UnitSpec,
-    fmu: &ImportedFmu,
+    fmu: &Fmu,
     overrides: &[(String, String, toml::Value)],
 ) -> Result<()> {
     let extra = overrides
@@ -531,7 +535,7 @@ fn check_starts(
             toml::Value::Integer(i) => Some(*i as f64),
             _ => None,
         };
-        crate::unit::check_start_value(fmu.model_description(), &spec.name, name, number)?;
+        fmu.check_start_value(&spec.name, name, number)?;
     }
     Ok(())
 }
@@ -596,9 +600,9 @@ impl LoadedSystem {
                 detail: format!("unit '{}': {detail}", spec.name),
             })?;
             let p = PathBuf::from(&expanded);
-            let fmu = ImportedFmu::open(&if p.is_absolute() { p } else { base.join(p) })?;
+            let fmu = Fmu::open(&if p.is_absolute() { p } else { base.join(p) })?;
             check_starts(spec, &fmu, overrides)?;
-            units.push(Box::new(FmuUnit::new(&fmu, &spec.name, spec.logging)?));
+            units.push(fmu.unit(&spec.name, spec.logging)?);
             fmus.push(fmu);
         }
         LoadedSystem::assemble(path, file, units, fmus, overrides)
@@ -609,13 +613,13 @@ impl LoadedSystem {
     pub fn build(
         path: &Path,
         file: SystemFile,
-        fmus: Vec<ImportedFmu>,
+        fmus: Vec<Fmu>,
         overrides: &[(String, String, toml::Value)],
     ) -> Result<LoadedSystem> {
         let mut units: Vec<Box<dyn SimulationUnit>> = Vec::new();
         for (spec, fmu) in file.units.iter().zip(&fmus) {
             check_starts(spec, fmu, overrides)?;
-            units.push(Box::new(FmuUnit::new(fmu, &spec.name, spec.logging)?));
+            units.push(fmu.unit(&spec.name, spec.logging)?);
         }
         LoadedSystem::assemble(path, file, units, fmus, overrides)
     }
@@ -625,7 +629,7 @@ impl LoadedSystem {
         path: &Path,
         file: SystemFile,
         units: Vec<Box<dyn SimulationUnit>>,
-        fmus: Vec<ImportedFmu>,
+        fmus: Vec<Fmu>,
         overrides: &[(String, String, toml::Value)],
     ) -> Result<LoadedSystem> {
         let order: Vec<usize> = if file.order.is_empty() {

@@ -8,8 +8,160 @@
 //! ([`SimulationUnit::can_save_state`]).
 
 use crate::error::{Error, Result};
-use crate::fmi2::model_description::{Causality, ModelDescription, VariableType};
+use crate::fmi2::model_description::{Causality, ModelDescription};
 use crate::fmi2::{FmuStateHandle, ImportedFmu, Instance, StepStatus};
+
+/// The type of a variable, for either standard: FMI 2.0's `Real`, `Integer`, `Boolean`,
+/// `String`, `Enumeration` and FMI 3.0's `Float32` ... `UInt64`, `Binary`, `Clock` (an FMI 3.0
+/// `Boolean` or `String` is [`VariableType::Boolean`], [`VariableType::String`]).
+///
+/// Values cross the [`SimulationUnit`] interface through four carriers, the FMI 2.0 types
+/// ([`VariableType::access_type`]), each chosen so that it holds every value of the type
+/// exactly: `Real` (f64) carries Float32, Float64 and UInt32; `Integer` (i32) carries Int8 ...
+/// Int32 and UInt8, UInt16; `String` carries Int64 and UInt64 (decimal text) and Binary
+/// (lower-case hex). A unit converts between a carrier and its variable's type and refuses a
+/// value the type cannot hold, so nothing is rounded or wrapped on the way.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash)]
+pub enum VariableType {
+    /// FMI 2.0 `Real` (f64).
+    #[default]
+    Real,
+    /// FMI 2.0 `Integer` (i32).
+    Integer,
+    /// `Boolean` (both standards).
+    Boolean,
+    /// `String` (both standards).
+    String,
+    /// FMI 2.0 `Enumeration` (accessed as Integer). An FMI 3.0 enumeration is exchanged as
+    /// [`VariableType::Int64`].
+    Enumeration,
+    /// FMI 3.0 `Float32`.
+    Float32,
+    /// FMI 3.0 `Float64` (the values of FMI 2.0 `Real`).
+    Float64,
+    /// FMI 3.0 `Int8`.
+    Int8,
+    /// FMI 3.0 `UInt8`.
+    UInt8,
+    /// FMI 3.0 `Int16`.
+    Int16,
+    /// FMI 3.0 `UInt16`.
+    UInt16,
+    /// FMI 3.0 `Int32` (the values of FMI 2.0 `Integer`).
+    Int32,
+    /// FMI 3.0 `UInt32`.
+    UInt32,
+    /// FMI 3.0 `Int64`.
+    Int64,
+    /// FMI 3.0 `UInt64`.
+    UInt64,
+    /// FMI 3.0 `Binary` (bytes; carried as hex text).
+    Binary,
+    /// FMI 3.0 `Clock`: read from model descriptions, not exchanged (the bench has no event
+    /// mode).
+    Clock,
+}
+
+impl VariableType {
+    /// The carrier through which values are exchanged (type docs): one of `Real`, `Integer`,
+    /// `Boolean`, `String`.
+    #[must_use]
+    pub fn access_type(self) -> VariableType {
+        use VariableType as T;
+        match self {
+            T::Real | T::Float32 | T::Float64 | T::UInt32 => T::Real,
+            T::Integer | T::Enumeration | T::Int8 | T::UInt8 | T::Int16 | T::UInt16 | T::Int32 => {
+                T::Integer
+            }
+            T::Boolean | T::Clock => T::Boolean,
+            T::String | T::Int64 | T::UInt64 | T::Binary => T::String,
+        }
+    }
+
+    /// The XML element name.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        use VariableType as T;
+        match self {
+            T::Real => "Real",
+            T::Integer => "Integer",
+            T::Boolean => "Boolean",
+            T::String => "String",
+            T::Enumeration => "Enumeration",
+            T::Float32 => "Float32",
+            T::Float64 => "Float64",
+            T::Int8 => "Int8",
+            T::UInt8 => "UInt8",
+            T::Int16 => "Int16",
+            T::UInt16 => "UInt16",
+            T::Int32 => "Int32",
+            T::UInt32 => "UInt32",
+            T::Int64 => "Int64",
+            T::UInt64 => "UInt64",
+            T::Binary => "Binary",
+            T::Clock => "Clock",
+        }
+    }
+
+    /// The range of an integer type (Integer, Enumeration and Int8 ... UInt64).
+    #[must_use]
+    pub fn integer_range(self) -> Option<(i128, i128)> {
+        use VariableType as T;
+        Some(match self {
+            T::Integer | T::Enumeration | T::Int32 => (i32::MIN.into(), i32::MAX.into()),
+            T::Int8 => (i8::MIN.into(), i8::MAX.into()),
+            T::UInt8 => (0, u8::MAX.into()),
+            T::Int16 => (i16::MIN.into(), i16::MAX.into()),
+            T::UInt16 => (0, u16::MAX.into()),
+            T::UInt32 => (0, u32::MAX.into()),
+            T::Int64 => (i64::MIN.into(), i64::MAX.into()),
+            T::UInt64 => (0, u64::MAX.into()),
+            _ => return None,
+        })
+    }
+
+    /// Whether a connection from a `source` of that type into a variable of this type passes
+    /// every value exactly: the same type (FMI 2.0 `Real` is FMI 3.0 `Float64`, `Integer` is
+    /// `Int32`), or a wider one of the same carrier (Float32 or UInt32 into Float64, Int8 into
+    /// Int16, ...). Two FMI 2.0 types connect only when equal (as before FMI 3.0). Clocks never.
+    #[must_use]
+    pub fn accepts(self, source: VariableType) -> bool {
+        use VariableType as T;
+        let canonical = |t: T| match t {
+            T::Real => T::Float64,
+            T::Integer => T::Int32,
+            t => t,
+        };
+        let (to, from) = (canonical(self), canonical(source));
+        if self == T::Clock || source == T::Clock {
+            return false;
+        }
+        if to == from {
+            return true;
+        }
+        if self.access_type() != source.access_type() || self.is_fmi2() && source.is_fmi2() {
+            return false;
+        }
+        match (to, from) {
+            (T::Float64, T::Float32 | T::UInt32) => true,
+            (T::Enumeration, _) | (_, T::Enumeration) => false,
+            _ => match (to.integer_range(), from.integer_range()) {
+                (Some((lo, hi)), Some((l, h))) => lo <= l && h <= hi,
+                _ => false,
+            },
+        }
+    }
+
+    /// Whether this is one of FMI 2.0's five types.
+    #[must_use]
+    pub fn is_fmi2(self) -> bool {
+        use VariableType as T;
+        matches!(
+            self,
+            T::Real | T::Integer | T::Boolean | T::String | T::Enumeration
+        )
+    }
+}
 
 /// A variable of a unit, as the master sees it.
 #[derive(Debug, Clone, PartialEq)]
@@ -18,7 +170,9 @@ pub struct UnitVariable {
     pub name: String,
     /// Value reference.
     pub vr: u32,
-    /// Exchange type (Enumeration is exchanged as Integer).
+    /// Exchange type (an FMI 2.0 Enumeration is exchanged as Integer; an FMI 3.0 Int64, UInt64
+    /// or Binary as String text, the carrier that holds its values exactly; the variable's own
+    /// type is [`SimulationUnit::variable_type`]).
     pub kind: VariableType,
     /// Causality.
     pub causality: Causality,
@@ -54,8 +208,21 @@ impl Value {
     }
 
     /// Parses text (a CLI `NAME=VALUE`) as a value of the given type.
+    /// The text must hold a value of `kind` itself (an Int8 within -128..=127, a UInt64 in
+    /// decimal, a Binary in hex); the value is of its carrier ([`VariableType::access_type`]).
     pub fn parse(kind: VariableType, text: &str) -> Option<Value> {
         let t = text.trim();
+        if let (Some((lo, hi)), false) = (kind.integer_range(), kind.is_fmi2()) {
+            let i: i128 = t.parse().ok().filter(|i| (lo..=hi).contains(i))?;
+            return Some(match kind.access_type() {
+                VariableType::Real => Value::Real(i as f64),
+                VariableType::Integer => Value::Integer(i32::try_from(i).ok()?),
+                _ => Value::String(i.to_string()),
+            });
+        }
+        if kind == VariableType::Binary {
+            return crate::fmi3::unit::hex_decode(t).map(|_| Value::String(t.to_string()));
+        }
         Some(match kind.access_type() {
             VariableType::Real => Value::Real(t.parse().ok()?),
             VariableType::Integer => Value::Integer(t.parse().ok()?),
@@ -140,6 +307,11 @@ pub trait SimulationUnit: Send {
     fn failure(&self) -> Option<Error> {
         None
     }
+    /// How the unit's last discarded step was reported, for the run's `ended_early`
+    /// (`fmi2Discard` by default; an FMI 3.0 unit names its own).
+    fn discard_status(&self) -> &str {
+        "fmi2Discard"
+    }
     /// Whether the output `name` is measured (default: all are). A HIL unit against a real
     /// robot cannot measure the gear's ceiling contact or the angular momentum: summaries
     /// report those as null.
@@ -148,30 +320,15 @@ pub trait SimulationUnit: Send {
         true
     }
 
+    /// The type of variable `index` itself (an FMI 3.0 unit's Int64, where
+    /// [`UnitVariable::kind`] says String); the master connects by it. Default: `kind`.
+    fn variable_type(&self, index: usize) -> VariableType {
+        self.variables()[index].kind
+    }
+
     /// The index of a variable by name, with a hint on near names.
     fn variable_index(&self, name: &str) -> Result<usize> {
-        let vars = self.variables();
-        vars.iter().position(|v| v.name == name).ok_or_else(|| {
-            let lower = name.to_lowercase();
-            let near: Vec<&str> = vars
-                .iter()
-                .filter(|v| {
-                    let n = v.name.to_lowercase();
-                    n.contains(&lower) || lower.contains(&n)
-                })
-                .take(5)
-                .map(|v| v.name.as_str())
-                .collect();
-            Error::UnknownVariable {
-                unit: self.name().into(),
-                variable: name.into(),
-                hint: if near.is_empty() {
-                    " (see `harpoon-bench info FMU` for the variable list)".into()
-                } else {
-                    format!(" (did you mean: {}?)", near.join(", "))
-                },
-            }
-        })
+        find_variable(self.name(), self.variables(), name)
     }
 
     /// Reads one variable by index.
@@ -219,6 +376,32 @@ pub trait SimulationUnit: Send {
             }),
         }
     }
+}
+
+/// The index of the variable `name` among `vars` of `unit`, or [`Error::UnknownVariable`] with a
+/// hint on near names.
+pub fn find_variable(unit: &str, vars: &[UnitVariable], name: &str) -> Result<usize> {
+    vars.iter().position(|v| v.name == name).ok_or_else(|| {
+        let lower = name.to_lowercase();
+        let near: Vec<&str> = vars
+            .iter()
+            .filter(|v| {
+                let n = v.name.to_lowercase();
+                n.contains(&lower) || lower.contains(&n)
+            })
+            .take(5)
+            .map(|v| v.name.as_str())
+            .collect();
+        Error::UnknownVariable {
+            unit: unit.into(),
+            variable: name.into(),
+            hint: if near.is_empty() {
+                " (see `harpoon-bench info FMU` for the variable list)".into()
+            } else {
+                format!(" (did you mean: {}?)", near.join(", "))
+            },
+        }
+    })
 }
 
 /// Checks a start value against the model description before the FMU is instantiated: the

@@ -115,7 +115,12 @@ fn bad_fmu_files_fail_cleanly() {
         &["bad-tag.fmu", "malformed XML", "2:"],
     );
 
-    for (v, hint) in [("1.0", "FMI 1.0"), ("3.0", "FMI 3.0")] {
+    // FMI 3.0 is imported (tests/fmi3.rs): an FMI 2.0-style description labelled 3.0 reaches
+    // the FMI 3.0 reader, which names what is missing.
+    for (v, hint) in [
+        ("1.0", "FMI 1.0"),
+        ("3.0", "lacks the required attribute 'instantiationToken'"),
+    ] {
         let md = Md {
             fmi_version: v.into(),
             ..Md::default()
@@ -130,7 +135,14 @@ fn bad_fmu_files_fail_cleanly() {
         assert_fails(
             &["info", p.to_str().unwrap()],
             3,
-            &[&format!("fmiVersion=\"{v}\""), hint],
+            &[
+                if v == "1.0" {
+                    "fmiVersion=\"1.0\""
+                } else {
+                    "fmi3.0.fmu"
+                },
+                hint,
+            ],
         );
     }
 

@@ -270,6 +270,65 @@ fn the_emulated_flip_fires_and_hits_like_the_simulated_one() {
     );
 }
 
+/// `[unit.hil.emulator] robot_side = "c"`: the emulated robot's side of the link is the
+/// firmware's C code (`hil/firmware/harpoon_link.c`); the flip fires within 20 ms of the Rust
+/// side's (two real-time runs, as the HIL flip is compared with the simulated one), hits, and
+/// logs a command per step and the same motor stop.
+#[test]
+fn the_emulated_flip_through_the_c_robot_side_fires_like_the_rust_side() {
+    let _realtime = realtime();
+    let Some(fmu_dir) = common::harpoon_fmu_dir() else {
+        common::skip("project FMUs not built (scripts/build-fmus)");
+        return;
+    };
+    let system = variant("hil-c-robot", |b| {
+        with_hil(b, "[unit.hil.emulator]\nrobot_side = \"c\"\n")
+    });
+    let out_c = system.parent().unwrap().join("out");
+    let out_rust = common::scratch().join("hil-rust-robot");
+    let rust = run_ok(
+        &root().join("systems/hil-emulated.toml"),
+        &out_rust,
+        &fmu_dir,
+    );
+    let c = run_ok(&system, &out_c, &fmu_dir);
+    let count = |dir: &Path, kind: &str| {
+        read_log(&dir.join("session.csv"))
+            .iter()
+            .filter(|l| l.channel == "link" && l.kind == kind)
+            .count() as i64
+    };
+    println!(
+        "robot side Rust: fired at {:.4} s; C: {:.4} s; steps {} / {}, commands {} / {}, \
+         status {} / {}",
+        num(&rust, "t_fire"),
+        num(&c, "t_fire"),
+        num(&rust, "steps"),
+        num(&c, "steps"),
+        count(&out_rust, "command"),
+        count(&out_c, "command"),
+        count(&out_rust, "status"),
+        count(&out_c, "status"),
+    );
+    assert_eq!(c["fired"], true);
+    assert_eq!(c["gear_hit"], true);
+    assert!((num(&c, "t_fire") - num(&rust, "t_fire")).abs() <= 0.020);
+    assert!(c["plant"]["failure"].is_null(), "{c}");
+    // Each run logs one command per master step (the steps follow the fresh poses, so their
+    // number depends on the machine's load; tests/c_robot.rs compares the counts of two runs
+    // of the session itself) and the same motor stop at the end.
+    for (dir, summary) in [(&out_rust, &rust), (&out_c, &c)] {
+        let steps = num(summary, "steps") as i64;
+        assert!(
+            (count(dir, "command") - steps).abs() <= 1,
+            "{}",
+            dir.display()
+        );
+        assert!(count(dir, "status") > 50, "{}", dir.display());
+    }
+    assert_eq!(count(&out_c, "stop"), count(&out_rust, "stop"));
+}
+
 /// HIL time is the motion capture's (NatNet frame timestamps since the release frame): under
 /// 10 % loss (every channel) and with a 40 ms mocap dropout before the fire, `results.csv`'s
 /// times are the fresh poses' times, with gaps where frames were lost; the controller's rate
@@ -489,7 +548,8 @@ fn a_robot_link_loss_aborts_with_exit_10() {
 }
 
 /// No connection: a NatNet server that never answers, a robot that never answers, a rigid body
-/// id not in the stream. Each exits 8 and says which.
+/// id not in the stream, a rigid-body name Motive does not describe. Each exits 8 and says
+/// which.
 #[test]
 fn connect_failures_exit_8_and_say_what_did_not_answer() {
     let _realtime = realtime();
@@ -522,6 +582,13 @@ fn connect_failures_exit_8_and_say_what_did_not_answer() {
             "rigid_body_id = 7\n",
             "rigid body 7 is not in the stream; ids seen: 1",
         ),
+        (
+            "connect-body-name",
+            e.natnet_command_addr(),
+            e.robot_addr(),
+            "rigid_body = \"Harpon\"\n",
+            "Motive describes no rigid body named \"Harpon\"; rigid bodies described: \"Harpoon\" (id 1)",
+        ),
     ];
     for (name, natnet, robot, extra, want) in cases {
         let system = variant(name, |b| {
@@ -540,6 +607,28 @@ fn connect_failures_exit_8_and_say_what_did_not_answer() {
         );
     }
     drop(e);
+}
+
+/// The rigid body named in the system file (`rigid_body = "Harpoon"`) is found through the
+/// data descriptions and flown: the emulated flip fires as with the id.
+#[test]
+fn a_rigid_body_named_in_the_system_file_is_flown() {
+    let _realtime = realtime();
+    let Some(fmu_dir) = common::harpoon_fmu_dir() else {
+        common::skip("project FMUs not built (scripts/build-fmus)");
+        return;
+    };
+    let system = variant("by-name", |b| with_hil(b, "rigid_body = \"Harpoon\"\n"));
+    let out = system.parent().unwrap().join("out");
+    let s = run_ok(&system, &out, &fmu_dir);
+    let t_fire = num(&s, "t_fire");
+    println!("by name: t_fire {t_fire}");
+    assert!(t_fire > 0.1 && t_fire < 0.4, "{s}");
+    let log = std::fs::read_to_string(out.join("session.csv")).unwrap();
+    assert!(
+        log.lines().any(|l| l.contains(",natnet,modeldef,")),
+        "no data descriptions in the session log"
+    );
 }
 
 /// A Z-up stream read as Y-up (the system's default): the upright robot seen rolled by 90 deg
@@ -632,6 +721,11 @@ fn emulator_settings_out_of_range_are_system_file_errors() {
             "emu-dropout",
             "dropouts = [[0.25, 0.2]]\n",
             "dropouts = [0.25, 0.2]: a window [start, end] needs 0 <= start < end",
+        ),
+        (
+            "emu-robot-side",
+            "robot_side = \"verilog\"\n",
+            "robot_side = \"verilog\": use \"rust\" (the emulator's own robot side) or \"c\"",
         ),
     ] {
         let system = variant(name, |b| {

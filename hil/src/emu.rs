@@ -9,17 +9,23 @@
 //! radio link lost both ways: the robot's watchdog then stops the motor, and the host sees no
 //! status).
 //!
+//! The robot's side of the link (receive filter, state machine, watchdog, status frames) runs in
+//! Rust here, or, with [`RobotSide::C`], through the firmware's C code (`hil/firmware`, via
+//! [`crate::firmware`]), so an emulated flight exercises the code a robot runs.
+//!
 //! Real time: the plant advances in fixed steps of `h_max` (1 ms by default) up to the wall
 //! clock whenever something happens (a frame is due, a command arrives). All loops are bounded:
 //! the emulator stops on [`EmulatorHandle::stop`], on drop of the handle, or after
 //! [`EmulatorConfig::max_runtime`].
 
 use crate::faults::{check_windows, FaultChannel, FaultCounts, Faults};
+use crate::firmware::{CRobotLink, RobotAction, Verdict, STOP_WATCHDOG};
 use crate::link::{
     status_flags, LinkFrame, Message, ReceiveFilter, RobotState, RobotStatus, StopReason, MAX_FRAME,
 };
 use crate::natnet::{
-    self, FrameContent, FrameSuffix, NatNetVersion, RigidBody, ServerInfo, UpAxis,
+    self, FrameContent, FrameSuffix, NatNetVersion, RigidBody, RigidBodyDescription, ServerInfo,
+    UpAxis,
 };
 use harpoon_dynamics::{Plant, PlantOutputs, PlantParams};
 use nalgebra::Vector3;
@@ -35,6 +41,63 @@ use thiserror::Error;
 
 /// Largest number of unicast NatNet clients served at once.
 pub const MAX_CLIENTS: usize = 8;
+
+/// The emulated robot's rigid-body name in its data descriptions, unless configured.
+pub const DEFAULT_RIGID_BODY_NAME: &str = "Harpoon";
+
+/// The emulated robot's markers in its body frame (m), as its data descriptions list them:
+/// three on the body's top and one on its nose, as a real Harpoon carries.
+const MARKERS: [[f32; 3]; 4] = [
+    [0.02, 0.0, 0.03],
+    [-0.02, 0.015, 0.03],
+    [-0.02, -0.015, 0.03],
+    [0.04, 0.0, 0.0],
+];
+
+/// Which code runs the robot's side of the link inside the emulator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RobotSide {
+    /// The emulator's own Rust implementation (`link::ReceiveFilter` and the state machine
+    /// here).
+    #[default]
+    Rust,
+    /// The firmware's C library `hil/firmware/harpoon_link.c` (through [`crate::firmware`]).
+    C,
+}
+
+impl RobotSide {
+    /// The name as options and system files spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Rust => "rust",
+            Self::C => "c",
+        }
+    }
+}
+
+impl std::fmt::Display for RobotSide {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for RobotSide {
+    type Err = String;
+
+    /// `rust` or `c` (any case); anything else is an error giving the choices (the caller
+    /// names the option and the value, as clap and the bench's system file check do).
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.to_ascii_lowercase().as_str() {
+            "rust" => Ok(Self::Rust),
+            "c" => Ok(Self::C),
+            _ => Err(
+                "use \"rust\" (the emulator's own robot side) or \"c\" (the firmware's \
+                      hil/firmware/harpoon_link.c)"
+                    .into(),
+            ),
+        }
+    }
+}
 
 /// Emulator settings.
 #[derive(Debug, Clone)]
@@ -55,6 +118,8 @@ pub struct EmulatorConfig {
     pub up_axis: UpAxis,
     /// Streaming id of the robot's rigid body.
     pub rigid_body_id: i32,
+    /// The robot's rigid-body name in the data descriptions (`NAT_MODELDEF`).
+    pub rigid_body_name: String,
     /// Also send every frame to this multicast group and port.
     pub multicast: Option<SocketAddrV4>,
     /// Robot-side watchdog: motor stop when no command or heartbeat for this long (armed or
@@ -79,6 +144,8 @@ pub struct EmulatorConfig {
     pub max_runtime: Duration,
     /// Seed of the fault generators.
     pub seed: u64,
+    /// Which code runs the robot's side of the link.
+    pub robot_side: RobotSide,
 }
 
 impl Default for EmulatorConfig {
@@ -92,6 +159,7 @@ impl Default for EmulatorConfig {
             natnet_version: NatNetVersion::V3_1,
             up_axis: UpAxis::Y,
             rigid_body_id: 1,
+            rigid_body_name: DEFAULT_RIGID_BODY_NAME.into(),
             multicast: None,
             watchdog: Duration::from_millis(50),
             status_period: Duration::from_millis(10),
@@ -103,6 +171,7 @@ impl Default for EmulatorConfig {
             link_dropouts: Vec::new(),
             max_runtime: Duration::from_secs(30),
             seed: 1,
+            robot_side: RobotSide::Rust,
         }
     }
 }
@@ -136,6 +205,8 @@ pub enum EmuError {
 pub struct EmulatorCounts {
     /// NatNet command datagrams received.
     pub natnet_commands_received: u64,
+    /// `NAT_REQUEST_MODELDEF` requests answered with the data descriptions.
+    pub natnet_descriptions: u64,
     /// `NAT_CONNECT` requests answered.
     pub natnet_connects: u64,
     /// Mocap frames produced (one per period, dropouts included).
@@ -210,6 +281,8 @@ pub struct EmulatorSnapshot {
     pub fault_counts: [FaultCounts; 3],
     /// Set if the plant failed (solver error); it stops integrating.
     pub plant_error: Option<String>,
+    /// The code that ran the robot's side of the link.
+    pub robot_side: RobotSide,
 }
 
 /// A running emulator; stops it on drop.
@@ -353,6 +426,7 @@ pub fn start(config: EmulatorConfig) -> Result<EmulatorHandle, EmuError> {
         events: EmulatorEvents::default(),
         fault_counts: [FaultCounts::default(); 3],
         plant_error: None,
+        robot_side: config.robot_side,
     }));
     let (tx, rx) = mpsc::channel();
     let mut threads = vec![
@@ -390,7 +464,8 @@ struct Core {
     cfg: EmulatorConfig,
     plant: Plant,
     plant_error: Option<String>,
-    steps_done: u64,
+    /// The plant's time at the (last) release.
+    time_at_release: f64,
     command: UdpSocket,
     data: UdpSocket,
     robot: UdpSocket,
@@ -402,6 +477,8 @@ struct Core {
     link_in_from: Option<SocketAddr>,
     status_out: FaultChannel,
     filter: ReceiveFilter,
+    /// The C robot side, when [`RobotSide::C`] (created when the loop starts, on its clock).
+    c_robot: Option<CRobotLink>,
     host: Option<SocketAddr>,
     state: RobotState,
     flags: u8,
@@ -443,7 +520,7 @@ impl Core {
             cfg,
             plant,
             plant_error: None,
-            steps_done: 0,
+            time_at_release: 0.0,
             command,
             data,
             robot,
@@ -452,6 +529,7 @@ impl Core {
             multicast,
             link_in_from: None,
             filter: ReceiveFilter::new(),
+            c_robot: None,
             host: None,
             state: RobotState::Idle,
             flags: 0,
@@ -468,6 +546,13 @@ impl Core {
 
     fn run(&mut self, rx: &Receiver<Event>, stop: &AtomicBool) {
         self.start = Instant::now();
+        if self.cfg.robot_side == RobotSide::C {
+            self.c_robot = Some(CRobotLink::new(
+                self.cfg.watchdog,
+                self.cfg.status_period,
+                0,
+            ));
+        }
         let period = Duration::from_secs_f64(1.0 / self.cfg.mocap_rate_hz);
         let mut next_frame = self.start + period;
         let mut next_status = self.start + self.cfg.status_period;
@@ -486,18 +571,26 @@ impl Core {
                     }
                 }
             }
-            self.check_watchdog(now);
-            if now >= next_status {
-                self.send_status(now);
-                next_status += self.cfg.status_period;
+            if self.c_robot.is_some() {
+                // The C robot keeps its own watchdog and status timer.
+                self.poll_c(now);
+            } else {
+                self.check_watchdog(now);
                 if now >= next_status {
-                    next_status = now + self.cfg.status_period;
+                    self.send_status(now);
+                    next_status += self.cfg.status_period;
+                    if now >= next_status {
+                        next_status = now + self.cfg.status_period;
+                    }
                 }
             }
             self.flush(now);
             self.publish_snapshot();
 
-            let mut wake = next_frame.min(next_status);
+            let mut wake = match &self.c_robot {
+                Some(c) => next_frame.min(self.start + Duration::from_micros(c.next_deadline_us())),
+                None => next_frame.min(next_status),
+            };
             for d in [
                 self.link_in.next_due(),
                 self.status_out.next_due(),
@@ -544,10 +637,12 @@ impl Core {
     }
 
     fn sim_time(&self) -> f64 {
-        self.steps_done as f64 * self.cfg.plant.h_max
+        self.plant.time() - self.time_at_release
     }
 
-    /// Advances the plant in `h_max` steps up to wall-clock `t` (only while released).
+    /// Advances the plant to wall-clock `t` exactly (only while released), in internal steps
+    /// of at most `h_max`: a frame shows the state at its own time, a command acts from its
+    /// arrival, as on the robot (not from the last whole `h_max` step before them).
     fn advance_to(&mut self, t: Instant) {
         let Some(released) = self.events.released_at else {
             return;
@@ -555,13 +650,10 @@ impl Core {
         if self.plant_error.is_some() || t <= released {
             return;
         }
-        let h = self.cfg.plant.h_max;
-        let target = ((t - released).as_secs_f64() / h).floor() as u64;
-        if target > self.steps_done {
-            let n = target - self.steps_done;
-            match self.plant.do_step(n as f64 * h) {
-                Ok(()) => self.steps_done = target,
-                Err(e) => self.plant_error = Some(e.to_string()),
+        let dt = (t - released).as_secs_f64() + self.time_at_release - self.plant.time();
+        if dt > 0.0 {
+            if let Err(e) = self.plant.do_step(dt) {
+                self.plant_error = Some(e.to_string());
             }
         }
     }
@@ -711,6 +803,25 @@ impl Core {
                     }
                 }
             }
+            natnet::NAT_REQUEST_MODELDEF => {
+                let body = RigidBodyDescription {
+                    name: self.cfg.rigid_body_name.clone(),
+                    id: self.cfg.rigid_body_id,
+                    parent_id: -1,
+                    offset: [0.0; 3],
+                    markers: MARKERS.to_vec(),
+                };
+                let mut buf = vec![0u8; 1024];
+                match natnet::write_model_def(&mut buf, self.version, &[body]) {
+                    Ok(n) => {
+                        self.counts.natnet_descriptions += 1;
+                        if self.command.send_to(&buf[..n], from).is_err() {
+                            self.counts.send_errors += 1;
+                        }
+                    }
+                    Err(_) => self.counts.send_errors += 1,
+                }
+            }
             natnet::NAT_KEEPALIVE => self.subscribe(from),
             natnet::NAT_DISCONNECT => self.clients.retain(|c| c.addr != from),
             _ => {
@@ -743,6 +854,10 @@ impl Core {
     }
 
     fn handle_link(&mut self, d: &[u8], now: Instant) {
+        if self.c_robot.is_some() {
+            self.handle_link_c(d, now);
+            return;
+        }
         let frame = match self.filter.accept(d) {
             Ok(f) => f,
             Err(_) => {
@@ -778,7 +893,7 @@ impl Core {
                     self.flags |= status_flags::RELEASED;
                     self.events.released_at = Some(now);
                     self.events.released_at_timestamp = Some((now - self.start).as_secs_f64());
-                    self.steps_done = 0;
+                    self.time_at_release = self.plant.time();
                 } else {
                     self.counts.link_ignored += 1;
                 }
@@ -817,6 +932,114 @@ impl Core {
         self.last_feed = now;
         if (self.state, self.flags) != before {
             self.send_status(now);
+        }
+    }
+
+    /// Microseconds since the loop started: the C robot's clock.
+    fn micros(&self, t: Instant) -> u64 {
+        t.saturating_duration_since(self.start).as_micros() as u64
+    }
+
+    /// A host datagram through the C robot side: its filter and state machine, then its
+    /// timers (a state change sends a status at once, as the Rust side does).
+    fn handle_link_c(&mut self, d: &[u8], now: Instant) {
+        let now_us = self.micros(now);
+        let Some(c) = self.c_robot.as_mut() else {
+            return;
+        };
+        let verdict = c.receive(d, now_us);
+        let counts = c.counts();
+        self.counts.link_accepted = counts.accepted;
+        self.counts.link_bad_crc = counts.bad_crc;
+        self.counts.link_malformed = counts.malformed;
+        self.counts.link_duplicate = counts.duplicate;
+        self.counts.link_out_of_order = counts.out_of_order;
+        if verdict != Verdict::Accepted {
+            return;
+        }
+        self.host = self.link_in_from;
+        self.last_feed = now;
+        // Bring the plant to now before the frame takes effect.
+        self.advance_to(now);
+        self.apply_c_actions(now);
+        self.poll_c(now);
+    }
+
+    /// The C robot's timers at `now` (watchdog, due and periodic status), with the plant
+    /// brought to `now` first (the status reports it, a watchdog stop acts on it).
+    fn poll_c(&mut self, now: Instant) {
+        self.advance_to(now);
+        let now_us = self.micros(now);
+        let rates = self.plant.rates();
+        let (theta, tau) = (self.plant.theta(), self.plant.state().tau.y);
+        let Some(c) = self.c_robot.as_mut() else {
+            return;
+        };
+        c.set_joint(theta as f32, rates.theta_dot as f32, tau as f32);
+        c.poll(now_us);
+        self.apply_c_actions(now);
+    }
+
+    /// Carries out what the C robot asked for: motor, releaser, gear, status frames out.
+    fn apply_c_actions(&mut self, now: Instant) {
+        let Some(c) = self.c_robot.as_mut() else {
+            return;
+        };
+        let actions = c.take_actions();
+        let (ignored, trips, commands) = c.activity();
+        self.state = c.state();
+        self.flags = c.flags();
+        self.counts.link_ignored = u64::from(ignored);
+        self.counts.watchdog_trips = u64::from(trips);
+        self.counts.commands_applied = u64::from(commands);
+        for a in actions {
+            match a {
+                RobotAction::Motor(w) => self.plant.set_command(Vector3::new(
+                    f64::from(w[0]),
+                    f64::from(w[1]),
+                    f64::from(w[2]),
+                )),
+                RobotAction::Arm => {}
+                RobotAction::Release => {
+                    self.events.released_at = Some(now);
+                    self.events.released_at_timestamp = Some((now - self.start).as_secs_f64());
+                    self.time_at_release = self.plant.time();
+                }
+                RobotAction::Fire => {
+                    self.plant.fire();
+                    self.events.fired_sim_time = Some(self.sim_time());
+                }
+                RobotAction::Stopped(STOP_WATCHDOG) => {
+                    self.events.watchdog_tripped_at = Some(now);
+                }
+                RobotAction::Stopped(reason) => {
+                    if self.events.stop_received_at.is_none() {
+                        self.events.stop_received_at = Some(now);
+                        self.events.stop_reason = Some(match reason {
+                            0 => StopReason::Done,
+                            1 => StopReason::Operator,
+                            2 => StopReason::MocapStale,
+                            3 => StopReason::LinkLost,
+                            _ => StopReason::Abort,
+                        });
+                    }
+                }
+                RobotAction::Send(frame) => {
+                    if self.in_window(&self.cfg.link_dropouts, now) {
+                        self.counts.status_frames_dropout += 1;
+                        continue;
+                    }
+                    self.status_out.push(&frame, now);
+                    while let Some(d) = self.status_out.pop_due(now) {
+                        if let Some(host) = self.host {
+                            match self.robot.send_to(&d, host) {
+                                Ok(_) => self.counts.status_sent += 1,
+                                Err(_) => self.counts.send_errors += 1,
+                            }
+                        }
+                    }
+                }
+            }
         }
     }
 
@@ -900,5 +1123,10 @@ impl Core {
         s.events = self.events;
         s.fault_counts = fc;
         s.plant_error.clone_from(&self.plant_error);
+        s.robot_side = if self.c_robot.is_some() {
+            RobotSide::C
+        } else {
+            RobotSide::Rust
+        };
     }
 }

@@ -5,6 +5,8 @@
 //! - [`link`]: the robot's versioned UDP frame (CRC-32, sequence numbers) and the receive filter.
 //! - [`faults`]: loss, delay, jitter, corruption, duplication and reordering of datagrams.
 //! - [`emu`]: the Harpoon emulator, the plant model in real time behind both protocols.
+//! - [`firmware`]: the robot's side of the link in C (`hil/firmware`), called from Rust (the
+//!   emulator's C robot side); the crate's one FFI module.
 //! - [`plant_unit`]: the session behind the plant FMU's variable names, for the bench's unit.
 //! - [`session`]: the host-side HIL session (NatNet client and robot link sender, safety
 //!   watchdog, timing statistics, CSV session log).
@@ -13,6 +15,7 @@
 
 pub mod emu;
 pub mod faults;
+pub mod firmware;
 pub mod link;
 pub mod natnet;
 pub mod plant_unit;

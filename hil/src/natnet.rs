@@ -10,6 +10,8 @@
 //!   (u16), multicast flag (u8), multicast group (4 bytes).
 //! - `NAT_FRAMEOFDATA` (7), on the data port (1511) or multicast 239.255.42.99: see
 //!   [`FrameOfData`] for the layout of versions 3.x and 4.x.
+//! - `NAT_REQUEST_MODELDEF` (4), client to server, and its answer `NAT_MODELDEF` (5): the data
+//!   descriptions, rigid bodies by name and id ([`parse_model_def`], [`write_model_def`]).
 //! - `NAT_KEEPALIVE` (10) and `NAT_DISCONNECT` (9): payload ignored.
 //!
 //! The parser validates a whole frame in one pass over the bytes without allocating: every count
@@ -231,6 +233,12 @@ pub enum NatNetError {
         /// Bytes left over.
         count: usize,
     },
+    /// A data-description type this parser cannot skip (3.x and 4.0 carry no dataset sizes).
+    #[error("NatNet data description of unknown type {kind} in a stream without dataset sizes: stream NatNet 4.1 or later, or report the Motive version")]
+    UnknownDataset {
+        /// The dataset type read.
+        kind: i32,
+    },
     /// The output buffer is too small (writer).
     #[error("NatNet packet needs more than the {have} bytes of the output buffer; use a buffer of MAX_PACKET_SIZE")]
     BufferTooSmall {
@@ -246,6 +254,12 @@ pub enum NatNetError {
         detail: &'static str,
     },
 }
+
+mod descriptions;
+pub use descriptions::{
+    parse_model_def, write_model_def, RigidBodyDescription, DATASET_CAMERA, DATASET_DEVICE,
+    DATASET_FORCE_PLATE, DATASET_MARKER_SET, DATASET_RIGID_BODY, DATASET_SKELETON,
+};
 
 /// Bounded little-endian reader over a byte slice.
 struct Reader<'a> {

@@ -14,43 +14,55 @@
 use crate::link::status_flags;
 use crate::session::{HilSession, MocapPose, SessionConfig, SessionError, SessionReport};
 use harpoon_dynamics::So3;
+use harpoon_interface::plant;
 use nalgebra::{Matrix3, Vector3};
 use std::time::{Duration, Instant};
 
-/// Input names, in value-reference order.
-pub const INPUTS: [&str; 4] = ["omega_cmd_x", "omega_cmd_y", "omega_cmd_z", "fire"];
+/// Input names, in value-reference order (the plant FMU's, from `harpoon_interface`).
+pub const INPUTS: [&str; 4] = [
+    plant::OMEGA_CMD[0],
+    plant::OMEGA_CMD[1],
+    plant::OMEGA_CMD[2],
+    plant::FIRE,
+];
 
-/// Output names, in value-reference order.
+/// Output: seconds since the pose held arrived, at the end of the step (HIL only).
+pub const MOCAP_AGE: &str = "mocap_age";
+/// Output: the motion capture's frame number of the pose held (HIL only).
+pub const FRAME_NUMBER: &str = "frame_number";
+
+/// Output names, in value-reference order: the plant FMU's (from `harpoon_interface`), then
+/// the two HIL-only ones.
 pub const OUTPUTS: [&str; 29] = [
-    "q_w",
-    "q_x",
-    "q_y",
-    "q_z",
-    "R_11",
-    "R_12",
-    "R_13",
-    "R_21",
-    "R_22",
-    "R_23",
-    "R_31",
-    "R_32",
-    "R_33",
-    "roll",
-    "pitch",
-    "yaw",
-    "pitch_planar",
-    "omega_b_x",
-    "omega_b_y",
-    "omega_b_z",
-    "p_x",
-    "p_y",
-    "p_z",
-    "theta",
-    "theta_dot",
-    "tau_y",
-    "gear_fired",
-    "mocap_age",
-    "frame_number",
+    plant::Q[0],
+    plant::Q[1],
+    plant::Q[2],
+    plant::Q[3],
+    plant::R[0],
+    plant::R[1],
+    plant::R[2],
+    plant::R[3],
+    plant::R[4],
+    plant::R[5],
+    plant::R[6],
+    plant::R[7],
+    plant::R[8],
+    plant::ROLL,
+    plant::PITCH,
+    plant::YAW,
+    plant::PITCH_PLANAR,
+    plant::OMEGA_B[0],
+    plant::OMEGA_B[1],
+    plant::OMEGA_B[2],
+    plant::P[0],
+    plant::P[1],
+    plant::P[2],
+    plant::THETA,
+    plant::THETA_DOT,
+    plant::TAU[1],
+    plant::GEAR_FIRED,
+    MOCAP_AGE,
+    FRAME_NUMBER,
 ];
 
 /// The HIL session as a plant unit.
@@ -97,11 +109,9 @@ impl HilPlant {
 
     /// Sets an input by name; false if there is no such input.
     pub fn set_input(&mut self, name: &str, value: f64) -> bool {
-        match name {
-            "omega_cmd_x" => self.omega_cmd[0] = value,
-            "omega_cmd_y" => self.omega_cmd[1] = value,
-            "omega_cmd_z" => self.omega_cmd[2] = value,
-            "fire" => self.fire = value != 0.0,
+        match INPUTS.iter().position(|n| *n == name) {
+            Some(i @ 0..=2) => self.omega_cmd[i] = value,
+            Some(3) => self.fire = value != 0.0,
             _ => return false,
         }
         true
@@ -110,7 +120,7 @@ impl HilPlant {
     /// An output by name.
     pub fn output(&self, name: &str) -> Option<f64> {
         let age = Instant::now().saturating_duration_since(self.last.received_at);
-        if name == "mocap_age" {
+        if name == MOCAP_AGE {
             return Some(age.as_secs_f64());
         }
         OUTPUTS

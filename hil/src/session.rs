@@ -49,8 +49,12 @@ pub struct SessionConfig {
     pub robot: SocketAddr,
     /// Local address to bind (127.0.0.1 on loopback).
     pub local: Ipv4Addr,
-    /// Streaming id of the robot's rigid body.
+    /// Streaming id of the robot's rigid body (replaced by the id Motive describes for
+    /// [`SessionConfig::rigid_body_name`] when that is set).
     pub rigid_body_id: i32,
+    /// The robot's rigid body by its name in Motive: the session asks for the data
+    /// descriptions (`NAT_REQUEST_MODELDEF`) after the handshake and takes its id from them.
+    pub rigid_body_name: Option<String>,
     /// Up axis of the stream.
     pub up_axis: UpAxis,
     /// Stream version asked for in `NAT_CONNECT` (the server's answer decides).
@@ -108,13 +112,17 @@ impl ReleaseCheck {
 }
 
 impl SessionConfig {
+    /// The default [`SessionConfig::rigid_body_id`] (Motive numbers rigid bodies from 1).
+    pub const DEFAULT_RIGID_BODY_ID: i32 = 1;
+
     /// Defaults for a server and robot at these addresses.
     pub fn new(natnet_server: SocketAddr, robot: SocketAddr) -> Self {
         Self {
             natnet_server,
             robot,
             local: Ipv4Addr::LOCALHOST,
-            rigid_body_id: 1,
+            rigid_body_id: Self::DEFAULT_RIGID_BODY_ID,
+            rigid_body_name: None,
             up_axis: UpAxis::Y,
             requested_version: NatNetVersion::V4_1,
             mocap_rate_hz: 200.0,
@@ -275,6 +283,24 @@ pub enum SessionError {
         /// Frames parsed.
         frames: u64,
     },
+    /// No rigid body of the configured name is described by the server.
+    #[error("HIL session: Motive describes no rigid body named {name:?}; rigid bodies described: {}; set rigid_body to one of these names (they are case-sensitive) or give rigid_body_id", names_text(seen))]
+    RigidBodyNameUnknown {
+        /// The configured name.
+        name: String,
+        /// The `(name, id)` of every rigid body described.
+        seen: Vec<(String, i32)>,
+    },
+    /// The configured name and id name different rigid bodies.
+    #[error("HIL session: rigid body {name:?} has streaming id {described} in Motive, but rigid_body_id = {configured}; give only one of them, or make them agree")]
+    RigidBodyIdMismatch {
+        /// The configured name.
+        name: String,
+        /// Its id in the descriptions.
+        described: i32,
+        /// The configured id.
+        configured: i32,
+    },
     /// The rigid body is streamed but never tracked.
     #[error("HIL session: rigid body {id} is streamed but not tracked (tracking invalid in {frames} frames); check its markers and the cameras in Motive")]
     RigidBodyNotTracked {
@@ -303,6 +329,17 @@ pub enum SessionError {
 
 /// Largest number of distinct rigid-body ids remembered for [`SessionError::RigidBodyNotStreamed`].
 pub const MAX_IDS_SEEN: usize = 32;
+
+fn names_text(seen: &[(String, i32)]) -> String {
+    if seen.is_empty() {
+        "none (enable rigid-body streaming in Motive)".into()
+    } else {
+        seen.iter()
+            .map(|(n, id)| format!("{n:?} (id {id})"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
 
 fn ids_text(ids: &[i32]) -> String {
     if ids.is_empty() {
@@ -539,6 +576,7 @@ pub struct HilSession {
     operator_stop: Arc<AtomicBool>,
     release_timestamp: Option<f64>,
     ids_seen: Vec<i32>,
+    descriptions: Option<Vec<natnet::RigidBodyDescription>>,
     body_untracked: u64,
     period: Series,
     jitter: Series,
@@ -624,6 +662,7 @@ impl HilSession {
             operator_stop: Arc::new(AtomicBool::new(false)),
             release_timestamp: None,
             ids_seen: Vec::new(),
+            descriptions: None,
             body_untracked: 0,
             period: Series::with_capacity(1 << 16),
             jitter: Series::with_capacity(1 << 16),
@@ -631,7 +670,73 @@ impl HilSession {
             overruns: 0,
         };
         s.handshake()?;
+        if let Some(name) = s.cfg.rigid_body_name.clone() {
+            s.cfg.rigid_body_id = s.rigid_body_by_name(&name)?;
+        }
         Ok(s)
+    }
+
+    /// The streaming id of the rigid body Motive describes as `name`: asks for the data
+    /// descriptions (`NAT_REQUEST_MODELDEF`, retried every 100 ms) and waits for the answer
+    /// within the connect timeout. A configured id other than the default 1 must agree.
+    fn rigid_body_by_name(&mut self, name: &str) -> Result<i32, SessionError> {
+        let deadline = Instant::now() + self.cfg.connect_timeout;
+        let mut next_try = Instant::now();
+        while self.descriptions.is_none() {
+            let now = Instant::now();
+            if now >= deadline {
+                return Err(SessionError::Timeout {
+                    what: "NAT_MODELDEF answer (data descriptions)",
+                    timeout: self.cfg.connect_timeout,
+                });
+            }
+            if now >= next_try {
+                let mut b = [0u8; natnet::HEADER_SIZE];
+                let n = natnet::write_empty(&mut b, natnet::NAT_REQUEST_MODELDEF)?;
+                self.data.send_to(&b[..n], self.cfg.natnet_server)?;
+                self.counts.natnet_sent += 1;
+                self.log
+                    .line("out", "natnet", "request_modeldef", 0, n, "sent", &[]);
+                next_try = now + Duration::from_millis(100);
+            }
+            let wait = (deadline.min(next_try) - Instant::now().min(next_try))
+                .max(Duration::from_micros(50));
+            self.data.set_read_timeout(Some(wait))?;
+            match self.data.recv_from(&mut self.buf) {
+                Ok((n, _)) => {
+                    self.take_datagram(n)?;
+                }
+                Err(e) if is_timeout(&e) => {}
+                Err(e) => return Err(e.into()),
+            }
+        }
+        self.log.flush();
+        let bodies = self.descriptions.as_deref().unwrap_or_default();
+        let Some(body) = bodies.iter().find(|b| b.name == name) else {
+            return Err(SessionError::RigidBodyNameUnknown {
+                name: name.to_string(),
+                seen: bodies.iter().map(|b| (b.name.clone(), b.id)).collect(),
+            });
+        };
+        let configured = self.cfg.rigid_body_id;
+        if configured != SessionConfig::DEFAULT_RIGID_BODY_ID && configured != body.id {
+            return Err(SessionError::RigidBodyIdMismatch {
+                name: name.to_string(),
+                described: body.id,
+                configured,
+            });
+        }
+        Ok(body.id)
+    }
+
+    /// The rigid bodies the server described (after [`SessionConfig::rigid_body_name`] was
+    /// resolved), as `(name, id)`.
+    pub fn described_rigid_bodies(&self) -> Vec<(String, i32)> {
+        self.descriptions
+            .iter()
+            .flatten()
+            .map(|b| (b.name.clone(), b.id))
+            .collect()
     }
 
     fn handshake(&mut self) -> Result<(), SessionError> {
@@ -702,6 +807,21 @@ impl HilSession {
                 return Err(SessionError::UnsupportedVersion(v));
             }
             return Ok(Some(v));
+        }
+        if id == natnet::NAT_MODELDEF {
+            self.counts.natnet_other_received += 1;
+            let bodies = natnet::parse_model_def(payload, self.version)?;
+            self.log.line(
+                "in",
+                "natnet",
+                "modeldef",
+                0,
+                n,
+                "ok",
+                &[bodies.len() as f64],
+            );
+            self.descriptions = Some(bodies);
+            return Ok(None);
         }
         if id != natnet::NAT_FRAMEOFDATA {
             self.counts.natnet_other_received += 1;

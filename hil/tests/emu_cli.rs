@@ -1,6 +1,7 @@
 //! The `harpoon-emu` binary: its fault options are checked like the bench's
 //! `[unit.hil.emulator]` (one validation, `FaultSettings`), and SIGINT / SIGTERM stop it with
-//! its counters printed (JSON) and exit 130 / 143.
+//! its counters printed (JSON) and exit 130 / 143; `--robot-side c` answers the link through
+//! the firmware's C code.
 
 use std::io::{BufRead, BufReader, Read};
 use std::process::{Command, Stdio};
@@ -37,6 +38,10 @@ fn out_of_range_fault_options_are_refused_with_the_option_and_value() {
         (
             &["--link-dropout", "x"][..],
             "--link-dropout must be START:END",
+        ),
+        (
+            &["--robot-side", "verilog"][..],
+            "invalid value 'verilog' for '--robot-side <ROBOT_SIDE>': use \"rust\"",
         ),
     ] {
         let out = emu()
@@ -96,4 +101,51 @@ fn sigint_and_sigterm_print_the_counters_and_exit_130_and_143() {
         let v: serde_json::Value = serde_json::from_str(counts).expect("counts are JSON");
         assert!(v["mocap_frames_generated"].as_u64().unwrap() > 0, "{v}");
     }
+}
+
+#[test]
+fn robot_side_c_answers_an_arm_with_a_status_from_the_c_code() {
+    use harpoon_hil::link::{LinkFrame, Message, RobotState, MAX_FRAME};
+    let mut child = emu()
+        .args(["--duration-s", "3", "--robot-side", "c"])
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut out = BufReader::new(child.stdout.take().unwrap());
+    let mut first = String::new();
+    out.read_line(&mut first).unwrap();
+    assert!(first.trim_end().ends_with("(robot side: c)"), "{first}");
+    let robot: std::net::SocketAddr = first
+        .split_whitespace()
+        .skip_while(|w| *w != "robot")
+        .nth(1)
+        .and_then(|a| a.parse().ok())
+        .unwrap_or_else(|| panic!("no robot address in {first}"));
+    let host = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    host.set_read_timeout(Some(Duration::from_millis(500)))
+        .unwrap();
+    let mut buf = [0u8; MAX_FRAME];
+    let n = LinkFrame {
+        seq: 41,
+        timestamp_us: 1,
+        message: Message::Arm,
+    }
+    .encode(&mut buf)
+    .unwrap();
+    host.send_to(&buf[..n], robot).unwrap();
+    let mut rx = [0u8; 256];
+    let (m, _) = host.recv_from(&mut rx).expect("a status frame");
+    let status = match LinkFrame::decode(&rx[..m]).expect("a valid frame").message {
+        Message::Status(s) => s,
+        other => panic!("{other:?}"),
+    };
+    println!("status from the C robot side: {status:?}");
+    assert_eq!(status.state, RobotState::Armed);
+    assert_eq!(status.last_accepted_seq, 41);
+    assert_eq!(status.rx_accepted, 1);
+    let _ = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status();
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(143));
 }

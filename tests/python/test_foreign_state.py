@@ -55,7 +55,7 @@ def refuses(lib, c, data, needle):
 
 
 def envelope(data):
-    """(guid, kind, payload) of a serialized state (layout: fmu/fmi2/src/state_envelope.rs)."""
+    """(guid, kind, payload) of a serialized state (layout: fmu/fmi/src/state_envelope.rs)."""
     assert data[:8] == MAGIC
     (version,) = struct.unpack_from("<H", data, 8)
     assert version == 2

@@ -91,3 +91,35 @@ def test_natnet_pip_client_decodes_the_pose_exactly(emu_binary, natnet_version):
     # 200 Hz: timestamps 5 ms apart.
     dt = frames[-1].suffix.timestamp - frames[-2].suffix.timestamp
     assert dt == pytest.approx(0.005 * (numbers[-1] - numbers[-2]), abs=1e-9)
+
+
+@pytest.mark.parametrize("natnet_version", ["3.1", "4.0", "4.1"])
+def test_natnet_pip_client_decodes_the_data_descriptions(emu_binary, natnet_version):
+    """The emulator answers NAT_REQUEST_MODELDEF: the pip client decodes the rigid body's name,
+    id and markers (harpoon_hil::emu's four markers) in NatNet 3.x and 4.x."""
+    proc, port = start_emulator(emu_binary, natnet_version)
+    descriptions = []
+    try:
+        client = NatNetClient(
+            server_ip_address="127.0.0.1",
+            local_ip_address="127.0.0.1",
+            command_port=port,
+            use_multicast=False,
+        )
+        client.on_data_description_received_event.handlers.append(descriptions.append)
+        with client:
+            client.request_modeldef()
+            deadline = time.time() + 3.0
+            while not descriptions and time.time() < deadline:
+                client.update_sync()
+                time.sleep(0.01)
+    finally:
+        proc.terminate()
+        proc.wait(timeout=5)
+    assert descriptions, "no data descriptions in 3 s"
+    (body,) = descriptions[0].rigid_bodies
+    assert (body.name, body.id_num, body.parent_id) == ("Harpoon", 7, 2**32 - 1)
+    assert len(body.markers) == 4
+    assert tuple(body.markers[0].pos) == (f32(0.02), 0.0, f32(0.03))
+    if natnet_version != "3.1":
+        assert [m.name for m in body.markers] == ["Marker1", "Marker2", "Marker3", "Marker4"]

@@ -12,35 +12,46 @@ use super::{unwrap_angle, Colour, Figure, Legend, Marker, Series, Style};
 use crate::observer::{ColumnData, TimeSeriesRecorder};
 use crate::system::FlipUnits;
 use crate::unit::SimulationUnit;
+use harpoon_interface::{controller, plant};
 
-/// Variables the flip figures read, by role (`plant.` and `controller.`: the units of the
-/// system's `[flip]`), recorded in every flip run where the units have them (in addition to the
-/// system file's `record`).
-pub const RECORDED: &[&str] = &[
-    "plant.roll",
-    "plant.pitch",
-    "plant.yaw",
-    "plant.pitch_planar",
-    "plant.p_x",
-    "plant.p_z",
-    "plant.gear_p_x",
-    "plant.gear_p_z",
-    "plant.gear_fired",
-    "plant.gear_hit",
-    "plant.L_x",
-    "plant.L_y",
-    "plant.L_z",
-    "plant.energy",
-    "controller.omega_cmd_x",
-    "controller.omega_cmd_y",
-    "controller.omega_cmd_z",
-    "controller.theta_err",
-    "controller.fire",
-    "controller.ref_q_w",
-    "controller.ref_q_x",
-    "controller.ref_q_y",
-    "controller.ref_q_z",
+/// Variables the flip figures read, as `(role, variable)` (roles `plant` and `controller`: the
+/// units of the system's `[flip]`), recorded in every flip run where the units have them (in
+/// addition to the system file's `record`). Names from `harpoon_interface`.
+pub const RECORDED: &[(&str, &str)] = &[
+    ("plant", plant::ROLL),
+    ("plant", plant::PITCH),
+    ("plant", plant::YAW),
+    ("plant", plant::PITCH_PLANAR),
+    ("plant", plant::P[0]),
+    ("plant", plant::P[2]),
+    ("plant", plant::GEAR_P[0]),
+    ("plant", plant::GEAR_P[2]),
+    ("plant", plant::GEAR_FIRED),
+    ("plant", plant::GEAR_HIT),
+    ("plant", plant::L[0]),
+    ("plant", plant::L[1]),
+    ("plant", plant::L[2]),
+    ("plant", plant::ENERGY),
+    ("controller", controller::OMEGA_CMD[0]),
+    ("controller", controller::OMEGA_CMD[1]),
+    ("controller", controller::OMEGA_CMD[2]),
+    ("controller", controller::THETA_ERR),
+    ("controller", controller::FIRE),
+    ("controller", controller::REF_Q[0]),
+    ("controller", controller::REF_Q[1]),
+    ("controller", controller::REF_Q[2]),
+    ("controller", controller::REF_Q[3]),
 ];
+
+/// A plant variable's column in a flip run's results (`plant.NAME`).
+fn plant_col(name: &str) -> String {
+    format!("plant.{name}")
+}
+
+/// A controller variable's column (`controller.NAME`).
+fn controller_col(name: &str) -> String {
+    format!("controller.{name}")
+}
 
 /// The parameters the flip figures draw as guides (read from the units after a run; `None`
 /// where a unit has no such variable, e.g. an external robot's ceiling).
@@ -74,13 +85,13 @@ impl FlipParameters {
             x[0].is_finite().then_some(x[0])
         };
         FlipParameters {
-            roll_d: get("controller", "roll_d"),
-            pitch_d: get("controller", "pitch_d"),
-            yaw_d: get("controller", "yaw_d"),
-            omega_max: get("controller", "omega_max"),
-            gov_rate_margin: get("controller", "gov_rate_margin"),
-            fire_angle: get("controller", "fire_angle"),
-            ceiling_height: get("plant", "ceiling_height"),
+            roll_d: get("controller", controller::ROLL_D),
+            pitch_d: get("controller", controller::PITCH_D),
+            yaw_d: get("controller", controller::YAW_D),
+            omega_max: get("controller", controller::OMEGA_MAX),
+            gov_rate_margin: get("controller", controller::GOV_RATE_MARGIN),
+            fire_angle: get("controller", controller::FIRE_ANGLE),
+            ceiling_height: get("plant", plant::CEILING_HEIGHT),
         }
     }
 
@@ -152,9 +163,9 @@ impl FlipRun {
 
     /// The governor's reference attitude (ZYX roll, pitch, yaw and planar pitch), per sample.
     fn reference(&self) -> Option<[Vec<f64>; 4]> {
-        let q: Vec<&[f64]> = ["w", "x", "y", "z"]
+        let q: Vec<&[f64]> = controller::REF_Q
             .iter()
-            .map(|c| self.col(&format!("controller.ref_q_{c}")))
+            .map(|n| self.col(&controller_col(n)))
             .collect::<Option<_>>()?;
         let mut out: [Vec<f64>; 4] = Default::default();
         for (((&w, &x), &y), &z) in q[0].iter().zip(q[1]).zip(q[2]).zip(q[3]) {
@@ -260,18 +271,24 @@ fn attitude(runs: &[FlipRun], first: &FlipRun) -> Figure {
         Legend::LowerRight
     };
     // (label, measured column, reference index, goal)
-    let angles: Vec<(&str, &str, usize, Option<f64>)> = if three_d {
+    let angles: Vec<(&str, String, usize, Option<f64>)> = if three_d {
         vec![
-            ("roll", "plant.roll", 0, first.params.roll_d),
-            ("pitch", "plant.pitch", 1, first.params.pitch_d),
-            ("yaw", "plant.yaw", 2, first.params.yaw_d),
+            ("roll", plant_col(plant::ROLL), 0, first.params.roll_d),
+            ("pitch", plant_col(plant::PITCH), 1, first.params.pitch_d),
+            ("yaw", plant_col(plant::YAW), 2, first.params.yaw_d),
         ]
     } else {
-        vec![("pitch", "plant.pitch_planar", 3, first.params.pitch_d)]
+        vec![(
+            "pitch",
+            plant_col(plant::PITCH_PLANAR),
+            3,
+            first.params.pitch_d,
+        )]
     };
     for (ri, r) in runs.iter().enumerate() {
         let reference = r.reference();
-        for (ai, &(name, col, k, _)) in angles.iter().enumerate() {
+        for (ai, (name, col, k, _)) in angles.iter().enumerate() {
+            let (name, k) = (*name, *k);
             let colour = Colour::Palette(if runs.len() == 1 { ai } else { ri });
             let style = if runs.len() > 1 && three_d {
                 [Style::Line, Style::Dashed, Style::Dotted][ai]
@@ -328,20 +345,16 @@ fn command(runs: &[FlipRun], first: &FlipRun) -> Figure {
     );
     f.caption = "The controller's joint-rate command to the servo, with the joint-rate limit omega_max and the governor's bound on its predicted command.".into();
     for (ri, r) in runs.iter().enumerate() {
-        for (ci, c) in ["x", "y", "z"].iter().enumerate() {
-            let name = format!("controller.omega_cmd_{c}");
+        for (ci, c) in controller::OMEGA_CMD.iter().enumerate() {
+            let name = controller_col(c);
             // A component that stays 0 (the planar flip's x and z) is left out.
             let Some(v) = r.col(&name).filter(|v| v.iter().any(|x| x.abs() > 1e-12)) else {
                 continue;
             };
             let pts = r.time.iter().zip(v).map(|(&t, &y)| (t, y)).collect();
             let colour = Colour::Palette(if runs.len() == 1 { ci } else { ri });
-            f.series.push(Series::new(
-                prefix(runs, r, &format!("omega_cmd_{c}")),
-                pts,
-                colour,
-                Style::Line,
-            ));
+            f.series
+                .push(Series::new(prefix(runs, r, c), pts, colour, Style::Line));
         }
     }
     if let Some(w) = first.params.omega_max {
@@ -383,7 +396,7 @@ fn error(runs: &[FlipRun], first: &FlipRun) -> Figure {
     f.caption = "The angle between the measured and the goal attitude, on a log axis; the gear fires when it falls below the fire threshold (and the body rate is low enough).".into();
     f.y_log = true;
     for (ri, r) in runs.iter().enumerate() {
-        if let Some(pts) = r.series("controller.theta_err", deg) {
+        if let Some(pts) = r.series(&controller_col(controller::THETA_ERR), deg) {
             f.series.push(Series::new(
                 prefix(runs, r, "error"),
                 pts,
@@ -425,10 +438,13 @@ fn gear(runs: &[FlipRun], first: &FlipRun) -> Figure {
         } else {
             (Colour::Palette(ri), Colour::Palette(ri))
         };
-        let fired = r.col("plant.gear_fired");
-        let hit = r.col("plant.gear_hit");
+        let fired = r.col(&plant_col(plant::GEAR_FIRED));
+        let hit = r.col(&plant_col(plant::GEAR_HIT));
         let hit_at = hit.and_then(|h| h.iter().position(|&v| v > 0.5));
-        if let (Some(x), Some(z)) = (r.col("plant.p_x"), r.col("plant.p_z")) {
+        if let (Some(x), Some(z)) = (
+            r.col(&plant_col(plant::P[0])),
+            r.col(&plant_col(plant::P[2])),
+        ) {
             // The body until the gear hits (after that it only falls).
             let end = hit_at.map_or(x.len(), |i| i + 1);
             let pts = x[..end].iter().zip(z).map(|(&a, &b)| (a, b)).collect();
@@ -439,9 +455,11 @@ fn gear(runs: &[FlipRun], first: &FlipRun) -> Figure {
                 Style::Line,
             ));
         }
-        if let (Some(x), Some(z), Some(fired)) =
-            (r.col("plant.gear_p_x"), r.col("plant.gear_p_z"), fired)
-        {
+        if let (Some(x), Some(z), Some(fired)) = (
+            r.col(&plant_col(plant::GEAR_P[0])),
+            r.col(&plant_col(plant::GEAR_P[2])),
+            fired,
+        ) {
             let pts = (0..r.time.len())
                 .filter(|&i| fired[i] > 0.5)
                 .map(|i| (x[i], z[i]))
@@ -492,9 +510,11 @@ fn momentum(runs: &[FlipRun]) -> Figure {
     f.caption = "The total angular momentum is an invariant of the flip (internal torques and uniform gravity): its drift is integrator and round-off error. Zero drift is not drawn on the log axis.".into();
     f.y_log = true;
     for (ri, r) in runs.iter().enumerate() {
-        let (Some(x), Some(y), Some(z)) =
-            (r.col("plant.L_x"), r.col("plant.L_y"), r.col("plant.L_z"))
-        else {
+        let (Some(x), Some(y), Some(z)) = (
+            r.col(&plant_col(plant::L[0])),
+            r.col(&plant_col(plant::L[1])),
+            r.col(&plant_col(plant::L[2])),
+        ) else {
             continue;
         };
         let pts = (0..r.time.len())
@@ -532,7 +552,7 @@ fn energy(runs: &[FlipRun]) -> Figure {
     );
     f.caption = "The attitude kinetic energy T: the servo does work on the joint, so T rises as the bob swings and falls as it stops; it is conserved only while the motor torque is zero.".into();
     for (ri, r) in runs.iter().enumerate() {
-        if let Some(pts) = r.series("plant.energy", 1e3) {
+        if let Some(pts) = r.series(&plant_col(plant::ENERGY), 1e3) {
             f.series.push(Series::new(
                 prefix(runs, r, "T"),
                 pts,

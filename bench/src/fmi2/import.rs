@@ -112,7 +112,11 @@ impl ImportedFmu {
     /// Extracts, parses and loads an FMU. The temporary directory is removed on any error.
     pub fn open(fmu: impl AsRef<Path>) -> Result<ImportedFmu> {
         let fmu = fmu.as_ref();
-        let extracted = ExtractedFmu::extract(fmu)?;
+        ImportedFmu::from_extracted(ExtractedFmu::extract(fmu)?, fmu)
+    }
+
+    /// Parses and loads an FMU already extracted from the archive `fmu` (removed on error).
+    pub fn from_extracted(extracted: ExtractedFmu, fmu: &Path) -> Result<ImportedFmu> {
         let md = read_model_description(extracted.path(), fmu)?;
         let cs = md.co_simulation.as_ref().ok_or(Error::NotCoSimulation)?;
         let entry = linux64_library(&cs.model_identifier);
@@ -274,7 +278,8 @@ impl ImportedFmu {
     }
 }
 
-fn open_library(path: &Path) -> std::result::Result<libloading::Library, String> {
+/// dlopen with RTLD_NOW | RTLD_LOCAL (both importers); the error as text.
+pub(crate) fn open_library(path: &Path) -> std::result::Result<libloading::Library, String> {
     // SAFETY: loading a library runs its initialisers; an FMU is trusted native code by
     // definition. RTLD_NOW makes unresolved dependencies fail here, not mid-run.
     unsafe {
@@ -396,8 +401,8 @@ pub enum StepStatus {
 /// [`Instance::free_state`]). Using it with another instance is refused.
 #[derive(Debug, PartialEq, Eq)]
 pub struct FmuStateHandle {
-    slot: usize,
-    owner: usize,
+    pub(crate) slot: usize,
+    pub(crate) owner: usize,
 }
 
 /// One FMU instance. Holds its library alive; `Send` (FMI 2.0 allows an instance to move between

@@ -1,7 +1,8 @@
 //! FMI 2.0 Co-Simulation importer: archive extraction, model description, dynamic loading and a
 //! safe instance wrapper.
 
-pub mod archive;
+/// The archive extraction both importers share ([`crate::archive`]).
+pub use crate::archive;
 pub mod ffi;
 pub mod import;
 pub mod logger;

@@ -146,42 +146,9 @@ pub struct DefaultExperiment {
     pub step_size: Option<f64>,
 }
 
-/// The FMI 2.0 base type of a variable.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash)]
-pub enum VariableType {
-    /// `Real` (f64).
-    #[default]
-    Real,
-    /// `Integer` (i32).
-    Integer,
-    /// `Boolean`.
-    Boolean,
-    /// `String`.
-    String,
-    /// `Enumeration` (accessed as Integer).
-    Enumeration,
-}
-
-impl VariableType {
-    /// The type through which values are exchanged (Enumeration uses Integer).
-    pub fn access_type(self) -> VariableType {
-        match self {
-            VariableType::Enumeration => VariableType::Integer,
-            t => t,
-        }
-    }
-
-    /// The XML element name.
-    pub fn name(self) -> &'static str {
-        match self {
-            VariableType::Real => "Real",
-            VariableType::Integer => "Integer",
-            VariableType::Boolean => "Boolean",
-            VariableType::String => "String",
-            VariableType::Enumeration => "Enumeration",
-        }
-    }
-}
+/// The base type of a variable: the bench's one type vocabulary (FMI 2.0's five and FMI 3.0's,
+/// [`crate::unit::VariableType`]); this reader produces only the FMI 2.0 ones.
+pub use crate::unit::VariableType;
 
 /// `causality`, `variability`, `initial`: the enums of the ABI crate, shared with the FMUs'
 /// export layer (the reader below maps absent attributes to their defaults).
@@ -298,7 +265,7 @@ impl ModelDescription {
             let hint = if version.starts_with('1') {
                 " (FMI 1.0: re-export the model as FMI 2.0)"
             } else if version.starts_with('3') {
-                " (FMI 3.0: re-export the model as FMI 2.0)"
+                " (FMI 3.0: read by the FMI 3.0 importer, `harpoon_bench::fmu::Fmu::open` picks the right one)"
             } else {
                 ""
             };
@@ -515,7 +482,8 @@ fn co_simulation(node: Node) -> Result<CoSimulation> {
     })
 }
 
-fn unit(node: Node) -> Result<Unit> {
+/// A `<Unit>` (the same element in FMI 2.0 and 3.0; the 3.0 reader uses this too).
+pub(crate) fn unit(node: Node) -> Result<Unit> {
     let mut u = Unit {
         name: required(node, "name")?.to_string(),
         ..Default::default()
@@ -581,7 +549,7 @@ fn type_attributes(node: Node) -> Result<TypeAttributes> {
             VariableType::Real => f64::parse_attr(s).is_some(),
             VariableType::Integer | VariableType::Enumeration => i32::parse_attr(s).is_some(),
             VariableType::Boolean => bool::parse_attr(s).is_some(),
-            VariableType::String => true,
+            _ => true,
         };
         if !ok {
             return Err(at(

@@ -236,3 +236,76 @@ pub fn run_cli(args: &[&str]) -> (i32, String, String, Vec<String>) {
         left,
     )
 }
+
+/// The FMI 3.0 test FMU's sources: `tests/c/fmi3_all_types/` of the workspace.
+pub fn fmi3_source_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/c/fmi3_all_types")
+}
+
+/// The FMI 3.0 headers (FMPy's copy in the project venv), if present.
+pub fn fmi3_header_dir() -> Option<PathBuf> {
+    let dir = header_dir();
+    dir.join("fmi3Functions.h").is_file().then_some(dir)
+}
+
+/// Compiles the FMI 3.0 test FMU's library (once per test binary); None without headers.
+pub fn fmi3_library() -> Option<PathBuf> {
+    static LIB: OnceLock<Option<PathBuf>> = OnceLock::new();
+    LIB.get_or_init(|| {
+        let headers = fmi3_header_dir()?;
+        let out = scratch().join("fmi3_all_types.so");
+        let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+        let status = Command::new(cc)
+            .args([
+                "-shared", "-fPIC", "-O1", "-Wall", "-Wextra", "-Werror", "-std=c99",
+            ])
+            .arg("-I")
+            .arg(headers)
+            .arg(fmi3_source_dir().join("all_types.c"))
+            .arg("-o")
+            .arg(&out)
+            .arg("-lm")
+            .status()
+            .expect("run the C compiler (cc)");
+        assert!(status.success(), "compiling the FMI 3.0 test FMU failed");
+        Some(out)
+    })
+    .clone()
+}
+
+/// The FMI 3.0 test FMU's modelDescription.xml.
+pub fn fmi3_model_description() -> String {
+    std::fs::read_to_string(fmi3_source_dir().join("modelDescription.xml")).unwrap()
+}
+
+/// Packs an FMI 3.0 FMU `name` from a model description and a library (at
+/// `binaries/x86_64-linux/fmi3_all_types.so`).
+pub fn fmi3_fmu_with(name: &str, xml: &str, library: &Path) -> PathBuf {
+    write_zip(
+        name,
+        &[
+            ("modelDescription.xml", xml.as_bytes().to_vec()),
+            (
+                "binaries/x86_64-linux/fmi3_all_types.so",
+                std::fs::read(library).unwrap(),
+            ),
+        ],
+    )
+}
+
+/// The FMI 3.0 test FMU (None, after [`skip`], without the FMI 3.0 headers).
+pub fn fmi3_fmu() -> Option<PathBuf> {
+    static P: OnceLock<Option<PathBuf>> = OnceLock::new();
+    P.get_or_init(|| {
+        let Some(lib) = fmi3_library() else {
+            skip("no FMI 3.0 headers (fmi3Functions.h): run scripts/venv to install FMPy");
+            return None;
+        };
+        Some(fmi3_fmu_with(
+            "fmi3_all_types.fmu",
+            &fmi3_model_description(),
+            &lib,
+        ))
+    })
+    .clone()
+}

@@ -1,5 +1,5 @@
-//! The Harpoon controller FMU (`harpoon_controller`, FMI 2.0 Co-Simulation): DESIGN section 7's
-//! controller variables mapped onto [`harpoon_control::Controller`].
+//! The Harpoon controller FMU (`harpoon_controller`, FMI 2.0 and 3.0 Co-Simulation): DESIGN
+//! section 7's controller variables mapped onto [`harpoon_control::Controller`].
 //!
 //! A sampled-data controller with sampling interval `h` (parameter, default 5 ms): sample `k` is
 //! taken at `t_k = startTime + k h` from the inputs as they are then. Timing, whatever the
@@ -28,11 +28,12 @@ use harpoon_control::{
     Controller, ControllerError, ControllerOutput, ControllerParams, Measurement,
 };
 use harpoon_dynamics::JointKind;
-use harpoon_fmi2::{
+use harpoon_fmi::{
     boolean_input, boolean_output, boolean_parameter, integer_parameter, real_input, real_output,
     real_parameter, DefaultExperiment, Events, Feedthrough, Model, ModelError, ModelInfo,
     StepError, UnitDefinition, Variable,
 };
+use harpoon_interface::controller;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -417,33 +418,33 @@ type C = ControllerFmu;
 /// numbers, existing ones never change.
 pub static VARIABLES: &[Variable<ControllerFmu>] = &[
     // Inputs.
-    real_input!(C, "R_11", 0, None, "Measured body attitude R_b (body to world), row 1 column 1", m => m.inputs.r[0][0]),
-    real_input!(C, "R_12", 1, None, "Measured attitude, row 1 column 2", m => m.inputs.r[0][1]),
-    real_input!(C, "R_13", 2, None, "Measured attitude, row 1 column 3", m => m.inputs.r[0][2]),
-    real_input!(C, "R_21", 3, None, "Measured attitude, row 2 column 1", m => m.inputs.r[1][0]),
-    real_input!(C, "R_22", 4, None, "Measured attitude, row 2 column 2", m => m.inputs.r[1][1]),
-    real_input!(C, "R_23", 5, None, "Measured attitude, row 2 column 3", m => m.inputs.r[1][2]),
-    real_input!(C, "R_31", 6, None, "Measured attitude, row 3 column 1", m => m.inputs.r[2][0]),
-    real_input!(C, "R_32", 7, None, "Measured attitude, row 3 column 2", m => m.inputs.r[2][1]),
-    real_input!(C, "R_33", 8, None, "Measured attitude, row 3 column 3", m => m.inputs.r[2][2]),
-    real_input!(C, "omega_b_x", 9, Some("rad/s"), "Measured body rate, body x (read only with use_rate_input)", m => m.inputs.omega_b[0]),
-    real_input!(C, "omega_b_y", 10, Some("rad/s"), "Measured body rate, body y", m => m.inputs.omega_b[1]),
-    real_input!(C, "omega_b_z", 11, Some("rad/s"), "Measured body rate, body z", m => m.inputs.omega_b[2]),
-    boolean_input!(C, "arm", 12, "Operator's arm switch: the gear never fires without it", m => m.inputs.arm),
+    real_input!(C, controller::R[0], 0, None, "Measured body attitude R_b (body to world), row 1 column 1", m => m.inputs.r[0][0]),
+    real_input!(C, controller::R[1], 1, None, "Measured attitude, row 1 column 2", m => m.inputs.r[0][1]),
+    real_input!(C, controller::R[2], 2, None, "Measured attitude, row 1 column 3", m => m.inputs.r[0][2]),
+    real_input!(C, controller::R[3], 3, None, "Measured attitude, row 2 column 1", m => m.inputs.r[1][0]),
+    real_input!(C, controller::R[4], 4, None, "Measured attitude, row 2 column 2", m => m.inputs.r[1][1]),
+    real_input!(C, controller::R[5], 5, None, "Measured attitude, row 2 column 3", m => m.inputs.r[1][2]),
+    real_input!(C, controller::R[6], 6, None, "Measured attitude, row 3 column 1", m => m.inputs.r[2][0]),
+    real_input!(C, controller::R[7], 7, None, "Measured attitude, row 3 column 2", m => m.inputs.r[2][1]),
+    real_input!(C, controller::R[8], 8, None, "Measured attitude, row 3 column 3", m => m.inputs.r[2][2]),
+    real_input!(C, controller::OMEGA_B[0], 9, Some("rad/s"), "Measured body rate, body x (read only with use_rate_input)", m => m.inputs.omega_b[0]),
+    real_input!(C, controller::OMEGA_B[1], 10, Some("rad/s"), "Measured body rate, body y", m => m.inputs.omega_b[1]),
+    real_input!(C, controller::OMEGA_B[2], 11, Some("rad/s"), "Measured body rate, body z", m => m.inputs.omega_b[2]),
+    boolean_input!(C, controller::ARM, 12, "Operator's arm switch: the gear never fires without it", m => m.inputs.arm),
     // Outputs.
-    real_output!(C, "omega_cmd_x", 100, Discrete, Some("rad/s"), "Joint-rate command, body x (held until the next sample)", m => m.out(|o| o.omega_cmd.x)),
-    real_output!(C, "omega_cmd_y", 101, Discrete, Some("rad/s"), "Joint-rate command, body y", m => m.out(|o| o.omega_cmd.y)),
-    real_output!(C, "omega_cmd_z", 102, Discrete, Some("rad/s"), "Joint-rate command, body z", m => m.out(|o| o.omega_cmd.z)),
-    boolean_output!(C, "fire", 103, "Fire latch for the landing gear", m => m.out(|o| o.fire)),
+    real_output!(C, controller::OMEGA_CMD[0], 100, Discrete, Some("rad/s"), "Joint-rate command, body x (held until the next sample)", m => m.out(|o| o.omega_cmd.x)),
+    real_output!(C, controller::OMEGA_CMD[1], 101, Discrete, Some("rad/s"), "Joint-rate command, body y", m => m.out(|o| o.omega_cmd.y)),
+    real_output!(C, controller::OMEGA_CMD[2], 102, Discrete, Some("rad/s"), "Joint-rate command, body z", m => m.out(|o| o.omega_cmd.z)),
+    boolean_output!(C, controller::FIRE, 103, "Fire latch for the landing gear", m => m.out(|o| o.fire)),
     real_output!(C, "u_x", 104, Discrete, Some("rad/s2"), "Angular-acceleration demand u, body x", m => m.out(|o| o.u.x)),
     real_output!(C, "u_y", 105, Discrete, Some("rad/s2"), "Angular-acceleration demand u, body y", m => m.out(|o| o.u.y)),
     real_output!(C, "u_z", 106, Discrete, Some("rad/s2"), "Angular-acceleration demand u, body z", m => m.out(|o| o.u.z)),
-    real_output!(C, "theta_err", 107, Discrete, Some("rad"), "Eigen-axis angle between R_d and the attitude when the command applies (the measured one, predicted over the loop delay)", m => m.out(|o| o.theta_err)),
+    real_output!(C, controller::THETA_ERR, 107, Discrete, Some("rad"), "Eigen-axis angle between R_d and the attitude when the command applies (the measured one, predicted over the loop delay)", m => m.out(|o| o.theta_err)),
     real_output!(C, "alpha", 108, Discrete, None, "Reference-governor step in [0, 1]", m => m.out(|o| o.alpha)),
-    real_output!(C, "ref_q_w", 109, Discrete, None, "Governed reference Gamma as a quaternion, scalar part", m => m.out(|o| o.ref_q[0])),
-    real_output!(C, "ref_q_x", 110, Discrete, None, "Governed reference Gamma, x", m => m.out(|o| o.ref_q[1])),
-    real_output!(C, "ref_q_y", 111, Discrete, None, "Governed reference Gamma, y", m => m.out(|o| o.ref_q[2])),
-    real_output!(C, "ref_q_z", 112, Discrete, None, "Governed reference Gamma, z", m => m.out(|o| o.ref_q[3])),
+    real_output!(C, controller::REF_Q[0], 109, Discrete, None, "Governed reference Gamma as a quaternion, scalar part", m => m.out(|o| o.ref_q[0])),
+    real_output!(C, controller::REF_Q[1], 110, Discrete, None, "Governed reference Gamma, x", m => m.out(|o| o.ref_q[1])),
+    real_output!(C, controller::REF_Q[2], 111, Discrete, None, "Governed reference Gamma, y", m => m.out(|o| o.ref_q[2])),
+    real_output!(C, controller::REF_Q[3], 112, Discrete, None, "Governed reference Gamma, z", m => m.out(|o| o.ref_q[3])),
     boolean_output!(C, "fault", 113, "The measurement was refused at this sample (command held)", m => m.out(|o| o.fault)),
     real_output!(C, "omega_m_x", 114, Discrete, Some("rad/s"), "Body rate used by the control law (from distinct attitudes over their true interval, predicted over the loop delay), body x", m => m.out(|o| o.omega_m.x)),
     real_output!(C, "omega_m_y", 115, Discrete, Some("rad/s"), "Body rate used, body y", m => m.out(|o| o.omega_m.y)),
@@ -454,21 +455,21 @@ pub static VARIABLES: &[Variable<ControllerFmu>] = &[
     boolean_output!(C, "loop_delay_known", 120, "The loop delay is known (feedthrough, set by loop_delay, or identified); until then the constraints hold for 0 and h", m => m.out(|o| o.delay_known)),
     // Parameters.
     real_parameter!(C, "h", 200, Some("s"), "Sampling interval (use it as the communication step)", m => m.params.h),
-    real_parameter!(C, "roll_d", 201, Some("rad"), "Desired roll (ZYX)", m => m.params.roll_d),
-    real_parameter!(C, "pitch_d", 202, Some("rad"), "Desired pitch (ZYX); pi is the perching flip", m => m.params.pitch_d),
-    real_parameter!(C, "yaw_d", 203, Some("rad"), "Desired yaw (ZYX)", m => m.params.yaw_d),
+    real_parameter!(C, controller::ROLL_D, 201, Some("rad"), "Desired roll (ZYX)", m => m.params.roll_d),
+    real_parameter!(C, controller::PITCH_D, 202, Some("rad"), "Desired pitch (ZYX); pi is the perching flip", m => m.params.pitch_d),
+    real_parameter!(C, controller::YAW_D, 203, Some("rad"), "Desired yaw (ZYX)", m => m.params.yaw_d),
     real_parameter!(C, "K_R_x", 204, Some("1/s2"), "Attitude gain K2, x", m => m.params.k_r[0]),
     real_parameter!(C, "K_R_y", 205, Some("1/s2"), "Attitude gain K2, y", m => m.params.k_r[1]),
     real_parameter!(C, "K_R_z", 206, Some("1/s2"), "Attitude gain K2, z", m => m.params.k_r[2]),
     real_parameter!(C, "K_omega", 207, Some("1/s"), "Rate gain", m => m.params.k_omega),
     real_parameter!(C, "rho", 208, None, "Fixed body rate per joint rate (revolute, without rho_schedule)", m => m.params.rho),
-    real_parameter!(C, "omega_max", 209, Some("rad/s"), "Joint-rate command limit", m => m.params.omega_max),
-    real_parameter!(C, "fire_angle", 210, Some("rad"), "Largest attitude error at which the gear may fire", m => m.params.fire_angle),
+    real_parameter!(C, controller::OMEGA_MAX, 209, Some("rad/s"), "Joint-rate command limit", m => m.params.omega_max),
+    real_parameter!(C, controller::FIRE_ANGLE, 210, Some("rad"), "Largest attitude error at which the gear may fire", m => m.params.fire_angle),
     real_parameter!(C, "fire_rate_max", 211, Some("rad/s"), "Largest body-rate norm at which the gear may fire", m => m.params.fire_rate_max),
     boolean_parameter!(C, "use_rate_input", 212, "Take the body rate from omega_b_* instead of differencing attitudes", m => m.params.use_rate_input),
     boolean_parameter!(C, "gov_enable", 213, "Enable the reference governor (else Gamma = R_d, alpha = 1)", m => m.params.gov_enable),
     real_parameter!(C, "gov_theta_max", 214, Some("rad"), "Governor: largest angle between Gamma and the measured attitude", m => m.params.gov_theta_max),
-    real_parameter!(C, "gov_rate_margin", 215, None, "Governor: predicted command kept below gov_rate_margin * omega_max", m => m.params.gov_rate_margin),
+    real_parameter!(C, controller::GOV_RATE_MARGIN, 215, None, "Governor: predicted command kept below gov_rate_margin * omega_max", m => m.params.gov_rate_margin),
     integer_parameter!(C, "gov_iterations", 216, 1, 60, "Governor: bisection steps on alpha",
         m => m.params.gov_iterations as i32,
         (m, x) => m.params.gov_iterations = x.max(1) as u32),
@@ -611,4 +612,5 @@ pub static INFO: ModelInfo<ControllerFmu> = ModelInfo::new(
     TIMING,
 );
 
-harpoon_fmi2::export_fmi2!(crate::ControllerFmu);
+harpoon_fmi::export_fmi2!(crate::ControllerFmu);
+harpoon_fmi::export_fmi3!(crate::ControllerFmu);

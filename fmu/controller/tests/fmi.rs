@@ -5,8 +5,8 @@ use harpoon_control::{Controller, ControllerParams, Measurement};
 use harpoon_controller::fmi2_exports::FUNCTIONS;
 use harpoon_controller::ControllerFmu;
 use harpoon_dynamics::{Plant, PlantParams};
-use harpoon_fmi2::abi::*;
-use harpoon_fmi2_testing::Slave;
+use harpoon_fmi::fmi2::abi::*;
+use harpoon_fmi_testing::fmi2::Slave;
 
 const R: [&str; 9] = [
     "R_11", "R_12", "R_13", "R_21", "R_22", "R_23", "R_31", "R_32", "R_33",
@@ -41,7 +41,7 @@ fn slave() -> Slave {
     Slave::instantiate(
         FUNCTIONS,
         "controller",
-        harpoon_fmi2::xml::guid::<ControllerFmu>(),
+        harpoon_fmi::fmi2::xml::guid::<ControllerFmu>(),
         false,
     )
     .expect("instantiate")
@@ -314,7 +314,7 @@ fn state_save_restore_and_serialization_continue_identically() {
 /// with a message, never a panic.
 #[test]
 fn changed_foreign_and_hand_built_states_are_refused() {
-    use harpoon_fmi2::state_envelope;
+    use harpoon_fmi::state_envelope;
     let s = armed();
     let mut plant = Plant::new(PlantParams::harpoon_v2()).unwrap();
     run(&s, &mut plant, 0, 10);
@@ -526,12 +526,12 @@ fn declared_dependencies_cover_what_the_outputs_answer() {
     let outputs: Vec<_> = info
         .variables
         .iter()
-        .filter(|v| v.causality == harpoon_fmi2::Causality::Output)
+        .filter(|v| v.causality == harpoon_fmi::Causality::Output)
         .collect();
     let inputs: Vec<_> = info
         .variables
         .iter()
-        .filter(|v| v.causality == harpoon_fmi2::Causality::Input)
+        .filter(|v| v.causality == harpoon_fmi::Causality::Input)
         .collect();
     for name in [
         "theta_est",
@@ -557,7 +557,7 @@ fn declared_dependencies_cover_what_the_outputs_answer() {
             outputs
                 .iter()
                 .map(|v| match v.accessor.base_type() {
-                    harpoon_fmi2::variables::BaseType::Real => {
+                    harpoon_fmi::variables::BaseType::Real => {
                         s.get_real(&[v.value_reference]).unwrap()[0]
                     }
                     _ => f64::from(u8::from(s.get_boolean(&[v.value_reference]).unwrap()[0])),
@@ -571,7 +571,7 @@ fn declared_dependencies_cover_what_the_outputs_answer() {
             let vr = [input.value_reference];
             // Perturbed, read, restored.
             let changed = match input.accessor.base_type() {
-                harpoon_fmi2::variables::BaseType::Boolean => {
+                harpoon_fmi::variables::BaseType::Boolean => {
                     let old = s.get_boolean(&vr).unwrap()[0];
                     assert_eq!(s.set_boolean(&vr, &[!old]), Fmi2Status::Ok);
                     let now = read(&s);

@@ -19,7 +19,7 @@ use crate::{Fmi2Status, Fmi2StatusRaw};
 /// (types as `$crate::` paths). A consumer matches
 /// `[$($extra:tt)*] $($name:ident => $field:ident($($arg:ident: $ty:ty),*) $(-> $ret:ty)?;)*`.
 /// This crate expands it into [`function_types`], [`raw_function_types`], [`FUNCTION_NAMES`] and
-/// [`Fmi2Functions`]; `harpoon_fmi2::export_fmi2!` into the `#[no_mangle]` wrappers.
+/// [`Fmi2Functions`]; `harpoon_fmi::export_fmi2!` into the `#[no_mangle]` wrappers.
 #[macro_export]
 macro_rules! fmi2_functions {
     ($callback:path $(, $($extra:tt)*)?) => {

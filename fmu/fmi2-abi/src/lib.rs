@@ -1,5 +1,5 @@
 //! The C ABI of FMI 2.0 Co-Simulation, declared once for both sides: the FMUs' export layer
-//! (`harpoon-fmi2`) and the bench's importer. Written by hand from the official headers
+//! (`harpoon-fmi`) and the bench's importer. Written by hand from the official headers
 //! `fmi2TypesPlatform.h` and `fmi2FunctionTypes.h` (FMI 2.0.1, "default" platform); a C test
 //! compiles against those headers and links against the FMUs, and this crate's tests check
 //! struct sizes and offsets.

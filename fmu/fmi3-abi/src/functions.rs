@@ -4,9 +4,10 @@ use crate::{Fmi3Status, Fmi3StatusRaw};
 
 /// Every function an FMI 3.0 Co-Simulation FMU exports: the common functions and the
 /// Co-Simulation ones of `fmi3FunctionTypes.h`, in the header's order (the Model Exchange and
-/// Scheduled Execution functions are left out: a Co-Simulation FMU need not have them, and
-/// an importer of one must not require them), declared once: C name, the field name in
-/// [`Fmi3Functions`], the parameters (named as in the header, in snake case) and the result.
+/// Scheduled Execution functions are [`fmi3_other_functions!`]: a Co-Simulation FMU exports
+/// them only to refuse them, and an importer of one must not require them), declared once: C
+/// name, the field name in [`Fmi3Functions`], the parameters (named as in the header, in snake
+/// case) and the result.
 /// A status is written `Status`: each expansion decides what that is ([`Fmi3Status`] for an
 /// FMU, [`Fmi3StatusRaw`] for an importer).
 ///
@@ -431,12 +432,100 @@ fmi3GetVersion => get_version() -> *const ::std::ffi::c_char;
     };
 }
 
+/// The Model Exchange and Scheduled Execution functions of `fmi3FunctionTypes.h` (the 13 of the
+/// header's 75 that [`fmi3_functions!`] leaves out), in the header's order, in the same shape.
+/// A Co-Simulation FMU need not support them, but it exports them: FMPy (0.3) and other
+/// importers look up every function of the header when they load an FMI 3.0 library, so a
+/// Co-Simulation-only FMU without these symbols cannot be loaded there. An importer of
+/// Co-Simulation FMUs must not require them ([`Fmi3Functions`] does not hold them); an FMU
+/// exports them as functions that refuse the call. Expanded here into
+/// [`OTHER_FUNCTION_NAMES`], [`Fmi3OtherFunctions`] and the types of [`function_types`] /
+/// [`raw_function_types`].
+#[macro_export]
+macro_rules! fmi3_other_functions {
+    ($callback:path $(, $($extra:tt)*)?) => {
+        $callback! {
+            [$($($extra)*)?]
+            fmi3InstantiateModelExchange => instantiate_model_exchange(
+                instance_name: $crate::Fmi3String,
+                instantiation_token: $crate::Fmi3String,
+                resource_path: $crate::Fmi3String,
+                visible: $crate::Fmi3Boolean,
+                logging_on: $crate::Fmi3Boolean,
+                instance_environment: $crate::Fmi3InstanceEnvironment,
+                log_message: $crate::Fmi3LogMessageCallback<Status>
+            ) -> $crate::Fmi3Instance;
+            fmi3InstantiateScheduledExecution => instantiate_scheduled_execution(
+                instance_name: $crate::Fmi3String,
+                instantiation_token: $crate::Fmi3String,
+                resource_path: $crate::Fmi3String,
+                visible: $crate::Fmi3Boolean,
+                logging_on: $crate::Fmi3Boolean,
+                instance_environment: $crate::Fmi3InstanceEnvironment,
+                log_message: $crate::Fmi3LogMessageCallback<Status>,
+                clock_update: $crate::Fmi3ClockUpdateCallback,
+                lock_preemption: $crate::Fmi3LockPreemptionCallback,
+                unlock_preemption: $crate::Fmi3UnlockPreemptionCallback
+            ) -> $crate::Fmi3Instance;
+            fmi3EnterContinuousTimeMode => enter_continuous_time_mode(
+                instance: $crate::Fmi3Instance
+            ) -> Status;
+            fmi3CompletedIntegratorStep => completed_integrator_step(
+                instance: $crate::Fmi3Instance,
+                no_set_fmustate_prior_to_current_point: $crate::Fmi3Boolean,
+                enter_event_mode: *mut $crate::Fmi3Boolean,
+                terminate_simulation: *mut $crate::Fmi3Boolean
+            ) -> Status;
+            fmi3SetTime => set_time(
+                instance: $crate::Fmi3Instance,
+                time: f64
+            ) -> Status;
+            fmi3SetContinuousStates => set_continuous_states(
+                instance: $crate::Fmi3Instance,
+                continuous_states: *const f64,
+                n_continuous_states: usize
+            ) -> Status;
+            fmi3GetContinuousStateDerivatives => get_continuous_state_derivatives(
+                instance: $crate::Fmi3Instance,
+                derivatives: *mut f64,
+                n_continuous_states: usize
+            ) -> Status;
+            fmi3GetEventIndicators => get_event_indicators(
+                instance: $crate::Fmi3Instance,
+                event_indicators: *mut f64,
+                n_event_indicators: usize
+            ) -> Status;
+            fmi3GetContinuousStates => get_continuous_states(
+                instance: $crate::Fmi3Instance,
+                continuous_states: *mut f64,
+                n_continuous_states: usize
+            ) -> Status;
+            fmi3GetNominalsOfContinuousStates => get_nominals_of_continuous_states(
+                instance: $crate::Fmi3Instance,
+                nominals: *mut f64,
+                n_continuous_states: usize
+            ) -> Status;
+            fmi3GetNumberOfEventIndicators => get_number_of_event_indicators(
+                instance: $crate::Fmi3Instance,
+                n_event_indicators: *mut usize
+            ) -> Status;
+            fmi3GetNumberOfContinuousStates => get_number_of_continuous_states(
+                instance: $crate::Fmi3Instance,
+                n_continuous_states: *mut usize
+            ) -> Status;
+            fmi3ActivateModelPartition => activate_model_partition(
+                instance: $crate::Fmi3Instance,
+                clock_reference: $crate::Fmi3ValueReference,
+                activation_time: f64
+            ) -> Status;
+        }
+    };
+}
+
 /// One `type` per function, named as the function (the header's `fmi3...TYPE`), with `Status`
 /// the given status type.
 macro_rules! function_type_aliases {
     ([$status:ty] $($name:ident => $field:ident($($arg:ident: $ty:ty),*) $(-> $ret:ty)?;)*) => {
-        #[allow(unused)]
-        type Status = $status;
         $(
             #[doc = concat!("`", stringify!($name), "TYPE`.")]
             pub type $name = unsafe extern "C" fn($($arg: $ty),*) $(-> $ret)?;
@@ -449,35 +538,43 @@ macro_rules! function_type_aliases {
 #[allow(non_camel_case_types)]
 pub mod function_types {
     use super::*;
+    #[allow(unused)]
+    type Status = Fmi3Status;
     crate::fmi3_functions!(function_type_aliases, Fmi3Status);
+    crate::fmi3_other_functions!(function_type_aliases, Fmi3Status);
 }
 
 /// The function-pointer types as an importer calls them (statuses [`Fmi3StatusRaw`]).
 #[allow(non_camel_case_types)]
 pub mod raw_function_types {
     use super::*;
+    #[allow(unused)]
+    type Status = Fmi3StatusRaw;
     crate::fmi3_functions!(function_type_aliases, Fmi3StatusRaw);
+    crate::fmi3_other_functions!(function_type_aliases, Fmi3StatusRaw);
 }
-/// [`FUNCTION_NAMES`] and [`Fmi3Functions`] with its resolution.
+/// A list's names and its table with resolution: `[NAMES, Table, "what"]`.
 macro_rules! function_table {
-    ([] $($name:ident => $field:ident($($arg:ident: $ty:ty),*) $(-> $ret:ty)?;)*) => {
-        /// The C names of every function an FMI 3.0 Co-Simulation FMU exports, in the field
-        /// order of [`Fmi3Functions`].
-        pub const FUNCTION_NAMES: &[&str] = &[$(stringify!($name)),*];
+    ([$names:ident, $table:ident, $what:literal]
+     $($name:ident => $field:ident($($arg:ident: $ty:ty),*) $(-> $ret:ty)?;)*) => {
+        #[doc = concat!("The C names of ", $what, ", in the field order of [`",
+                        stringify!($table), "`].")]
+        pub const $names: &[&str] = &[$(stringify!($name)),*];
 
-        /// The table of an FMU's functions, typed as the header's function pointers; `Status`
-        /// is [`Fmi3Status`] for an FMU's own table, [`Fmi3StatusRaw`] for an imported one.
+        #[doc = concat!("The table of ", $what, ", typed as the header's function pointers; \
+                         `Status` is [`Fmi3Status`] for an FMU's own table, [`Fmi3StatusRaw`] \
+                         for an imported one.")]
         #[derive(Clone, Copy)]
-        pub struct Fmi3Functions<Status = Fmi3Status> {
+        pub struct $table<Status = Fmi3Status> {
             $(
                 #[doc = concat!("`", stringify!($name), "`.")]
                 pub $field: unsafe extern "C" fn($($ty),*) $(-> $ret)?,
             )*
         }
 
-        impl<Status> Fmi3Functions<Status> {
-            /// Looks up every function by its C name, in the order of [`FUNCTION_NAMES`]; the
-            /// first error of `lookup` (a missing symbol) is returned.
+        impl<Status> $table<Status> {
+            /// Looks up every function by its C name, in the order of the names; the first
+            /// error of `lookup` (a missing symbol) is returned.
             ///
             /// # Safety
             /// For each name, a non-NULL address returned by `lookup` must be that of a function
@@ -488,7 +585,7 @@ macro_rules! function_table {
                 mut lookup: impl FnMut(&'static str) -> Result<*const ::std::ffi::c_void, E>,
                 null: impl Fn(&'static str) -> E,
             ) -> Result<Self, E> {
-                Ok(Fmi3Functions {
+                Ok($table {
                     $(
                         $field: {
                             let address = lookup(stringify!($name))?;
@@ -513,7 +610,19 @@ macro_rules! function_table {
     };
 }
 
-crate::fmi3_functions!(function_table);
+crate::fmi3_functions!(
+    function_table,
+    FUNCTION_NAMES,
+    Fmi3Functions,
+    "every function an FMI 3.0 Co-Simulation FMU exports"
+);
+crate::fmi3_other_functions!(
+    function_table,
+    OTHER_FUNCTION_NAMES,
+    Fmi3OtherFunctions,
+    "the Model Exchange and Scheduled Execution functions (exported by every FMU, required by \
+     no Co-Simulation importer)"
+);
 
 #[cfg(test)]
 mod tests {
@@ -522,10 +631,11 @@ mod tests {
     #[test]
     fn every_function_is_named_once() {
         assert_eq!(FUNCTION_NAMES.len(), 62);
-        let mut names = FUNCTION_NAMES.to_vec();
+        assert_eq!(OTHER_FUNCTION_NAMES.len(), 13);
+        let mut names = [FUNCTION_NAMES, OTHER_FUNCTION_NAMES].concat();
         names.sort_unstable();
         names.dedup();
-        assert_eq!(names.len(), FUNCTION_NAMES.len());
+        assert_eq!(names.len(), 75, "the header's 75 functions, each once");
         assert!(FUNCTION_NAMES.iter().all(|n| n.starts_with("fmi3")));
     }
 

@@ -12,6 +12,9 @@
 //! - [`fmi3_functions!`]: every function an FMI 3.0 Co-Simulation FMU exports, each declared
 //!   once, and its expansions here: [`function_types`], [`raw_function_types`],
 //!   [`FUNCTION_NAMES`] and [`Fmi3Functions`] with [`Fmi3Functions::resolve`].
+//! - [`fmi3_other_functions!`]: the 13 Model Exchange and Scheduled Execution functions, which a
+//!   Co-Simulation FMU exports as refusals (FMPy looks every function up) and no Co-Simulation
+//!   importer requires: [`OTHER_FUNCTION_NAMES`], [`Fmi3OtherFunctions`].
 //!
 //! `fmi3Boolean` and `fmi3Clock` are C `bool`; they are declared here as `u8` (same size and
 //! argument passing), so that a byte other than 0 or 1 from a foreign side is a value to
@@ -23,7 +26,10 @@ use std::ffi::{c_char, c_int, c_void};
 
 mod functions;
 
-pub use functions::{function_types, raw_function_types, Fmi3Functions, FUNCTION_NAMES};
+pub use functions::{
+    function_types, raw_function_types, Fmi3Functions, Fmi3OtherFunctions, FUNCTION_NAMES,
+    OTHER_FUNCTION_NAMES,
+};
 pub use harpoon_fmi2_abi::{Initial, Variability};
 
 /// `fmi3Instance`: an opaque pointer to an instance.

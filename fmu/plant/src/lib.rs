@@ -1,5 +1,5 @@
-//! The Harpoon plant FMU (`harpoon_plant`, FMI 2.0 Co-Simulation): DESIGN section 7's plant
-//! variables mapped onto [`harpoon_dynamics::Plant`]. Everything FMI is in `harpoon-fmi2`; this crate
+//! The Harpoon plant FMU (`harpoon_plant`, FMI 2.0 and 3.0 Co-Simulation): DESIGN section 7's plant
+//! variables mapped onto [`harpoon_dynamics::Plant`]. Everything FMI is in `harpoon-fmi`; this crate
 //! is the variable table and five small functions.
 //!
 //! Parameters are set in the instantiated and initialization states; the plant is built (and
@@ -11,10 +11,11 @@
 use harpoon_dynamics::{
     JointKind, MvSolver, Plant, PlantError, PlantOutputs, PlantParams, PlantState,
 };
-use harpoon_fmi2::{
+use harpoon_fmi::{
     boolean_input, boolean_output, integer_parameter, real_input, real_output, real_parameter,
     DefaultExperiment, Events, Model, ModelError, ModelInfo, StepError, UnitDefinition, Variable,
 };
+use harpoon_interface::plant;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -238,61 +239,61 @@ type P = PlantFmu;
 /// numbers, existing ones never change.
 pub static VARIABLES: &[Variable<PlantFmu>] = &[
     // Inputs.
-    real_input!(P, "omega_cmd_x", 0, Some("rad/s"), "Joint-rate command, body x (spherical joint)", m => m.omega_cmd[0]),
-    real_input!(P, "omega_cmd_y", 1, Some("rad/s"), "Joint-rate command, body y (the revolute axis)", m => m.omega_cmd[1]),
-    real_input!(P, "omega_cmd_z", 2, Some("rad/s"), "Joint-rate command, body z (spherical joint)", m => m.omega_cmd[2]),
-    boolean_input!(P, "fire", 3, "Fire the landing gear (latched: it fires once, at the start of the next step)", m => m.fire),
+    real_input!(P, plant::OMEGA_CMD[0], 0, Some("rad/s"), "Joint-rate command, body x (spherical joint)", m => m.omega_cmd[0]),
+    real_input!(P, plant::OMEGA_CMD[1], 1, Some("rad/s"), "Joint-rate command, body y (the revolute axis)", m => m.omega_cmd[1]),
+    real_input!(P, plant::OMEGA_CMD[2], 2, Some("rad/s"), "Joint-rate command, body z (spherical joint)", m => m.omega_cmd[2]),
+    boolean_input!(P, plant::FIRE, 3, "Fire the landing gear (latched: it fires once, at the start of the next step)", m => m.fire),
     // Outputs.
-    real_output!(P, "q_w", 100, Continuous, None, "Body attitude quaternion, scalar part (Hamilton)", m => m.out(|o| o.q[0])),
-    real_output!(P, "q_x", 101, Continuous, None, "Body attitude quaternion, x", m => m.out(|o| o.q[1])),
-    real_output!(P, "q_y", 102, Continuous, None, "Body attitude quaternion, y", m => m.out(|o| o.q[2])),
-    real_output!(P, "q_z", 103, Continuous, None, "Body attitude quaternion, z", m => m.out(|o| o.q[3])),
-    real_output!(P, "R_11", 104, Continuous, None, "Body attitude R_b (body to world), row 1 column 1", m => m.out(|o| o.r[0][0])),
-    real_output!(P, "R_12", 105, Continuous, None, "Body attitude R_b, row 1 column 2", m => m.out(|o| o.r[0][1])),
-    real_output!(P, "R_13", 106, Continuous, None, "Body attitude R_b, row 1 column 3", m => m.out(|o| o.r[0][2])),
-    real_output!(P, "R_21", 107, Continuous, None, "Body attitude R_b, row 2 column 1", m => m.out(|o| o.r[1][0])),
-    real_output!(P, "R_22", 108, Continuous, None, "Body attitude R_b, row 2 column 2", m => m.out(|o| o.r[1][1])),
-    real_output!(P, "R_23", 109, Continuous, None, "Body attitude R_b, row 2 column 3", m => m.out(|o| o.r[1][2])),
-    real_output!(P, "R_31", 110, Continuous, None, "Body attitude R_b, row 3 column 1", m => m.out(|o| o.r[2][0])),
-    real_output!(P, "R_32", 111, Continuous, None, "Body attitude R_b, row 3 column 2", m => m.out(|o| o.r[2][1])),
-    real_output!(P, "R_33", 112, Continuous, None, "Body attitude R_b, row 3 column 3", m => m.out(|o| o.r[2][2])),
-    real_output!(P, "roll", 113, Continuous, Some("rad"), "ZYX roll", m => m.out(|o| o.roll)),
-    real_output!(P, "pitch", 114, Continuous, Some("rad"), "ZYX pitch (within +-pi/2)", m => m.out(|o| o.pitch)),
-    real_output!(P, "yaw", 115, Continuous, Some("rad"), "ZYX yaw", m => m.out(|o| o.yaw)),
-    real_output!(P, "pitch_planar", 116, Continuous, Some("rad"), "Longitudinal angle atan2(R13, R33), full +-pi", m => m.out(|o| o.pitch_planar)),
-    real_output!(P, "omega_b_x", 117, Continuous, Some("rad/s"), "Body rate, body x (gyro)", m => m.out(|o| o.omega_b[0])),
-    real_output!(P, "omega_b_y", 118, Continuous, Some("rad/s"), "Body rate, body y (gyro)", m => m.out(|o| o.omega_b[1])),
-    real_output!(P, "omega_b_z", 119, Continuous, Some("rad/s"), "Body rate, body z (gyro)", m => m.out(|o| o.omega_b[2])),
-    real_output!(P, "theta", 120, Continuous, Some("rad"), "Joint angle (revolute and locked; 0 for spherical)", m => m.out(|o| o.theta)),
-    real_output!(P, "theta_dot", 121, Continuous, Some("rad/s"), "Joint rate about the axis", m => m.out(|o| o.theta_dot)),
+    real_output!(P, plant::Q[0], 100, Continuous, None, "Body attitude quaternion, scalar part (Hamilton)", m => m.out(|o| o.q[0])),
+    real_output!(P, plant::Q[1], 101, Continuous, None, "Body attitude quaternion, x", m => m.out(|o| o.q[1])),
+    real_output!(P, plant::Q[2], 102, Continuous, None, "Body attitude quaternion, y", m => m.out(|o| o.q[2])),
+    real_output!(P, plant::Q[3], 103, Continuous, None, "Body attitude quaternion, z", m => m.out(|o| o.q[3])),
+    real_output!(P, plant::R[0], 104, Continuous, None, "Body attitude R_b (body to world), row 1 column 1", m => m.out(|o| o.r[0][0])),
+    real_output!(P, plant::R[1], 105, Continuous, None, "Body attitude R_b, row 1 column 2", m => m.out(|o| o.r[0][1])),
+    real_output!(P, plant::R[2], 106, Continuous, None, "Body attitude R_b, row 1 column 3", m => m.out(|o| o.r[0][2])),
+    real_output!(P, plant::R[3], 107, Continuous, None, "Body attitude R_b, row 2 column 1", m => m.out(|o| o.r[1][0])),
+    real_output!(P, plant::R[4], 108, Continuous, None, "Body attitude R_b, row 2 column 2", m => m.out(|o| o.r[1][1])),
+    real_output!(P, plant::R[5], 109, Continuous, None, "Body attitude R_b, row 2 column 3", m => m.out(|o| o.r[1][2])),
+    real_output!(P, plant::R[6], 110, Continuous, None, "Body attitude R_b, row 3 column 1", m => m.out(|o| o.r[2][0])),
+    real_output!(P, plant::R[7], 111, Continuous, None, "Body attitude R_b, row 3 column 2", m => m.out(|o| o.r[2][1])),
+    real_output!(P, plant::R[8], 112, Continuous, None, "Body attitude R_b, row 3 column 3", m => m.out(|o| o.r[2][2])),
+    real_output!(P, plant::ROLL, 113, Continuous, Some("rad"), "ZYX roll", m => m.out(|o| o.roll)),
+    real_output!(P, plant::PITCH, 114, Continuous, Some("rad"), "ZYX pitch (within +-pi/2)", m => m.out(|o| o.pitch)),
+    real_output!(P, plant::YAW, 115, Continuous, Some("rad"), "ZYX yaw", m => m.out(|o| o.yaw)),
+    real_output!(P, plant::PITCH_PLANAR, 116, Continuous, Some("rad"), "Longitudinal angle atan2(R13, R33), full +-pi", m => m.out(|o| o.pitch_planar)),
+    real_output!(P, plant::OMEGA_B[0], 117, Continuous, Some("rad/s"), "Body rate, body x (gyro)", m => m.out(|o| o.omega_b[0])),
+    real_output!(P, plant::OMEGA_B[1], 118, Continuous, Some("rad/s"), "Body rate, body y (gyro)", m => m.out(|o| o.omega_b[1])),
+    real_output!(P, plant::OMEGA_B[2], 119, Continuous, Some("rad/s"), "Body rate, body z (gyro)", m => m.out(|o| o.omega_b[2])),
+    real_output!(P, plant::THETA, 120, Continuous, Some("rad"), "Joint angle (revolute and locked; 0 for spherical)", m => m.out(|o| o.theta)),
+    real_output!(P, plant::THETA_DOT, 121, Continuous, Some("rad/s"), "Joint rate about the axis", m => m.out(|o| o.theta_dot)),
     real_output!(P, "omega_rel_x", 122, Continuous, Some("rad/s"), "Appendage rate relative to the body, body x", m => m.out(|o| o.omega_rel[0])),
     real_output!(P, "omega_rel_y", 123, Continuous, Some("rad/s"), "Appendage rate relative to the body, body y", m => m.out(|o| o.omega_rel[1])),
     real_output!(P, "omega_rel_z", 124, Continuous, Some("rad/s"), "Appendage rate relative to the body, body z", m => m.out(|o| o.omega_rel[2])),
-    real_output!(P, "p_x", 125, Continuous, Some("m"), "Body COM position, world x", m => m.out(|o| o.p[0])),
-    real_output!(P, "p_y", 126, Continuous, Some("m"), "Body COM position, world y", m => m.out(|o| o.p[1])),
-    real_output!(P, "p_z", 127, Continuous, Some("m"), "Body COM position, world z (up)", m => m.out(|o| o.p[2])),
+    real_output!(P, plant::P[0], 125, Continuous, Some("m"), "Body COM position, world x", m => m.out(|o| o.p[0])),
+    real_output!(P, plant::P[1], 126, Continuous, Some("m"), "Body COM position, world y", m => m.out(|o| o.p[1])),
+    real_output!(P, plant::P[2], 127, Continuous, Some("m"), "Body COM position, world z (up)", m => m.out(|o| o.p[2])),
     real_output!(P, "v_x", 128, Continuous, Some("m/s"), "Body COM velocity, world x", m => m.out(|o| o.v[0])),
     real_output!(P, "v_y", 129, Continuous, Some("m/s"), "Body COM velocity, world y", m => m.out(|o| o.v[1])),
     real_output!(P, "v_z", 130, Continuous, Some("m/s"), "Body COM velocity, world z", m => m.out(|o| o.v[2])),
-    real_output!(P, "L_x", 131, Continuous, Some("kg.m2/s"), "Total angular momentum about the system COM, world x", m => m.out(|o| o.l[0])),
-    real_output!(P, "L_y", 132, Continuous, Some("kg.m2/s"), "Total angular momentum about the system COM, world y", m => m.out(|o| o.l[1])),
-    real_output!(P, "L_z", 133, Continuous, Some("kg.m2/s"), "Total angular momentum about the system COM, world z", m => m.out(|o| o.l[2])),
-    real_output!(P, "energy", 134, Continuous, Some("J"), "Attitude kinetic energy", m => m.out(|o| o.energy)),
-    real_output!(P, "tau_x", 135, Continuous, Some("N.m"), "Applied motor torque, body x", m => m.out(|o| o.tau[0])),
-    real_output!(P, "tau_y", 136, Continuous, Some("N.m"), "Applied motor torque, body y", m => m.out(|o| o.tau[1])),
-    real_output!(P, "tau_z", 137, Continuous, Some("N.m"), "Applied motor torque, body z", m => m.out(|o| o.tau[2])),
-    boolean_output!(P, "gear_fired", 138, "The landing gear has been fired", m => m.out(|o| o.gear_fired)),
-    boolean_output!(P, "gear_hit", 139, "The landing gear has reached the ceiling", m => m.out(|o| o.gear_hit)),
-    real_output!(P, "gear_p_x", 140, Continuous, Some("m"), "Gear position, world x (the body COM until fired)", m => m.out(|o| o.gear_p[0])),
-    real_output!(P, "gear_p_y", 141, Continuous, Some("m"), "Gear position, world y", m => m.out(|o| o.gear_p[1])),
-    real_output!(P, "gear_p_z", 142, Continuous, Some("m"), "Gear position, world z", m => m.out(|o| o.gear_p[2])),
-    real_output!(P, "gear_hit_angle", 143, Discrete, Some("rad"), "Angle between the gear axis and +Z at firing (0 until fired)", m => m.out(|o| o.gear_hit_angle)),
-    real_output!(P, "t_hit", 144, Discrete, Some("s"), "Time the gear hit the ceiling (0 until it has)", m => m.out(|o| if o.gear_hit { o.t_hit + m.start_time } else { 0.0 })),
+    real_output!(P, plant::L[0], 131, Continuous, Some("kg.m2/s"), "Total angular momentum about the system COM, world x", m => m.out(|o| o.l[0])),
+    real_output!(P, plant::L[1], 132, Continuous, Some("kg.m2/s"), "Total angular momentum about the system COM, world y", m => m.out(|o| o.l[1])),
+    real_output!(P, plant::L[2], 133, Continuous, Some("kg.m2/s"), "Total angular momentum about the system COM, world z", m => m.out(|o| o.l[2])),
+    real_output!(P, plant::ENERGY, 134, Continuous, Some("J"), "Attitude kinetic energy", m => m.out(|o| o.energy)),
+    real_output!(P, plant::TAU[0], 135, Continuous, Some("N.m"), "Applied motor torque, body x", m => m.out(|o| o.tau[0])),
+    real_output!(P, plant::TAU[1], 136, Continuous, Some("N.m"), "Applied motor torque, body y", m => m.out(|o| o.tau[1])),
+    real_output!(P, plant::TAU[2], 137, Continuous, Some("N.m"), "Applied motor torque, body z", m => m.out(|o| o.tau[2])),
+    boolean_output!(P, plant::GEAR_FIRED, 138, "The landing gear has been fired", m => m.out(|o| o.gear_fired)),
+    boolean_output!(P, plant::GEAR_HIT, 139, "The landing gear has reached the ceiling", m => m.out(|o| o.gear_hit)),
+    real_output!(P, plant::GEAR_P[0], 140, Continuous, Some("m"), "Gear position, world x (the body COM until fired)", m => m.out(|o| o.gear_p[0])),
+    real_output!(P, plant::GEAR_P[1], 141, Continuous, Some("m"), "Gear position, world y", m => m.out(|o| o.gear_p[1])),
+    real_output!(P, plant::GEAR_P[2], 142, Continuous, Some("m"), "Gear position, world z", m => m.out(|o| o.gear_p[2])),
+    real_output!(P, plant::GEAR_HIT_ANGLE, 143, Discrete, Some("rad"), "Angle between the gear axis and +Z at firing (0 until fired)", m => m.out(|o| o.gear_hit_angle)),
+    real_output!(P, plant::T_HIT, 144, Discrete, Some("s"), "Time the gear hit the ceiling (0 until it has)", m => m.out(|o| if o.gear_hit { o.t_hit + m.start_time } else { 0.0 })),
     // What the plant applied, whatever the master's call order: the record of a co-simulation.
-    real_output!(P, "cmd_applied_x", 145, Discrete, Some("rad/s"), "Joint-rate command held over the last step (the input at its fmi2DoStep; 0 before the first), body x", m => m.applied(0)),
-    real_output!(P, "cmd_applied_y", 146, Discrete, Some("rad/s"), "Joint-rate command held over the last step, body y", m => m.applied(1)),
-    real_output!(P, "cmd_applied_z", 147, Discrete, Some("rad/s"), "Joint-rate command held over the last step, body z", m => m.applied(2)),
-    real_output!(P, "t_fired", 148, Discrete, Some("s"), "Time the gear was fired: the start of the step whose fire input was true (0 until fired)", m => m.plant.as_ref().map(|p| p.gear().flight().map_or(0.0, |f| f.t_fire + m.start_time))),
+    real_output!(P, plant::CMD_APPLIED[0], 145, Discrete, Some("rad/s"), "Joint-rate command held over the last step (the input at its fmi2DoStep; 0 before the first), body x", m => m.applied(0)),
+    real_output!(P, plant::CMD_APPLIED[1], 146, Discrete, Some("rad/s"), "Joint-rate command held over the last step, body y", m => m.applied(1)),
+    real_output!(P, plant::CMD_APPLIED[2], 147, Discrete, Some("rad/s"), "Joint-rate command held over the last step, body z", m => m.applied(2)),
+    real_output!(P, plant::T_FIRED, 148, Discrete, Some("s"), "Time the gear was fired: the start of the step whose fire input was true (0 until fired)", m => m.plant.as_ref().map(|p| p.gear().flight().map_or(0.0, |f| f.t_fire + m.start_time))),
     // Parameters.
     integer_parameter!(P, "joint_type", 200, 0, 2, "Joint: 0 locked, 1 revolute (Harpoon), 2 spherical",
         m => m.params.joint_type.code(),
@@ -335,7 +336,7 @@ pub static VARIABLES: &[Variable<PlantFmu>] = &[
     integer_parameter!(P, "mv_solver", 236, 1, 2, "Moser-Veselov solver: 1 Newton-Rodrigues, 2 Hamiltonian/Schur",
         m => m.params.mv_solver.code(),
         (m, x) => m.params.mv_solver = MvSolver::from_code(x).unwrap_or(m.params.mv_solver)),
-    real_parameter!(P, "ceiling_height", 237, Some("m"), "Ceiling height, world z", m => m.params.ceiling_height),
+    real_parameter!(P, plant::CEILING_HEIGHT, 237, Some("m"), "Ceiling height, world z", m => m.params.ceiling_height),
     real_parameter!(P, "gear_speed", 238, Some("m/s"), "Gear launch speed relative to the body, along body -z", m => m.params.gear_speed),
     real_parameter!(P, "gravity", 239, Some("m/s2"), "Gravitational acceleration along -Z", m => m.params.gravity),
 ];
@@ -357,4 +358,5 @@ pub static INFO: ModelInfo<PlantFmu> = ModelInfo::new(
     "",
 );
 
-harpoon_fmi2::export_fmi2!(crate::PlantFmu);
+harpoon_fmi::export_fmi2!(crate::PlantFmu);
+harpoon_fmi::export_fmi3!(crate::PlantFmu);

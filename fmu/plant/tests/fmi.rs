@@ -2,9 +2,9 @@
 //! independence of instances, and bit-for-bit agreement with the library plant.
 
 use harpoon_dynamics::{Plant, PlantParams};
-use harpoon_fmi2::abi::*;
-use harpoon_fmi2::Model;
-use harpoon_fmi2_testing::Slave;
+use harpoon_fmi::fmi2::abi::*;
+use harpoon_fmi::Model;
+use harpoon_fmi_testing::fmi2::Slave;
 use harpoon_plant::fmi2_exports::FUNCTIONS;
 use harpoon_plant::PlantFmu;
 use nalgebra::Vector3;
@@ -19,8 +19,8 @@ fn real_outputs() -> Vec<u32> {
     harpoon_plant::VARIABLES
         .iter()
         .filter(|v| {
-            v.causality == harpoon_fmi2::Causality::Output
-                && v.accessor.base_type() == harpoon_fmi2::variables::BaseType::Real
+            v.causality == harpoon_fmi::Causality::Output
+                && v.accessor.base_type() == harpoon_fmi::variables::BaseType::Real
         })
         .map(|v| v.value_reference)
         .collect()
@@ -240,9 +240,9 @@ fn serialized_state_continues_identically_in_a_new_instance() {
     assert!(fresh.logged_error("checksum mismatch"));
     assert!(fresh.deserialize(b"{}").is_err());
     assert!(fresh.logged_error("fewer than"));
-    let e = harpoon_fmi2::state_envelope::decode(&bytes).unwrap();
+    let e = harpoon_fmi::state_envelope::decode(&bytes).unwrap();
     assert_eq!(e.guid, guid());
-    let wrong = harpoon_fmi2::state_envelope::encode(
+    let wrong = harpoon_fmi::state_envelope::encode(
         "{00000000-0000-0000-0000-000000000000}",
         e.kind,
         e.payload,
@@ -833,7 +833,7 @@ fn model_trait_reports_start_values_through_getters() {
     // The XML's start values come from a fresh model's getters: harpoon-v2.
     let m = PlantFmu::new();
     assert_eq!(m.params, PlantParams::harpoon_v2());
-    let xml = harpoon_fmi2::xml::model_description::<PlantFmu>();
+    let xml = harpoon_fmi::fmi2::xml::model_description::<PlantFmu>();
     assert!(xml.contains("name=\"m_body\""));
     assert!(xml.contains("start=\"0.0252\""));
 }

@@ -1,10 +1,10 @@
 //! Serialized FMU states that were not written by this plant, or were changed since: every one
 //! is `fmi2Error` with a message naming what did not match, never a panic, never a state that
-//! runs (issue 10, item 7). The byte layout is `harpoon_fmi2::state_envelope`'s.
+//! runs (issue 10, item 7). The byte layout is `harpoon_fmi::state_envelope`'s.
 
-use harpoon_fmi2::abi::*;
-use harpoon_fmi2::state_envelope::{self, OVERHEAD};
-use harpoon_fmi2_testing::Slave;
+use harpoon_fmi::fmi2::abi::*;
+use harpoon_fmi::state_envelope::{self, OVERHEAD};
+use harpoon_fmi_testing::fmi2::Slave;
 use serde_json::Value;
 
 mod common;
@@ -46,8 +46,8 @@ fn outputs(s: &Slave) -> Vec<u64> {
     let vrs: Vec<u32> = harpoon_plant::VARIABLES
         .iter()
         .filter(|v| {
-            v.causality == harpoon_fmi2::Causality::Output
-                && v.accessor.base_type() == harpoon_fmi2::variables::BaseType::Real
+            v.causality == harpoon_fmi::Causality::Output
+                && v.accessor.base_type() == harpoon_fmi::variables::BaseType::Real
         })
         .map(|v| v.value_reference)
         .collect();

@@ -5,7 +5,7 @@
 //! [`harpoon_hil::faults::FaultSettings::validate`], as the bench's `[unit.hil.emulator]`.
 
 use clap::Parser;
-use harpoon_hil::emu::{self, EmulatorConfig};
+use harpoon_hil::emu::{self, EmulatorConfig, RobotSide};
 use harpoon_hil::faults::{FaultSettings, SettingError};
 use harpoon_hil::natnet::{NatNetVersion, UpAxis, DEFAULT_MULTICAST_GROUP};
 use std::net::{Ipv4Addr, SocketAddrV4};
@@ -42,6 +42,9 @@ struct Args {
     /// Streaming id of the robot's rigid body.
     #[arg(long, default_value_t = 1)]
     rigid_body: i32,
+    /// The robot's rigid-body name in the data descriptions (`NAT_MODELDEF`).
+    #[arg(long, default_value = harpoon_hil::emu::DEFAULT_RIGID_BODY_NAME)]
+    rigid_body_name: String,
     /// Also stream to the multicast group 239.255.42.99 at this port.
     #[arg(long)]
     multicast_port: Option<u16>,
@@ -82,6 +85,10 @@ struct Args {
     /// Seed of the fault generators.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Which code runs the robot's side of the link: rust (the emulator's own) or c (the
+    /// firmware's hil/firmware/harpoon_link.c).
+    #[arg(long, default_value = "rust")]
+    robot_side: RobotSide,
 }
 
 fn parse_version(s: &str) -> Result<NatNetVersion, String> {
@@ -150,6 +157,7 @@ fn run(a: Args, signal: &AtomicUsize) -> Result<Option<i32>, String> {
         natnet_version: parse_version(&a.natnet)?,
         up_axis: a.up,
         rigid_body_id: a.rigid_body,
+        rigid_body_name: a.rigid_body_name,
         multicast: a.multicast_port.map(|p| {
             let [x, y, z, w] = DEFAULT_MULTICAST_GROUP;
             SocketAddrV4::new(Ipv4Addr::new(x, y, z, w), p)
@@ -157,6 +165,7 @@ fn run(a: Args, signal: &AtomicUsize) -> Result<Option<i32>, String> {
         watchdog: Duration::from_millis(a.watchdog_ms),
         max_runtime: Duration::from_secs_f64(a.duration_s.clamp(0.0, 86_400.0) + 1.0),
         seed: a.seed,
+        robot_side: a.robot_side,
         dropouts: settings.dropouts,
         link_dropouts: settings.link_dropouts,
         ..EmulatorConfig::default()
@@ -178,12 +187,14 @@ fn run(a: Args, signal: &AtomicUsize) -> Result<Option<i32>, String> {
             }
         }
     }
+    let robot_side = cfg.robot_side;
     let h = emu::start(cfg).map_err(|e| e.to_string())?;
     println!(
-        "harpoon-emu: NatNet command {} data {} robot {}",
+        "harpoon-emu: NatNet command {} data {} robot {} (robot side: {})",
         h.natnet_command_addr(),
         h.natnet_data_addr(),
-        h.robot_addr()
+        h.robot_addr(),
+        robot_side
     );
     let end = Instant::now() + Duration::from_secs_f64(a.duration_s.clamp(0.0, 86_400.0));
     let mut stopped_by = None;

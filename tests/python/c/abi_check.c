@@ -72,7 +72,7 @@ static const struct table F = {
     &fmi2GetBooleanStatus, &fmi2GetStringStatus,
 };
 
-/* The layouts the Rust side asserts (fmu/fmi2/src/abi.rs). */
+/* The layouts the Rust side asserts (fmu/fmi2-abi/src/lib.rs). */
 _Static_assert(sizeof(fmi2CallbackFunctions) == 40, "fmi2CallbackFunctions");
 _Static_assert(sizeof(fmi2EventInfo) == 32, "fmi2EventInfo");
 _Static_assert(sizeof(fmi2Status) == sizeof(int), "fmi2Status");

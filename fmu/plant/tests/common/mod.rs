@@ -1,7 +1,7 @@
 //! Test support of the plant FMU's tests: value references by name and a fresh instance.
 #![allow(dead_code)]
 
-use harpoon_fmi2_testing::Slave;
+use harpoon_fmi_testing::fmi2::Slave;
 use harpoon_plant::fmi2_exports::FUNCTIONS;
 use harpoon_plant::PlantFmu;
 
@@ -15,7 +15,7 @@ pub fn vr(name: &str) -> u32 {
 
 /// The plant FMU's GUID.
 pub fn guid() -> &'static str {
-    harpoon_fmi2::xml::guid::<PlantFmu>()
+    harpoon_fmi::fmi2::xml::guid::<PlantFmu>()
 }
 
 /// A new plant instance through the exported functions.
