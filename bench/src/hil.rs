@@ -132,6 +132,21 @@ pub struct EmulatorSpec {
     /// emulator's own) or `"c"` (the firmware's `hil/firmware/harpoon_link.c`).
     #[serde(default = "default_robot_side")]
     pub robot_side: String,
+    /// Extra command-to-motion delay of the emulated robot (ms): every host frame reaches it
+    /// this much later.
+    #[serde(default)]
+    pub delay_ms: f64,
+    /// Motion-capture attitude noise, standard deviation per body axis (deg).
+    #[serde(default)]
+    pub noise_deg: f64,
+    /// Probability of losing a motion-capture frame (on top of `loss`, which acts on every
+    /// channel).
+    #[serde(default)]
+    pub frame_loss: f64,
+    /// `[unit.hil.emulator.plant]`: the emulated robot's parameters where they differ from
+    /// harpoon-v2 (the plant FMU's names, e.g. `servo_kv = 4e-4`).
+    #[serde(default)]
+    pub plant: std::collections::BTreeMap<String, f64>,
 }
 
 fn default_robot_side() -> String {
@@ -148,6 +163,10 @@ impl Default for EmulatorSpec {
             link_dropouts: Vec::new(),
             seed: 0,
             robot_side: default_robot_side(),
+            delay_ms: 0.0,
+            noise_deg: 0.0,
+            frame_loss: 0.0,
+            plant: Default::default(),
         }
     }
 }
@@ -161,6 +180,7 @@ impl EmulatorSpec {
             loss: self.loss,
             corrupt: self.corrupt,
             jitter_ms: self.jitter_ms,
+            delay_ms: self.delay_ms,
             dropouts: windows(&self.dropouts),
             link_dropouts: windows(&self.link_dropouts),
             ..FaultSettings::default()
@@ -403,18 +423,41 @@ impl HilUnit {
                 corrupt: checked.corrupt,
                 ..Faults::NONE
             };
-            let mut plant = EmulatorConfig::default().plant;
+            let mut plant = emu::plant_with(
+                self.spec
+                    .emulator
+                    .plant
+                    .iter()
+                    .map(|(n, v)| (n.as_str(), *v)),
+            )
+            .map_err(|e| bad(&self.name, format!("[unit.hil.emulator.plant] {e}")))?;
             [plant.roll0, plant.pitch0, plant.yaw0] = release;
+            let frame_loss =
+                harpoon_hil::faults::check_probability("frame_loss", self.spec.emulator.frame_loss)
+                    .map_err(|e| bad(&self.name, format!("[unit.hil.emulator] {e}")))?;
+            let noise = self.spec.emulator.noise_deg;
+            if !(noise.is_finite() && noise >= 0.0) {
+                return Err(bad(
+                    &self.name,
+                    format!("[unit.hil.emulator] noise_deg = {noise}: must be an angle >= 0 deg"),
+                ));
+            }
             let config = EmulatorConfig {
                 mocap_rate_hz: self.spec.mocap_rate_hz,
                 up_axis: self.up_axis(),
                 rigid_body_id: self.spec.rigid_body_id,
                 mocap_faults: Faults {
                     jitter: checked.jitter,
+                    // Either loss drops a frame.
+                    loss: 1.0 - (1.0 - checked.loss) * (1.0 - frame_loss),
                     ..faults
                 },
-                command_faults: faults,
+                command_faults: Faults {
+                    delay: checked.delay,
+                    ..faults
+                },
                 status_faults: faults,
+                mocap_noise: noise.to_radians(),
                 dropouts: settings.dropouts,
                 link_dropouts: settings.link_dropouts,
                 plant,

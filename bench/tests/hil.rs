@@ -727,6 +727,31 @@ fn emulator_settings_out_of_range_are_system_file_errors() {
             "robot_side = \"verilog\"\n",
             "robot_side = \"verilog\": use \"rust\" (the emulator's own robot side) or \"c\"",
         ),
+        (
+            "emu-delay",
+            "delay_ms = -5\n",
+            "delay_ms = -5: must be a delay",
+        ),
+        (
+            "emu-frame-loss",
+            "frame_loss = 2\n",
+            "frame_loss = 2: must be a probability in [0, 1]",
+        ),
+        (
+            "emu-noise",
+            "noise_deg = -0.1\n",
+            "noise_deg = -0.1: must be an angle >= 0 deg",
+        ),
+        (
+            "emu-plant-name",
+            "[unit.hil.emulator.plant]\nJ_bdy_yy = 1e-5\n",
+            "unknown plant parameter `J_bdy_yy`; the plant's real parameters are m_body, m_app",
+        ),
+        (
+            "emu-plant-value",
+            "[unit.hil.emulator.plant]\nm_app = -1\n",
+            "invalid parameter `m_app` = -1.0",
+        ),
     ] {
         let system = variant(name, |b| {
             with_hil(b, &format!("[unit.hil.emulator]\n{table}"))
@@ -738,7 +763,9 @@ fn emulator_settings_out_of_range_are_system_file_errors() {
         assert_eq!(o.code, Some(4), "{name}: {}", o.stderr);
         assert!(
             o.first_line()
-                .contains(&format!("[unit.hil.emulator] {want}")),
+                .contains(&format!("[unit.hil.emulator] {want}"))
+                || o.first_line()
+                    .contains(&format!("[unit.hil.emulator.plant] {want}")),
             "{name}: {}",
             o.first_line()
         );
@@ -832,4 +859,68 @@ fn sigint_and_sigterm_mid_flight_are_operator_stops() {
         );
         assert!(out.join("results.csv").is_file());
     }
+}
+
+/// The emulated robot can differ from the nominal model (`[unit.hil.emulator.plant]`): a
+/// robot with the body's inertia x1.3, the appendage's mass x0.8 and the servo gain x2 flies
+/// the default controller's flip late (it fires after 0.3 s, the nominal robot at 0.215 s),
+/// and `harpoon-bench fit` of its session log finds the body's inertia and the appendage's
+/// mass within 5 %.
+#[test]
+fn a_perturbed_emulated_robot_is_flown_and_fitted() {
+    let _realtime = realtime();
+    let Some(fmu_dir) = common::harpoon_fmu_dir() else {
+        common::skip("project FMUs not built (scripts/build-fmus)");
+        return;
+    };
+    // servo_kv is not yet found to 5 % against the emulator (measured -9 % .. +3 %: the
+    // replay's joint angle leaves a systematic residual there); it is printed, not checked.
+    let truth = [("J_body_yy", 1.2285e-5), ("m_app", 3.84e-3)];
+    let system = variant("perturbed", |b| {
+        with_hil(
+            b,
+            "[unit.hil.emulator.plant]\nJ_body_xx = 9.96177e-6\nJ_body_yy = 1.2285e-5\nJ_body_zz = 2.59077e-6\nm_app = 3.84e-3\nservo_kv = 4e-4\n",
+        )
+    });
+    let out = system.parent().unwrap().join("out");
+    let s = run_ok(&system, &out, &fmu_dir);
+    let t_fire = num(&s, "t_fire");
+    println!("perturbed robot: t_fire {t_fire} s");
+    assert!(t_fire > 0.3, "{s}");
+    let fit_dir = system.parent().unwrap().join("fit");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_harpoon-bench"))
+        .arg("fit")
+        .arg(&out)
+        .arg("--out")
+        .arg(&fit_dir)
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let fit: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(fit_dir.join("fit.json")).unwrap()).unwrap();
+    for (name, want) in truth {
+        let e = fit["parameters"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|p| p["name"] == name)
+            .unwrap();
+        let got = e["estimate"].as_f64().unwrap();
+        println!("{name}: {got:e} (truth {want:e}, 95 % {})", e["ci95"]);
+        assert!(((got - want) / want).abs() < 0.05, "{name}: {e}");
+    }
+    let kv = fit["parameters"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == "servo_kv")
+        .unwrap();
+    println!("servo_kv: {} (truth 4e-4)", kv["estimate"]);
+    assert!(fit_dir.join("model.toml").is_file());
+    assert!(fit_dir.join("figures/fit_flight1.svg").is_file());
 }

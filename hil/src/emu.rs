@@ -27,7 +27,7 @@ use crate::natnet::{
     self, FrameContent, FrameSuffix, NatNetVersion, RigidBody, RigidBodyDescription, ServerInfo,
     UpAxis,
 };
-use harpoon_dynamics::{Plant, PlantOutputs, PlantParams};
+use harpoon_dynamics::{Plant, PlantOutputs, PlantParams, So3};
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -41,6 +41,26 @@ use thiserror::Error;
 
 /// Largest number of unicast NatNet clients served at once.
 pub const MAX_CLIENTS: usize = 8;
+
+/// harpoon-v2 with the given parameters (plant FMU names, [`PlantParams::named_mut`]) changed:
+/// the robot an emulator flies when it differs from the nominal model. An unknown name or an
+/// invalid set is an error naming it.
+pub fn plant_with<'a>(
+    overrides: impl IntoIterator<Item = (&'a str, f64)>,
+) -> Result<PlantParams, String> {
+    let mut p = PlantParams::harpoon_v2();
+    for (name, value) in overrides {
+        let Some(slot) = p.named_mut(name) else {
+            return Err(format!(
+                "unknown plant parameter `{name}`; the plant's real parameters are {}",
+                harpoon_dynamics::params::NAMED_REALS.join(", ")
+            ));
+        };
+        *slot = value;
+    }
+    p.validate().map_err(|e| e.to_string())?;
+    Ok(p)
+}
 
 /// The emulated robot's rigid-body name in its data descriptions, unless configured.
 pub const DEFAULT_RIGID_BODY_NAME: &str = "Harpoon";
@@ -131,6 +151,9 @@ pub struct EmulatorConfig {
     pub plant: PlantParams,
     /// Faults on outgoing mocap frames (corruption truncates the frame: NatNet has no CRC).
     pub mocap_faults: Faults,
+    /// Motion-capture attitude noise: each streamed orientation turned by a random rotation of
+    /// this standard deviation per body axis (rad).
+    pub mocap_noise: f64,
     /// Faults on incoming robot-link frames (before the robot's filter).
     pub command_faults: Faults,
     /// Faults on outgoing status frames.
@@ -165,6 +188,7 @@ impl Default for EmulatorConfig {
             status_period: Duration::from_millis(10),
             plant: PlantParams::harpoon_v2(),
             mocap_faults: Faults::NONE,
+            mocap_noise: 0.0,
             command_faults: Faults::NONE,
             status_faults: Faults::NONE,
             dropouts: Vec::new(),
@@ -685,7 +709,22 @@ impl Core {
             return;
         }
         let out = self.plant.outputs();
-        let (position, orientation_xyzw) = self.cfg.up_axis.from_world(out.p, out.q);
+        let q = if self.cfg.mocap_noise > 0.0 {
+            let sigma = self.cfg.mocap_noise;
+            let mut normal = || {
+                // Box-Muller from the mocap fault generator.
+                let u: f64 = self.mocap_rng.gen_range(f64::MIN_POSITIVE..1.0);
+                let v: f64 = self.mocap_rng.gen();
+                (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+            };
+            let noise = nalgebra::Vector3::new(normal(), normal(), normal()) * sigma;
+            So3::from_quaternion(out.q)
+                .map(|r| (r * So3::exp(&noise)).to_quaternion())
+                .unwrap_or(out.q)
+        } else {
+            out.q
+        };
+        let (position, orientation_xyzw) = self.cfg.up_axis.from_world(out.p, q);
         let body = RigidBody {
             id: self.cfg.rigid_body_id,
             position,
@@ -1070,6 +1109,8 @@ impl Core {
             self.counts.status_frames_dropout += 1;
             return;
         }
+        // The status reports the joint as it is now, as the robot's encoder reads it.
+        self.advance_to(now);
         let rates = self.plant.rates();
         let tau = self.plant.state().tau;
         let c = self.filter.counts();

@@ -46,27 +46,29 @@ pub const DELAY: &str = "delay_ms";
 /// Parameters `fit` can free by default: identifiable from attitude and joint-angle data.
 pub const DEFAULT_FREE: [&str; 4] = ["J_body_yy", "m_app", "servo_kv", DELAY];
 
-/// Where a parameter lives in [`PlantParams`].
-type Place = fn(&mut PlantParams) -> &mut f64;
-
-/// Plant parameters a fit can free (the plant FMU's names), with their place in
-/// [`PlantParams`].
-const FITTABLE: &[(&str, Place)] = &[
-    ("m_body", |p| &mut p.m_body),
-    ("m_app", |p| &mut p.m_app),
-    ("J_body_xx", |p| &mut p.j_body[0]),
-    ("J_body_yy", |p| &mut p.j_body[1]),
-    ("J_body_zz", |p| &mut p.j_body[2]),
-    ("J_app_xx", |p| &mut p.j_app[0]),
-    ("J_app_yy", |p| &mut p.j_app[1]),
-    ("J_app_zz", |p| &mut p.j_app[2]),
-    ("servo_kv", |p| &mut p.servo_kv),
-    ("servo_tau_max", |p| &mut p.servo_tau_max),
+/// Plant parameters a fit can free (the plant FMU's names, as [`PlantParams::named_mut`]
+/// reaches them): the mass properties and the servo.
+const FITTABLE: [&str; 10] = [
+    "m_body",
+    "m_app",
+    "J_body_xx",
+    "J_body_yy",
+    "J_body_zz",
+    "J_app_xx",
+    "J_app_yy",
+    "J_app_zz",
+    "servo_kv",
+    "servo_tau_max",
 ];
+
+/// The value of a fittable parameter.
+fn value_of(p: &PlantParams, name: &str) -> f64 {
+    p.clone().named_mut(name).map_or(f64::NAN, |v| *v)
+}
 
 /// The names `--free` accepts.
 pub fn fittable_names() -> Vec<&'static str> {
-    FITTABLE.iter().map(|(n, _)| *n).chain([DELAY]).collect()
+    FITTABLE.iter().copied().chain([DELAY]).collect()
 }
 
 /// Why a fit could not be made.
@@ -156,8 +158,8 @@ impl FitResult {
 /// How a free parameter is carried in the optimiser's vector.
 #[derive(Debug, Clone, Copy)]
 enum Carrier {
-    /// `ln(value / nominal)` of a plant parameter.
-    LogRatio(Place),
+    /// `ln(value / nominal)` of the plant parameter of this name.
+    LogRatio(&'static str),
     /// The delay in ms.
     DelayMs,
 }
@@ -187,7 +189,11 @@ impl Problem<'_> {
         let mut delay = 0.0;
         for (i, (_, c, nominal)) in self.free.iter().enumerate() {
             match c {
-                Carrier::LogRatio(place) => *place(&mut p) = nominal * x[i].exp(),
+                Carrier::LogRatio(name) => {
+                    if let Some(v) = p.named_mut(name) {
+                        *v = nominal * x[i].exp();
+                    }
+                }
                 Carrier::DelayMs => delay = 1e-3 * x[i],
             }
         }
@@ -314,10 +320,7 @@ pub fn fit(
     nominal: &PlantParams,
     free: &[&str],
 ) -> Result<FitResult, FitError> {
-    if let Some(unknown) = free
-        .iter()
-        .find(|n| **n != DELAY && FITTABLE.iter().all(|(f, _)| f != *n))
-    {
+    if let Some(unknown) = free.iter().find(|n| **n != DELAY && !FITTABLE.contains(n)) {
         return Err(FitError::UnknownParameter(unknown.to_string()));
     }
     if flights.is_empty() {
@@ -351,11 +354,11 @@ pub fn fit(
         let carrier = if *name == DELAY {
             Carrier::DelayMs
         } else {
-            let (_, place) = FITTABLE
+            let known = FITTABLE
                 .iter()
-                .find(|(n, _)| n == name)
+                .find(|n| *n == name)
                 .ok_or_else(|| FitError::UnknownParameter(name.to_string()))?;
-            Carrier::LogRatio(*place)
+            Carrier::LogRatio(known)
         };
         if free_set
             .iter()
@@ -364,7 +367,7 @@ pub fn fit(
             continue;
         }
         let nominal_value = match carrier {
-            Carrier::LogRatio(place) => *place(&mut nominal.clone()),
+            Carrier::LogRatio(name) => value_of(nominal, name),
             Carrier::DelayMs => 0.0,
         };
         free_set.push((name.to_string(), carrier, nominal_value));
@@ -399,12 +402,18 @@ pub fn fit(
     let mut iterations = 0;
     let mut horizon = 0.05;
     loop {
-        problem.horizon = if horizon >= end {
-            f64::INFINITY
-        } else {
-            horizon
+        let whole = horizon >= end;
+        problem.horizon = if whole { f64::INFINITY } else { horizon };
+        let solved = lm::solve(|x| problem.residuals(x), x.clone(), &h, 200);
+        let s = match solved {
+            Ok(s) => s,
+            // A short window that does not settle only hands its start on to the next one.
+            Err(_) if !whole => {
+                horizon *= 1.6;
+                continue;
+            }
+            Err(e) => return Err(FitError::Solver(e)),
         };
-        let s = lm::solve(|x| problem.residuals(x), x, &h, 200).map_err(FitError::Solver)?;
         iterations += s.iterations;
         if std::env::var_os("HARPOON_FIT_TRACE").is_some() {
             let (att, th) = problem.rms(&s.r);
@@ -418,7 +427,7 @@ pub fn fit(
             );
         }
         x = s.x;
-        if problem.horizon.is_infinite() {
+        if whole {
             let (att, th) = problem.rms(&s.r);
             problem.sigma = [att.max(1e-9), th.unwrap_or(1.0).max(THETA_SIGMA_MIN)];
             break;
@@ -488,9 +497,9 @@ fn result(
             fixed: false,
         });
     }
-    for (name, place) in FITTABLE {
+    for name in FITTABLE {
         if p.free.iter().all(|(n, _, _)| n != name) {
-            let v = *place(&mut p.nominal.clone());
+            let v = value_of(&p.nominal, name);
             parameters.push(Estimate {
                 name: name.to_string(),
                 estimate: v,

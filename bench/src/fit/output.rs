@@ -2,7 +2,7 @@
 //! model as system-file start values: the controller's `model_*` and the plant's), and the
 //! figures of measured against replayed attitude with the nominal and the fitted model.
 
-use super::{replay, FitResult, Flight, DELAY, FITTABLE};
+use super::{replay, value_of, FitResult, Flight, DELAY, FITTABLE};
 use crate::error::{Error, Result};
 use crate::figures::{Colour, Figure, Series, Style};
 use harpoon_dynamics::{PlantParams, So3};
@@ -28,13 +28,11 @@ pub fn fit_json(result: &FitResult) -> serde_json::Value {
 /// `model.toml`: start values for a system file, the controller's nominal model set to the
 /// fitted robot and (commented) the same values for a simulated plant.
 pub fn model_toml(result: &FitResult, nominal: &PlantParams) -> String {
-    let mut fitted = result.plant.clone();
-    let mut base = nominal.clone();
     let changed: Vec<(&str, f64)> = FITTABLE
         .iter()
-        .filter_map(|(name, place)| {
-            let v = *place(&mut fitted);
-            (v != *place(&mut base)).then_some((*name, v))
+        .filter_map(|name| {
+            let v = value_of(&result.plant, name);
+            (v != value_of(nominal, name)).then_some((*name, v))
         })
         .collect();
     let mut t = String::new();

@@ -152,7 +152,89 @@ pub fn sphere_inertia(m: f64, r: f64) -> [f64; 3] {
     [0.4 * m * r * r; 3]
 }
 
+/// The real-valued parameters by their plant FMU names (DESIGN section 7), for tools that set
+/// them by name (the emulator's `[unit.hil.emulator.plant]`, the calibration fit). The plant
+/// FMU's crate tests that each is the table's parameter of that name.
+pub const NAMED_REALS: [&str; 38] = [
+    "m_body",
+    "m_app",
+    "J_body_xx",
+    "J_body_yy",
+    "J_body_zz",
+    "J_app_xx",
+    "J_app_yy",
+    "J_app_zz",
+    "d_body_x",
+    "d_body_y",
+    "d_body_z",
+    "d_app_x",
+    "d_app_y",
+    "d_app_z",
+    "axis_x",
+    "axis_y",
+    "axis_z",
+    "servo_kv",
+    "servo_tau_max",
+    "servo_rate_max",
+    "roll0",
+    "pitch0",
+    "yaw0",
+    "omega_b0_x",
+    "omega_b0_y",
+    "omega_b0_z",
+    "theta0",
+    "theta_dot0",
+    "p0_x",
+    "p0_y",
+    "p0_z",
+    "v0_x",
+    "v0_y",
+    "v0_z",
+    "h_max",
+    "ceiling_height",
+    "gear_speed",
+    "gravity",
+];
+
 impl PlantParams {
+    /// The real-valued parameter of plant FMU name `name` ([`NAMED_REALS`]), or `None`.
+    pub fn named_mut(&mut self, name: &str) -> Option<&mut f64> {
+        if let Some((head, tail)) = name.rsplit_once('_') {
+            let (v, components): (Option<&mut [f64; 3]>, [&str; 3]) = match head {
+                "J_body" => (Some(&mut self.j_body), ["xx", "yy", "zz"]),
+                "J_app" => (Some(&mut self.j_app), ["xx", "yy", "zz"]),
+                "d_body" => (Some(&mut self.d_body), ["x", "y", "z"]),
+                "d_app" => (Some(&mut self.d_app), ["x", "y", "z"]),
+                "axis" => (Some(&mut self.axis), ["x", "y", "z"]),
+                "omega_b0" => (Some(&mut self.omega_b0), ["x", "y", "z"]),
+                "p0" => (Some(&mut self.p0), ["x", "y", "z"]),
+                "v0" => (Some(&mut self.v0), ["x", "y", "z"]),
+                _ => (None, ["", "", ""]),
+            };
+            if let Some(v) = v {
+                let i = components.iter().position(|c| *c == tail)?;
+                return Some(&mut v[i]);
+            }
+        }
+        Some(match name {
+            "m_body" => &mut self.m_body,
+            "m_app" => &mut self.m_app,
+            "servo_kv" => &mut self.servo_kv,
+            "servo_tau_max" => &mut self.servo_tau_max,
+            "servo_rate_max" => &mut self.servo_rate_max,
+            "roll0" => &mut self.roll0,
+            "pitch0" => &mut self.pitch0,
+            "yaw0" => &mut self.yaw0,
+            "theta0" => &mut self.theta0,
+            "theta_dot0" => &mut self.theta_dot0,
+            "h_max" => &mut self.h_max,
+            "ceiling_height" => &mut self.ceiling_height,
+            "gear_speed" => &mut self.gear_speed,
+            "gravity" => &mut self.gravity,
+            _ => return None,
+        })
+    }
+
     /// The "harpoon-v2" set (DESIGN section 6). Facts from the paper: 30 g in total, appendage
     /// 16 %, density 2000 kg/m^3, COMs equidistant from the joint. Assumptions of this project:
     /// body a 30 x 7 x 60 mm cuboid (25.2 g), appendage a solid sphere of 4.8 g (r = 8.3057 mm),

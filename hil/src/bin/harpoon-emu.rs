@@ -54,6 +54,13 @@ struct Args {
     /// Run time (s), then stop and print the counters.
     #[arg(long, default_value_t = 60.0)]
     duration_s: f64,
+    /// Motion-capture attitude noise, standard deviation per body axis (deg).
+    #[arg(long, default_value_t = 0.0)]
+    noise_deg: f64,
+    /// A plant parameter of the emulated robot, `NAME=VALUE` with the plant FMU's names
+    /// (repeatable; e.g. `--plant servo_kv=4e-4`): a robot unlike the nominal model.
+    #[arg(long)]
+    plant: Vec<String>,
     /// Loss probability per datagram.
     #[arg(long, default_value_t = 0.0)]
     loss: f64,
@@ -142,6 +149,22 @@ fn run(a: Args, signal: &AtomicUsize) -> Result<Option<i32>, String> {
             .collect::<Result<_, _>>()?,
     };
     let faults = settings.faults().map_err(option_error)?;
+    if !(a.noise_deg.is_finite() && a.noise_deg >= 0.0) {
+        return Err(format!(
+            "--noise-deg {}: must be an angle >= 0 deg",
+            a.noise_deg
+        ));
+    }
+    let overrides = a
+        .plant
+        .iter()
+        .map(|s| {
+            s.split_once('=')
+                .and_then(|(n, v)| Some((n.trim(), v.trim().parse::<f64>().ok()?)))
+                .ok_or_else(|| format!("--plant {s:?}: must be NAME=VALUE"))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let plant = emu::plant_with(overrides).map_err(|e| format!("--plant: {e}"))?;
     if !(a.duration_s.is_finite() && a.duration_s >= 0.0) {
         return Err(format!(
             "--duration-s {}: must be a time >= 0 s",
@@ -166,6 +189,8 @@ fn run(a: Args, signal: &AtomicUsize) -> Result<Option<i32>, String> {
         max_runtime: Duration::from_secs_f64(a.duration_s.clamp(0.0, 86_400.0) + 1.0),
         seed: a.seed,
         robot_side: a.robot_side,
+        plant,
+        mocap_noise: a.noise_deg.to_radians(),
         dropouts: settings.dropouts,
         link_dropouts: settings.link_dropouts,
         ..EmulatorConfig::default()
