@@ -1,7 +1,7 @@
 /* The variadic fmi2CallbackLogger, which stable Rust cannot define. It formats the message with
  * vsnprintf and hands it to a non-variadic sink. The component environment the importer passes to
  * fmi2Instantiate points to a struct whose first member is that sink (see logger.rs: LogEnv).
- * The FMU crates' test support (fmu/fmi2-testing, its Log) compiles this same file. */
+ * The FMU crates' test support (fmu/fmi-testing, its Log) compiles this same file. */
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
