@@ -680,37 +680,12 @@ impl HilSession {
     /// descriptions (`NAT_REQUEST_MODELDEF`, retried every 100 ms) and waits for the answer
     /// within the connect timeout. A configured id other than the default 1 must agree.
     fn rigid_body_by_name(&mut self, name: &str) -> Result<i32, SessionError> {
-        let deadline = Instant::now() + self.cfg.connect_timeout;
-        let mut next_try = Instant::now();
-        while self.descriptions.is_none() {
-            let now = Instant::now();
-            if now >= deadline {
-                return Err(SessionError::Timeout {
-                    what: "NAT_MODELDEF answer (data descriptions)",
-                    timeout: self.cfg.connect_timeout,
-                });
-            }
-            if now >= next_try {
-                let mut b = [0u8; natnet::HEADER_SIZE];
-                let n = natnet::write_empty(&mut b, natnet::NAT_REQUEST_MODELDEF)?;
-                self.data.send_to(&b[..n], self.cfg.natnet_server)?;
-                self.counts.natnet_sent += 1;
-                self.log
-                    .line("out", "natnet", "request_modeldef", 0, n, "sent", &[]);
-                next_try = now + Duration::from_millis(100);
-            }
-            let wait = (deadline.min(next_try) - Instant::now().min(next_try))
-                .max(Duration::from_micros(50));
-            self.data.set_read_timeout(Some(wait))?;
-            match self.data.recv_from(&mut self.buf) {
-                Ok((n, _)) => {
-                    self.take_datagram(n)?;
-                }
-                Err(e) if is_timeout(&e) => {}
-                Err(e) => return Err(e.into()),
-            }
-        }
-        self.log.flush();
+        self.natnet_request(
+            "NAT_MODELDEF answer (data descriptions)",
+            "request_modeldef",
+            |b| natnet::write_empty(b, natnet::NAT_REQUEST_MODELDEF),
+            |s, _| s.descriptions.is_some(),
+        )?;
         let bodies = self.descriptions.as_deref().unwrap_or_default();
         let Some(body) = bodies.iter().find(|b| b.name == name) else {
             return Err(SessionError::RigidBodyNameUnknown {
@@ -740,22 +715,49 @@ impl HilSession {
     }
 
     fn handshake(&mut self) -> Result<(), SessionError> {
+        let requested = self.cfg.requested_version;
+        self.natnet_request(
+            "NAT_SERVERINFO answer",
+            "connect",
+            |b| natnet::write_connect(b, requested),
+            |s, version| match version {
+                Some(v) => {
+                    s.version = v;
+                    true
+                }
+                None => false,
+            },
+        )
+    }
+
+    /// Sends a request to the NatNet server's command port (written by `write`, logged as
+    /// `kind`), again every 100 ms, and handles what the data socket receives until `done`
+    /// (given the server version of a server info just received) says the answer is in;
+    /// a timeout after the connect timeout names `what` was awaited.
+    fn natnet_request(
+        &mut self,
+        what: &'static str,
+        kind: &'static str,
+        write: impl Fn(&mut [u8]) -> Result<usize, NatNetError>,
+        mut done: impl FnMut(&mut Self, Option<NatNetVersion>) -> bool,
+    ) -> Result<(), SessionError> {
         let deadline = Instant::now() + self.cfg.connect_timeout;
         let mut next_try = Instant::now();
         loop {
             let now = Instant::now();
             if now >= deadline {
+                self.log.flush();
                 return Err(SessionError::Timeout {
-                    what: "NAT_SERVERINFO answer",
+                    what,
                     timeout: self.cfg.connect_timeout,
                 });
             }
             if now >= next_try {
                 let mut b = [0u8; 512];
-                let n = natnet::write_connect(&mut b, self.cfg.requested_version)?;
+                let n = write(&mut b)?;
                 self.data.send_to(&b[..n], self.cfg.natnet_server)?;
                 self.counts.natnet_sent += 1;
-                self.log.line("out", "natnet", "connect", 0, n, "sent", &[]);
+                self.log.line("out", "natnet", kind, 0, n, "sent", &[]);
                 next_try = now + Duration::from_millis(100);
             }
             let wait = (deadline.min(next_try) - Instant::now().min(next_try))
@@ -763,8 +765,8 @@ impl HilSession {
             self.data.set_read_timeout(Some(wait))?;
             match self.data.recv_from(&mut self.buf) {
                 Ok((n, _)) => {
-                    if let Some(v) = self.take_datagram(n)? {
-                        self.version = v;
+                    let version = self.take_datagram(n)?;
+                    if done(self, version) {
                         self.log.flush();
                         return Ok(());
                     }

@@ -195,12 +195,13 @@ macro_rules! fmi2_functions {
     };
 }
 
-/// One `type` per function, named as the function (the header's `fmi2...TYPE`), with `Status`
-/// the given status type.
-macro_rules! function_type_aliases {
+/// One `type` per function, named as the function (the header's `fmiX...TYPE`): the expansion
+/// of a function list into function-pointer types, shared by this crate and
+/// `harpoon-fmi3-abi` (a `Status` type must be in scope where it is expanded).
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __function_type_aliases {
     ([$status:ty] $($name:ident => $field:ident($($arg:ident: $ty:ty),*) $(-> $ret:ty)?;)*) => {
-        #[allow(unused)]
-        type Status = $status;
         $(
             #[doc = concat!("`", stringify!($name), "TYPE`.")]
             pub type $name = unsafe extern "C" fn($($arg: $ty),*) $(-> $ret)?;
@@ -213,47 +214,56 @@ macro_rules! function_type_aliases {
 #[allow(non_camel_case_types)]
 pub mod function_types {
     use super::*;
-    crate::fmi2_functions!(function_type_aliases, Fmi2Status);
+    #[allow(unused)]
+    type Status = Fmi2Status;
+    crate::fmi2_functions!(crate::__function_type_aliases, Fmi2Status);
 }
 
 /// The function-pointer types as an importer calls them (statuses [`Fmi2StatusRaw`]).
 #[allow(non_camel_case_types)]
 pub mod raw_function_types {
     use super::*;
-    crate::fmi2_functions!(function_type_aliases, Fmi2StatusRaw);
+    #[allow(unused)]
+    type Status = Fmi2StatusRaw;
+    crate::fmi2_functions!(crate::__function_type_aliases, Fmi2StatusRaw);
 }
 
-/// [`FUNCTION_NAMES`] and [`Fmi2Functions`] with its resolution.
-macro_rules! function_table {
-    ([] $($name:ident => $field:ident($($arg:ident: $ty:ty),*) $(-> $ret:ty)?;)*) => {
-        /// The C names of every function an FMI 2.0 Co-Simulation FMU exports, in the field
-        /// order of [`Fmi2Functions`].
-        pub const FUNCTION_NAMES: &[&str] = &[$(stringify!($name)),*];
+/// A list's names and its table with resolution, `[NAMES, Table, Status, StatusRaw, "what"]`:
+/// the expansion of a function list shared by this crate and `harpoon-fmi3-abi`.
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __function_table {
+    ([$names:ident, $table:ident, $status:ident, $raw:ident, $what:literal]
+     $($name:ident => $field:ident($($arg:ident: $ty:ty),*) $(-> $ret:ty)?;)*) => {
+        #[doc = concat!("The C names of ", $what, ", in the field order of [`",
+                        stringify!($table), "`].")]
+        pub const $names: &[&str] = &[$(stringify!($name)),*];
 
-        /// The table of an FMU's functions, typed as the header's function pointers; `Status`
-        /// is [`Fmi2Status`] for an FMU's own table, [`Fmi2StatusRaw`] for an imported one.
+        #[doc = concat!("The table of ", $what, ", typed as the header's function pointers; \
+                         `Status` is [`", stringify!($status), "`] for an FMU's own table, [`",
+                         stringify!($raw), "`] for an imported one.")]
         #[derive(Clone, Copy)]
-        pub struct Fmi2Functions<Status = Fmi2Status> {
+        pub struct $table<Status = $status> {
             $(
                 #[doc = concat!("`", stringify!($name), "`.")]
                 pub $field: unsafe extern "C" fn($($ty),*) $(-> $ret)?,
             )*
         }
 
-        impl<Status> Fmi2Functions<Status> {
-            /// Looks up every function by its C name, in the order of [`FUNCTION_NAMES`]; the
-            /// first error of `lookup` (a missing symbol) is returned.
+        impl<Status> $table<Status> {
+            /// Looks up every function by its C name, in the order of the names; the first
+            /// error of `lookup` (a missing symbol) is returned.
             ///
             /// # Safety
             /// For each name, a non-NULL address returned by `lookup` must be that of a function
             /// with the header's signature for that name (with `Status` an ABI-compatible
-            /// `fmi2Status`), and stay valid as long as the table is used (e.g. the library
-            /// stays loaded). A NULL address is reported through `null` as an error.
+            /// status), and stay valid as long as the table is used (e.g. the library stays
+            /// loaded). A NULL address is reported through `null` as an error.
             pub unsafe fn resolve<E>(
                 mut lookup: impl FnMut(&'static str) -> Result<*const ::std::ffi::c_void, E>,
                 null: impl Fn(&'static str) -> E,
             ) -> Result<Self, E> {
-                Ok(Fmi2Functions {
+                Ok($table {
                     $(
                         $field: {
                             let address = lookup(stringify!($name))?;
@@ -278,7 +288,14 @@ macro_rules! function_table {
     };
 }
 
-crate::fmi2_functions!(function_table);
+crate::fmi2_functions!(
+    crate::__function_table,
+    FUNCTION_NAMES,
+    Fmi2Functions,
+    Fmi2Status,
+    Fmi2StatusRaw,
+    "every function an FMI 2.0 Co-Simulation FMU exports"
+);
 
 #[cfg(test)]
 mod tests {

@@ -4,7 +4,7 @@ use crate::{Fmi3Status, Fmi3StatusRaw};
 
 /// Every function an FMI 3.0 Co-Simulation FMU exports: the common functions and the
 /// Co-Simulation ones of `fmi3FunctionTypes.h`, in the header's order (the Model Exchange and
-/// Scheduled Execution functions are [`fmi3_other_functions!`]: a Co-Simulation FMU exports
+/// Scheduled Execution functions are [`fmi3_other_functions!`](crate::fmi3_other_functions): a Co-Simulation FMU exports
 /// them only to refuse them, and an importer of one must not require them), declared once: C
 /// name, the field name in [`Fmi3Functions`], the parameters (named as in the header, in snake
 /// case) and the result.
@@ -522,17 +522,6 @@ macro_rules! fmi3_other_functions {
     };
 }
 
-/// One `type` per function, named as the function (the header's `fmi3...TYPE`), with `Status`
-/// the given status type.
-macro_rules! function_type_aliases {
-    ([$status:ty] $($name:ident => $field:ident($($arg:ident: $ty:ty),*) $(-> $ret:ty)?;)*) => {
-        $(
-            #[doc = concat!("`", stringify!($name), "TYPE`.")]
-            pub type $name = unsafe extern "C" fn($($arg: $ty),*) $(-> $ret)?;
-        )*
-    };
-}
-
 /// The function-pointer types as an FMU exports them (statuses [`Fmi3Status`]). The export
 /// layer assigns each wrapper to its type, so a signature drift fails to compile.
 #[allow(non_camel_case_types)]
@@ -540,8 +529,8 @@ pub mod function_types {
     use super::*;
     #[allow(unused)]
     type Status = Fmi3Status;
-    crate::fmi3_functions!(function_type_aliases, Fmi3Status);
-    crate::fmi3_other_functions!(function_type_aliases, Fmi3Status);
+    crate::fmi3_functions!(harpoon_fmi2_abi::__function_type_aliases, Fmi3Status);
+    crate::fmi3_other_functions!(harpoon_fmi2_abi::__function_type_aliases, Fmi3Status);
 }
 
 /// The function-pointer types as an importer calls them (statuses [`Fmi3StatusRaw`]).
@@ -550,76 +539,23 @@ pub mod raw_function_types {
     use super::*;
     #[allow(unused)]
     type Status = Fmi3StatusRaw;
-    crate::fmi3_functions!(function_type_aliases, Fmi3StatusRaw);
-    crate::fmi3_other_functions!(function_type_aliases, Fmi3StatusRaw);
+    crate::fmi3_functions!(harpoon_fmi2_abi::__function_type_aliases, Fmi3StatusRaw);
+    crate::fmi3_other_functions!(harpoon_fmi2_abi::__function_type_aliases, Fmi3StatusRaw);
 }
-/// A list's names and its table with resolution: `[NAMES, Table, "what"]`.
-macro_rules! function_table {
-    ([$names:ident, $table:ident, $what:literal]
-     $($name:ident => $field:ident($($arg:ident: $ty:ty),*) $(-> $ret:ty)?;)*) => {
-        #[doc = concat!("The C names of ", $what, ", in the field order of [`",
-                        stringify!($table), "`].")]
-        pub const $names: &[&str] = &[$(stringify!($name)),*];
-
-        #[doc = concat!("The table of ", $what, ", typed as the header's function pointers; \
-                         `Status` is [`Fmi3Status`] for an FMU's own table, [`Fmi3StatusRaw`] \
-                         for an imported one.")]
-        #[derive(Clone, Copy)]
-        pub struct $table<Status = Fmi3Status> {
-            $(
-                #[doc = concat!("`", stringify!($name), "`.")]
-                pub $field: unsafe extern "C" fn($($ty),*) $(-> $ret)?,
-            )*
-        }
-
-        impl<Status> $table<Status> {
-            /// Looks up every function by its C name, in the order of the names; the first
-            /// error of `lookup` (a missing symbol) is returned.
-            ///
-            /// # Safety
-            /// For each name, a non-NULL address returned by `lookup` must be that of a function
-            /// with the header's signature for that name (with `Status` an ABI-compatible
-            /// `fmi3Status`), and stay valid as long as the table is used (e.g. the library
-            /// stays loaded). A NULL address is reported through `null` as an error.
-            pub unsafe fn resolve<E>(
-                mut lookup: impl FnMut(&'static str) -> Result<*const ::std::ffi::c_void, E>,
-                null: impl Fn(&'static str) -> E,
-            ) -> Result<Self, E> {
-                Ok($table {
-                    $(
-                        $field: {
-                            let address = lookup(stringify!($name))?;
-                            if address.is_null() {
-                                return Err(null(stringify!($name)));
-                            }
-                            // SAFETY: non-NULL, and by the caller's contract the address of a
-                            // function of this very signature; data and function pointers
-                            // have the same size and representation on the supported
-                            // platforms (POSIX dlsym relies on it).
-                            unsafe {
-                                ::std::mem::transmute::<
-                                    *const ::std::ffi::c_void,
-                                    unsafe extern "C" fn($($ty),*) $(-> $ret)?,
-                                >(address)
-                            }
-                        },
-                    )*
-                })
-            }
-        }
-    };
-}
-
 crate::fmi3_functions!(
-    function_table,
+    harpoon_fmi2_abi::__function_table,
     FUNCTION_NAMES,
     Fmi3Functions,
+    Fmi3Status,
+    Fmi3StatusRaw,
     "every function an FMI 3.0 Co-Simulation FMU exports"
 );
 crate::fmi3_other_functions!(
-    function_table,
+    harpoon_fmi2_abi::__function_table,
     OTHER_FUNCTION_NAMES,
     Fmi3OtherFunctions,
+    Fmi3Status,
+    Fmi3StatusRaw,
     "the Model Exchange and Scheduled Execution functions (exported by every FMU, required by \
      no Co-Simulation importer)"
 );
