@@ -31,6 +31,7 @@ use harpoon_hil::emu::{self, EmulatorConfig, EmulatorHandle, RobotSide};
 use harpoon_hil::faults::{FaultSettings, Faults};
 use harpoon_hil::natnet::UpAxis;
 use harpoon_hil::plant_unit::{HilPlant, INPUTS, OUTPUTS};
+use harpoon_hil::preflight::{CheckKind, PreflightLimits, PreflightReport};
 use harpoon_hil::session::{
     AbortReason, ReleaseCheck, SessionConfig, SessionError, SessionReport, SessionState,
 };
@@ -39,6 +40,7 @@ use serde::Deserialize;
 use std::net::{Ipv4Addr, SocketAddr};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::Ordering;
+use std::time::Duration;
 
 /// Outputs only the emulator can provide (its plant's ground truth), after the session's own.
 const GROUND_TRUTH: [&str; 6] = [
@@ -103,6 +105,74 @@ pub struct HilSpec {
     /// beyond it the robot is neither armed nor released (default 30).
     #[serde(default = "default_release_tolerance")]
     pub release_tolerance_deg: f64,
+    /// The pre-flight check (`[unit.hil.preflight]`), which `run` does before it arms.
+    #[serde(default)]
+    pub preflight: PreflightSpec,
+}
+
+/// The pre-flight check's settings (`[unit.hil.preflight]`; [`harpoon_hil::preflight`]).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PreflightSpec {
+    /// Whether `run` checks before it arms (default true; `run --skip-preflight` turns it
+    /// off for one run).
+    #[serde(default = "default_true")]
+    pub enabled: bool,
+    /// How long the check listens and pings (s, default 1).
+    #[serde(default = "default_preflight_window")]
+    pub window_s: f64,
+    /// Largest link round trip p99 (ms, default 10).
+    #[serde(default = "default_max_round_trip")]
+    pub max_round_trip_ms: f64,
+}
+
+impl Default for PreflightSpec {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            window_s: default_preflight_window(),
+            max_round_trip_ms: default_max_round_trip(),
+        }
+    }
+}
+
+impl PreflightSpec {
+    /// The limits, after checking the values.
+    pub fn limits(&self, unit: &str) -> Result<PreflightLimits> {
+        if !(self.window_s.is_finite() && (0.05..=60.0).contains(&self.window_s)) {
+            return Err(bad(
+                unit,
+                format!(
+                    "[unit.hil.preflight] window_s = {} must be between 0.05 and 60 s",
+                    self.window_s
+                ),
+            ));
+        }
+        if !(self.max_round_trip_ms.is_finite() && self.max_round_trip_ms > 0.0) {
+            return Err(bad(
+                unit,
+                format!(
+                    "[unit.hil.preflight] max_round_trip_ms = {} must be a positive time",
+                    self.max_round_trip_ms
+                ),
+            ));
+        }
+        Ok(PreflightLimits {
+            window: Duration::from_secs_f64(self.window_s),
+            max_round_trip: Duration::from_secs_f64(self.max_round_trip_ms * 1e-3),
+            ..PreflightLimits::default()
+        })
+    }
+}
+
+fn default_true() -> bool {
+    true
+}
+fn default_preflight_window() -> f64 {
+    1.0
+}
+fn default_max_round_trip() -> f64 {
+    10.0
 }
 
 /// Fault injection of the in-process emulator (`[unit.hil.emulator]`).
@@ -147,6 +217,14 @@ pub struct EmulatorSpec {
     /// harpoon-v2 (the plant FMU's names, e.g. `servo_kv = 4e-4`).
     #[serde(default)]
     pub plant: std::collections::BTreeMap<String, f64>,
+    /// The up axis the emulator streams, `"y"` or `"z"` (default: the unit's `up_axis`);
+    /// another one than the unit's emulates Motive set up differently from the system file.
+    #[serde(default)]
+    pub up_axis: Option<String>,
+    /// The streaming id the emulator gives the robot's rigid body (default: the unit's
+    /// `rigid_body_id`); another one emulates a wrong id in the system file.
+    #[serde(default)]
+    pub rigid_body_id: Option<i32>,
 }
 
 fn default_robot_side() -> String {
@@ -167,6 +245,8 @@ impl Default for EmulatorSpec {
             noise_deg: 0.0,
             frame_loss: 0.0,
             plant: Default::default(),
+            up_axis: None,
+            rigid_body_id: None,
         }
     }
 }
@@ -283,6 +363,36 @@ pub struct HilUnit {
     time: f64,
     /// NatNet timestamp of the release frame.
     release_timestamp: Option<f64>,
+    /// The pre-flight check's report, once it ran.
+    preflight: Option<PreflightReport>,
+}
+
+/// `"y"` or `"z"` (either case).
+fn parse_up_axis(text: &str) -> Option<UpAxis> {
+    match text {
+        "y" | "Y" => Some(UpAxis::Y),
+        "z" | "Z" => Some(UpAxis::Z),
+        _ => None,
+    }
+}
+
+/// The failure kind (exit code) of a pre-flight check that failed: what did not answer (the
+/// server, the rigid body, the robot) is a connect failure as in a session (8), the release
+/// attitude a refused pose (11), a robot that answers badly (slow, rejecting, released, a
+/// wrong clock) a robot-link failure (10).
+pub fn preflight_failure_kind(kind: CheckKind, report: &PreflightReport) -> HilFailure {
+    match kind {
+        CheckKind::MotionCapture | CheckKind::RigidBody => HilFailure::Connect,
+        CheckKind::ReleaseAttitude => HilFailure::PoseRefused,
+        CheckKind::RobotLink | CheckKind::RobotStatus | CheckKind::RobotClock
+            if report.link.pongs == 0 && report.robot_status.is_none() =>
+        {
+            HilFailure::Connect
+        }
+        CheckKind::RobotLink | CheckKind::RobotStatus | CheckKind::RobotClock => {
+            HilFailure::RobotLink
+        }
+    }
 }
 
 fn bad(unit: &str, detail: impl Into<String>) -> Error {
@@ -310,17 +420,24 @@ fn addr(unit: &str, what: &str, text: Option<&str>) -> Result<SocketAddr> {
 impl HilUnit {
     /// A HIL unit named `name`; `out_dir` is where its session log goes.
     pub fn new(name: &str, spec: HilSpec, out_dir: &Path) -> Result<HilUnit> {
-        match spec.up_axis.as_str() {
-            "y" | "Y" | "z" | "Z" => {}
-            other => {
+        if parse_up_axis(&spec.up_axis).is_none() {
+            return Err(bad(
+                name,
+                format!(
+                    "[unit.hil] up_axis = \"{}\": use \"y\" (Motive's default) or \"z\"",
+                    spec.up_axis
+                ),
+            ));
+        }
+        if let Some(a) = spec.emulator.up_axis.as_deref() {
+            if parse_up_axis(a).is_none() {
                 return Err(bad(
                     name,
-                    format!(
-                        "[unit.hil] up_axis = \"{other}\": use \"y\" (Motive's default) or \"z\""
-                    ),
-                ))
+                    format!("[unit.hil.emulator] up_axis = \"{a}\": use \"y\" or \"z\""),
+                ));
             }
         }
+        spec.preflight.limits(name)?;
         if !(spec.mocap_rate_hz.is_finite() && spec.mocap_rate_hz > 0.0) {
             return Err(bad(
                 name,
@@ -400,14 +517,19 @@ impl HilUnit {
             start_time: 0.0,
             time: 0.0,
             release_timestamp: None,
+            preflight: None,
         })
     }
 
     fn up_axis(&self) -> UpAxis {
-        if self.spec.up_axis.eq_ignore_ascii_case("z") {
-            UpAxis::Z
-        } else {
-            UpAxis::Y
+        parse_up_axis(&self.spec.up_axis).unwrap_or(UpAxis::Y)
+    }
+
+    /// The up axis the emulator streams: `[unit.hil.emulator] up_axis`, else the unit's.
+    fn emulator_up_axis(&self) -> UpAxis {
+        match &self.spec.emulator.up_axis {
+            Some(a) => parse_up_axis(a).unwrap_or(UpAxis::Y),
+            None => self.up_axis(),
         }
     }
 
@@ -444,8 +566,12 @@ impl HilUnit {
             }
             let config = EmulatorConfig {
                 mocap_rate_hz: self.spec.mocap_rate_hz,
-                up_axis: self.up_axis(),
-                rigid_body_id: self.spec.rigid_body_id,
+                up_axis: self.emulator_up_axis(),
+                rigid_body_id: self
+                    .spec
+                    .emulator
+                    .rigid_body_id
+                    .unwrap_or(self.spec.rigid_body_id),
                 mocap_faults: Faults {
                     jitter: checked.jitter,
                     // Either loss drops a frame.
@@ -643,6 +769,12 @@ impl HilUnit {
             );
         }
         obj.insert("log".into(), self.log_path.display().to_string().into());
+        if let Some(p) = &self.preflight {
+            obj.insert(
+                "preflight".into(),
+                serde_json::to_value(p).unwrap_or_default(),
+            );
+        }
         Some(v)
     }
 
@@ -664,8 +796,44 @@ impl HilUnit {
         });
     }
 
+    /// The stand-alone pre-flight check (`harpoon-bench preflight`): starts the emulator if
+    /// the unit has one, connects, probes, judges and closes; the robot is never armed. The
+    /// session log goes to `log` (none: no log). `Err` for a unit that cannot be set up or a
+    /// socket error; a failed check is a report that did not pass.
+    pub fn preflight(&mut self, log: Option<PathBuf>) -> Result<PreflightReport> {
+        let limits = self.spec.preflight.limits(&self.name)?;
+        let mut cfg = self.session_config()?;
+        cfg.log_path = log;
+        let report = harpoon_hil::preflight::run(cfg, &limits).map_err(|e| self.start_error(e))?;
+        self.preflight = Some(report.clone());
+        Ok(report)
+    }
+
+    /// The error of a failed pre-flight check: its first failure, with that check's exit code.
+    pub fn preflight_error(&self, report: &PreflightReport) -> Option<Error> {
+        let c = report.first_failure()?;
+        Some(Error::Hil {
+            unit: self.name.clone(),
+            kind: preflight_failure_kind(c.kind, report),
+            detail: format!(
+                "pre-flight check failed, the robot was neither armed nor released: {}: {}",
+                c.kind.name(),
+                c.detail
+            ),
+        })
+    }
+
     /// The error for a session that could not start (connect, first pose, arm, release).
     fn start_error(&mut self, e: SessionError) -> Error {
+        if let SessionError::PreflightRefused(_) = e {
+            if let Some(err) = self
+                .preflight
+                .as_ref()
+                .and_then(|r| self.preflight_error(r))
+            {
+                return err;
+            }
+        }
         let (kind, detail) = match e {
             SessionError::Aborted(reason) => {
                 let signal = crate::stop::requested().filter(|_| reason == AbortReason::Operator);
@@ -741,7 +909,19 @@ impl SimulationUnit for HilUnit {
     /// after the release (9).
     fn exit_initialization(&mut self) -> Result<()> {
         let cfg = self.session_config()?;
-        let mut plant = HilPlant::start(cfg).map_err(|e| self.start_error(e))?;
+        let limits = if self.spec.preflight.enabled {
+            Some(self.spec.preflight.limits(&self.name)?)
+        } else {
+            None
+        };
+        let mut report = None;
+        let started = HilPlant::start_checked(cfg, limits.as_ref(), |r| {
+            eprintln!("pre-flight check of unit '{}':\n{r}", self.name);
+            report = Some(r.clone());
+            r.passed()
+        });
+        self.preflight = report;
+        let mut plant = started.map_err(|e| self.start_error(e))?;
         self.release_timestamp = plant.session().release_timestamp();
         self.time = self.start_time + plant.time();
         self.plant = Some(plant);

@@ -2,7 +2,8 @@
 //! [`fmu::Fmu`]), a unit interface ([`unit`](mod@unit)) that
 //! imported FMUs and the hardware-in-the-loop unit ([`hil`]) implement, a fixed-step master ([`master`]), TOML
 //! system files ([`system`]), observers that record and summarise ([`observer`]), runs of
-//! systems and single FMUs ([`run`]) and parallel Monte Carlo sweeps ([`sweep`]).
+//! systems and single FMUs ([`run`]), parallel Monte Carlo sweeps ([`sweep`]) and the HIL
+//! pre-flight check ([`preflight`]).
 //! The CLI is `harpoon-bench` (`src/main.rs`); see `bench/README.md`.
 
 pub mod archive;
@@ -16,6 +17,7 @@ pub mod fmu;
 pub mod hil;
 pub mod master;
 pub mod observer;
+pub mod preflight;
 pub mod report;
 pub mod run;
 pub mod ssp;

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use harpoon_bench::fmi2::import::FmuListing;
 use harpoon_bench::fmu::{inspect, Listing};
-use harpoon_bench::run::{run_system, simulate_fmu, SimulateOptions};
+use harpoon_bench::run::{run_system_with, simulate_fmu, RunOptions, SimulateOptions};
 use harpoon_bench::Error;
 
 #[derive(Parser)]
@@ -36,6 +36,22 @@ enum Command {
         /// Skip the figures (report.html is still written, without them).
         #[arg(long, alias = "no-figures")]
         no_plots: bool,
+        /// Release a HIL robot without the pre-flight check (for experts: the check is what
+        /// catches an up-axis mismatch, a silent robot or a slow link before the release).
+        #[arg(long)]
+        skip_preflight: bool,
+    },
+    /// Check a HIL system before a release, without arming the robot: motion capture streaming
+    /// and its rate, the rigid body seen and tracked, the pose against the release attitude,
+    /// the robot's answer and the link round trip (pings, p50/p99 over a second), its status,
+    /// and its clock. Prints each check with PASS/FAIL; exits 0 only if all pass, else with
+    /// the first failure's HIL exit code (8 connect / rigid body, 10 robot, 11 attitude).
+    Preflight {
+        /// The system file (TOML) with a `kind = "hil"` unit.
+        system: PathBuf,
+        /// Write DIR/preflight.json and the check's session log DIR/preflight-session.csv.
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Simulate a single FMU (fmusim/FMPy style); CSV with `time` then the outputs.
     Simulate {
@@ -337,6 +353,7 @@ fn execute(cli: Cli) -> Result<u8, Error> {
             out,
             set,
             no_plots,
+            skip_preflight,
         } => {
             let mut overrides = Vec::new();
             for s in &set {
@@ -345,7 +362,15 @@ fn execute(cli: Cli) -> Result<u8, Error> {
                     .ok_or_else(|| Error::Usage(format!("--set '{s}': use unit.variable=value")))?;
                 overrides.push((u, v, toml_value(&rhs)));
             }
-            let outcome = run_system(&system, Some(&out), &overrides, !no_plots)?;
+            let outcome = run_system_with(
+                &system,
+                Some(&out),
+                &overrides,
+                &RunOptions {
+                    plots: !no_plots,
+                    preflight: !skip_preflight,
+                },
+            )?;
             out!(
                 "{}",
                 serde_json::to_string_pretty(&outcome.summary_json).unwrap_or_default()
@@ -368,6 +393,28 @@ fn execute(cli: Cli) -> Result<u8, Error> {
                 out.join("report.html").display()
             );
             Ok(code)
+        }
+        Command::Preflight { system, out } => {
+            let checked = harpoon_bench::preflight::preflight_system(&system, out.as_deref())?;
+            for c in &checked {
+                out!(
+                    "pre-flight check of unit '{}' ({}):",
+                    c.unit,
+                    system.display()
+                );
+                out!("{}", c.report);
+            }
+            if let Some(dir) = &out {
+                eprintln!(
+                    "harpoon-bench: {} and the session log in {}",
+                    harpoon_bench::preflight::JSON_FILE,
+                    dir.display()
+                );
+            }
+            match checked.into_iter().find_map(|c| c.error) {
+                Some(e) => Err(e),
+                None => Ok(0),
+            }
         }
         Command::Fit { runs, out, free } => {
             use harpoon_bench::fit;

@@ -361,13 +361,19 @@ impl CoSimMaster {
         Ok(())
     }
 
-    /// Enter and exit initialization of every unit.
+    /// Enter and exit initialization of every unit. Units that pace the run exit last: a HIL
+    /// unit's exit releases the robot, whose watchdog then needs the first step to come
+    /// without waiting for other units' initialization.
     pub fn initialize(&mut self) -> Result<()> {
         for u in &mut self.units {
             u.enter_initialization()?;
         }
-        for u in &mut self.units {
-            u.exit_initialization()?;
+        for paced in [false, true] {
+            for u in &mut self.units {
+                if u.paced_time().is_some() == paced {
+                    u.exit_initialization()?;
+                }
+            }
         }
         Ok(())
     }

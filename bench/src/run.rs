@@ -31,6 +31,30 @@ pub struct SystemOutcome {
     pub failure: Option<Error>,
 }
 
+/// How [`run_system`] runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RunOptions {
+    /// Draw the figures (with an output directory).
+    pub plots: bool,
+    /// Run the HIL units' pre-flight check before their release (where `[unit.hil.preflight]`
+    /// enables it, the default); false skips it (`run --skip-preflight`).
+    pub preflight: bool,
+}
+
+impl RunOptions {
+    /// Figures and pre-flight checks.
+    pub const FULL: RunOptions = RunOptions {
+        plots: true,
+        preflight: true,
+    };
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        RunOptions::FULL
+    }
+}
+
 /// Runs a system file (TOML, or an SSP 1.0 archive `*.ssp`: [`crate::ssp`]); with `out` writes
 /// `results.csv`, `summary.json`, `run.json` (provenance, figure parameters) and `report.html`
 /// there, and with `plots` the figures (`figures/*.png`, `*.svg`: [`crate::figures`]). `overrides` are `unit.variable=value`
@@ -41,8 +65,28 @@ pub fn run_system(
     overrides: &[(String, String, toml::Value)],
     plots: bool,
 ) -> Result<SystemOutcome> {
+    run_system_with(
+        path,
+        out,
+        overrides,
+        &RunOptions {
+            plots,
+            ..RunOptions::FULL
+        },
+    )
+}
+
+/// [`run_system`] with every option (`run --skip-preflight` turns the HIL pre-flight check
+/// off).
+pub fn run_system_with(
+    path: &Path,
+    out: Option<&Path>,
+    overrides: &[(String, String, toml::Value)],
+    options: &RunOptions,
+) -> Result<SystemOutcome> {
+    let plots = options.plots;
     // An SSP is unpacked for the run; its directory goes when the run ends.
-    let (file, _ssp) = if path
+    let (mut file, _ssp) = if path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("ssp"))
     {
@@ -51,6 +95,11 @@ pub fn run_system(
     } else {
         (SystemFile::read(path)?, None)
     };
+    if !options.preflight {
+        for hil in file.units.iter_mut().filter_map(|u| u.hil.as_mut()) {
+            hil.preflight.enabled = false;
+        }
+    }
     let LoadedSystem {
         mut master,
         file,

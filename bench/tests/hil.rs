@@ -32,8 +32,13 @@ struct Outcome {
 }
 
 impl Outcome {
+    /// The bench's first message (after the pre-flight check's table, which `run` prints
+    /// first).
     fn first_line(&self) -> &str {
-        self.stderr.lines().next().unwrap_or_default()
+        self.stderr
+            .lines()
+            .find(|l| l.starts_with("harpoon-bench:"))
+            .unwrap_or_default()
     }
 }
 
@@ -573,7 +578,8 @@ fn connect_failures_exit_8_and_say_what_did_not_answer() {
             e.natnet_command_addr(),
             quiet,
             "",
-            "no arm acknowledgement within",
+            "pre-flight check failed, the robot was neither armed nor released: robot link: no \
+             answer from the robot at",
         ),
         (
             "connect-body",
@@ -655,8 +661,9 @@ fn a_pose_off_the_release_attitude_is_refused_with_exit_11() {
     let first = o.first_line();
     assert!(
         first.starts_with(
-            "harpoon-bench: error: plant: HIL release refused: pose before the release is roll \
-             90.0 / pitch 0.0 / yaw 0.0 deg but the release attitude is roll 0.0"
+            "harpoon-bench: error: plant: HIL release refused: pre-flight check failed, the \
+             robot was neither armed nor released: release attitude: pose before the release \
+             is roll 90.0 / pitch 0.0 / yaw 0.0 deg but the release attitude is roll 0.0"
         ) && first.contains("up_axis"),
         "{first}"
     );

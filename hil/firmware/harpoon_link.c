@@ -151,6 +151,7 @@ harpoon_link_result harpoon_link_decode(const uint8_t *bytes, size_t len, harpoo
     case HARPOON_LINK_RELEASE:
     case HARPOON_LINK_FIRE:
     case HARPOON_LINK_HEARTBEAT:
+    case HARPOON_LINK_PING:
         if (declared != 0u) {
             return HARPOON_LINK_ERR_BAD_PAYLOAD;
         }
@@ -173,6 +174,13 @@ harpoon_link_result harpoon_link_decode(const uint8_t *bytes, size_t len, harpoo
         out->status.tau = bits_float(get_u32(p + 16));
         out->status.rx_accepted = get_u32(p + 20);
         out->status.rx_rejected = get_u32(p + 24);
+        break;
+    case HARPOON_LINK_PONG:
+        if (declared != HARPOON_LINK_PONG_PAYLOAD) {
+            return HARPOON_LINK_ERR_BAD_PAYLOAD;
+        }
+        out->ping_seq = get_u32(p);
+        out->ping_timestamp_us = get_u64(p + 4);
         break;
     default:
         return HARPOON_LINK_ERR_UNKNOWN_TYPE;
@@ -210,6 +218,7 @@ harpoon_link_result harpoon_link_encode(const harpoon_link_frame *frame, uint8_t
     case HARPOON_LINK_RELEASE:
     case HARPOON_LINK_FIRE:
     case HARPOON_LINK_HEARTBEAT:
+    case HARPOON_LINK_PING:
         n = 0u;
         break;
     case HARPOON_LINK_STOP:
@@ -235,6 +244,11 @@ harpoon_link_result harpoon_link_encode(const harpoon_link_frame *frame, uint8_t
         n = HARPOON_LINK_STATUS_PAYLOAD;
         break;
     }
+    case HARPOON_LINK_PONG:
+        put_u32(payload, frame->ping_seq);
+        put_u64(payload + 4, frame->ping_timestamp_us);
+        n = HARPOON_LINK_PONG_PAYLOAD;
+        break;
     default:
         return HARPOON_LINK_ERR_UNKNOWN_TYPE;
     }
@@ -421,7 +435,14 @@ harpoon_link_verdict harpoon_link_receive(harpoon_link *link, const uint8_t *byt
         break;
     case HARPOON_LINK_HEARTBEAT:
         break;
-    default: /* a status frame from the host */
+    case HARPOON_LINK_PING:
+        /* Answered from harpoon_link_poll, after the port took the ping's source as the host
+         * address; a later ping before that poll replaces this one. */
+        link->pong_due = true;
+        link->ping_seq = f.seq;
+        link->ping_timestamp_us = f.timestamp_us;
+        break;
+    default: /* a status or pong frame from the host */
         link->ignored++;
         break;
     }
@@ -448,8 +469,8 @@ bool harpoon_link_send_status(harpoon_link *link, uint64_t now_us)
     }
     c = &link->filter.counts;
     memset(&f, 0, sizeof f);
-    link->status_seq++;
-    f.seq = link->status_seq;
+    link->tx_seq++;
+    f.seq = link->tx_seq;
     f.timestamp_us = now_us;
     f.type = (uint8_t)HARPOON_LINK_STATUS;
     f.status.state = link->state;
@@ -469,10 +490,36 @@ bool harpoon_link_send_status(harpoon_link *link, uint64_t now_us)
     return true;
 }
 
+/* Sends the pong of the last accepted ping, stamped `now_us`. */
+static void send_pong(harpoon_link *link, uint64_t now_us)
+{
+    harpoon_link_frame f;
+    uint8_t buf[HARPOON_LINK_MAX_FRAME];
+    size_t n = 0u;
+    memset(&f, 0, sizeof f);
+    link->tx_seq++;
+    f.seq = link->tx_seq;
+    f.timestamp_us = now_us;
+    f.type = (uint8_t)HARPOON_LINK_PONG;
+    f.ping_seq = link->ping_seq;
+    f.ping_timestamp_us = link->ping_timestamp_us;
+    if (harpoon_link_encode(&f, buf, sizeof buf, &n) != HARPOON_LINK_OK) {
+        return;
+    }
+    link->pongs++;
+    if (link->cb.send != NULL) {
+        link->cb.send(link->user, buf, n);
+    }
+}
+
 void harpoon_link_poll(harpoon_link *link, uint64_t now_us)
 {
     if (link == NULL) {
         return;
+    }
+    if (link->pong_due) {
+        link->pong_due = false;
+        send_pong(link, now_us);
     }
     if ((link->state == HARPOON_LINK_ARMED || link->state == HARPOON_LINK_FLYING) &&
         now_us >= link->last_feed_us && now_us - link->last_feed_us > link->watchdog_us) {
@@ -498,7 +545,7 @@ void harpoon_link_poll(harpoon_link *link, uint64_t now_us)
 uint64_t harpoon_link_next_deadline_us(const harpoon_link *link)
 {
     uint64_t t;
-    if (link == NULL || link->status_due) {
+    if (link == NULL || link->status_due || link->pong_due) {
         return 0u;
     }
     t = link->next_status_us;
@@ -545,6 +592,11 @@ uint32_t harpoon_link_get_watchdog_trips(const harpoon_link *link)
 uint32_t harpoon_link_get_commands(const harpoon_link *link)
 {
     return (link != NULL) ? link->commands : 0u;
+}
+
+uint32_t harpoon_link_get_pongs(const harpoon_link *link)
+{
+    return (link != NULL) ? link->pongs : 0u;
 }
 
 size_t harpoon_link_sizeof(void)

@@ -3,13 +3,15 @@
  * version 1) in portable C99.
  *
  * - Frames: build and parse every frame type (host to robot: command, arm, release, fire,
- *   stop, heartbeat; robot to host: status), CRC-32 (IEEE 802.3, as zlib and crc32fast).
+ *   stop, heartbeat, ping; robot to host: status, pong), CRC-32 (IEEE 802.3, as zlib and
+ *   crc32fast).
  * - The receive filter: checks size, magic, version, length, CRC, type and payload in that
  *   order, then accepts only sequence numbers strictly newer than the last accepted one
  *   (serial-number arithmetic), counting every drop by kind.
  * - The robot: idle -> arm -> armed -> release -> flying; commands act only when flying; a stop
  *   frame, or no accepted host frame for the watchdog time (50 ms) while armed or flying, stops
- *   the motor; status frames every 10 ms and at once on any state or flag change.
+ *   the motor; status frames every 10 ms and at once on any state or flag change; a pong at
+ *   once for every ping, in any state.
  *
  * No heap, no libc beyond memcpy/memset, fixed-size buffers, explicit little-endian encoding,
  * and no undefined behaviour for any input bytes. Not thread safe: call every function of one
@@ -40,8 +42,12 @@ extern "C" {
 #define HARPOON_LINK_MAX_FRAME (HARPOON_LINK_HEADER_SIZE + HARPOON_LINK_MAX_PAYLOAD + HARPOON_LINK_CRC_SIZE)
 /** Status payload bytes. */
 #define HARPOON_LINK_STATUS_PAYLOAD 28u
-/** Status frame bytes (what `send` is given). */
+/** Status frame bytes (what `send` is given for a status). */
 #define HARPOON_LINK_STATUS_FRAME (HARPOON_LINK_HEADER_SIZE + HARPOON_LINK_STATUS_PAYLOAD + HARPOON_LINK_CRC_SIZE)
+/** Pong payload bytes: u32 ping sequence number, u64 ping timestamp. */
+#define HARPOON_LINK_PONG_PAYLOAD 12u
+/** Pong frame bytes (what `send` is given for a pong). */
+#define HARPOON_LINK_PONG_FRAME (HARPOON_LINK_HEADER_SIZE + HARPOON_LINK_PONG_PAYLOAD + HARPOON_LINK_CRC_SIZE)
 /** Default watchdog (PROTOCOL.md): motor stop after 50 ms without an accepted host frame. */
 #define HARPOON_LINK_WATCHDOG_US 50000u
 /** Default period of unsolicited status frames (PROTOCOL.md): 10 ms. */
@@ -55,7 +61,9 @@ typedef enum {
     HARPOON_LINK_FIRE = 0x04,      /**< fire the landing gear (only when flying) */
     HARPOON_LINK_STOP = 0x05,      /**< u8 reason; motor stop until a new arm */
     HARPOON_LINK_HEARTBEAT = 0x06, /**< feeds the watchdog */
-    HARPOON_LINK_STATUS = 0x81     /**< robot to host, 28-byte payload */
+    HARPOON_LINK_PING = 0x07,      /**< asks for a pong at once (round trip, clock offset) */
+    HARPOON_LINK_STATUS = 0x81,    /**< robot to host, 28-byte payload */
+    HARPOON_LINK_PONG = 0x82       /**< robot to host: u32 ping seq, u64 ping timestamp */
 } harpoon_link_type;
 
 /** Robot states (status byte 0). */
@@ -122,6 +130,8 @@ typedef struct {
     float omega_cmd[3];          /**< COMMAND: finite */
     uint8_t stop_reason;         /**< STOP: 0..4 */
     harpoon_link_status status;  /**< STATUS */
+    uint32_t ping_seq;           /**< PONG: the ping's sequence number */
+    uint64_t ping_timestamp_us;  /**< PONG: the ping's timestamp (host clock), echoed */
 } harpoon_link_frame;
 
 /** Counters of a receive filter (wrap at 2^32). */
@@ -155,8 +165,8 @@ typedef struct {
  * done for it), but a robot needs `send`, `motor` and `fire`.
  */
 typedef struct {
-    /** Send one status frame (`len` bytes) to the host: the source address of the last
-     *  accepted host frame. Called only after a host frame was accepted. */
+    /** Send one frame (a status or a pong, `len` bytes) to the host: the source address of
+     *  the last accepted host frame. Called only after a host frame was accepted. */
     void (*send)(void *user, const uint8_t *bytes, size_t len);
     /** Set the joint-rate command (rad/s, body frame; a revolute joint uses [1], the y axis).
      *  Called with the host's command while flying, and with zeros on every motor stop. */
@@ -190,7 +200,11 @@ typedef struct {
     uint8_t state;
     uint8_t flags;
     bool status_due;        /**< a state or flag change not yet reported */
-    uint32_t status_seq;    /**< sequence number of the last status frame sent */
+    bool pong_due;          /**< a ping not yet answered */
+    uint32_t ping_seq;      /**< the last accepted ping's sequence number */
+    uint64_t ping_timestamp_us; /**< ... and its timestamp (host clock) */
+    uint32_t tx_seq;        /**< sequence number of the last frame sent (status or pong) */
+    uint32_t pongs;         /**< pongs sent */
     uint64_t last_feed_us;  /**< time of the last accepted host frame */
     uint64_t next_status_us;
     uint32_t ignored;       /**< accepted frames without effect in their state */
@@ -229,12 +243,14 @@ void harpoon_link_init(harpoon_link *link, const harpoon_link_config *config,
 harpoon_link_verdict harpoon_link_receive(harpoon_link *link, const uint8_t *bytes, size_t len,
                                           uint64_t now_us);
 
-/** Timers at `now_us`: the watchdog (motor stop), a due status frame, the periodic status.
+/** Timers at `now_us`: the watchdog (motor stop), a due pong, a due status frame, the
+ *  periodic status.
  *  Call it after every receive and at least every millisecond (or at
  *  `harpoon_link_next_deadline_us`). */
 void harpoon_link_poll(harpoon_link *link, uint64_t now_us);
 
-/** The earliest time `harpoon_link_poll` has something to do (a status frame, the watchdog). */
+/** The earliest time `harpoon_link_poll` has something to do (a pong or status frame, the
+ *  watchdog). */
 uint64_t harpoon_link_next_deadline_us(const harpoon_link *link);
 
 /** Builds a status frame stamped `now_us` and passes it to `send` (nothing before the first
@@ -253,6 +269,8 @@ uint32_t harpoon_link_get_ignored(const harpoon_link *link);
 uint32_t harpoon_link_get_watchdog_trips(const harpoon_link *link);
 /** Commands passed to the `motor` callback (flying). */
 uint32_t harpoon_link_get_commands(const harpoon_link *link);
+/** Pongs sent (one per accepted ping). */
+uint32_t harpoon_link_get_pongs(const harpoon_link *link);
 /** sizeof(harpoon_link), for bindings that keep the struct opaque (the Rust emulator). */
 size_t harpoon_link_sizeof(void);
 

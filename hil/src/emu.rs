@@ -259,8 +259,10 @@ pub struct EmulatorCounts {
     pub link_ignored: u64,
     /// Rate commands applied.
     pub commands_applied: u64,
-    /// Status frames sent (after faults).
+    /// Robot frames sent, statuses and pongs (after faults).
     pub status_sent: u64,
+    /// Pongs made (one per accepted ping, before faults).
+    pub pongs_sent: u64,
     /// Status frames not sent because of a link dropout window.
     pub status_frames_dropout: u64,
     /// Watchdog trips.
@@ -913,6 +915,12 @@ impl Core {
         // Bring the plant to now before the command takes effect.
         self.advance_to(now);
         let before = (self.state, self.flags);
+        if frame.message == Message::Arm && self.flags & status_flags::RELEASED == 0 {
+            // Arming the held robot starts a new cycle (a pre-flight check arms and stops it
+            // before the session does): its stop is the one the events report.
+            self.events.stop_received_at = None;
+            self.events.stop_reason = None;
+        }
         match frame.message {
             Message::Arm => match self.state {
                 RobotState::Idle => self.state = RobotState::Armed,
@@ -966,7 +974,8 @@ impl Core {
                 }
             }
             Message::Heartbeat => {}
-            Message::Status(_) => self.counts.link_ignored += 1,
+            Message::Ping => self.send_pong(now, frame.seq, frame.timestamp_us),
+            Message::Status(_) | Message::Pong { .. } => self.counts.link_ignored += 1,
         }
         self.last_feed = now;
         if (self.state, self.flags) != before {
@@ -1031,6 +1040,7 @@ impl Core {
         self.counts.link_ignored = u64::from(ignored);
         self.counts.watchdog_trips = u64::from(trips);
         self.counts.commands_applied = u64::from(commands);
+        self.counts.pongs_sent = u64::from(c.pongs());
         for a in actions {
             match a {
                 RobotAction::Motor(w) => self.plant.set_command(Vector3::new(
@@ -1038,7 +1048,13 @@ impl Core {
                     f64::from(w[1]),
                     f64::from(w[2]),
                 )),
-                RobotAction::Arm => {}
+                RobotAction::Arm => {
+                    if self.flags & status_flags::RELEASED == 0 {
+                        // A new cycle of the held robot, as on the Rust side.
+                        self.events.stop_received_at = None;
+                        self.events.stop_reason = None;
+                    }
+                }
                 RobotAction::Release => {
                     self.events.released_at = Some(now);
                     self.events.released_at_timestamp = Some((now - self.start).as_secs_f64());
@@ -1068,15 +1084,7 @@ impl Core {
                         self.counts.status_frames_dropout += 1;
                         continue;
                     }
-                    self.status_out.push(&frame, now);
-                    while let Some(d) = self.status_out.pop_due(now) {
-                        if let Some(host) = self.host {
-                            match self.robot.send_to(&d, host) {
-                                Ok(_) => self.counts.status_sent += 1,
-                                Err(_) => self.counts.send_errors += 1,
-                            }
-                        }
-                    }
+                    self.send_robot_frame(&frame, now);
                 }
             }
         }
@@ -1098,6 +1106,42 @@ impl Core {
             self.counts.watchdog_trips += 1;
             self.events.watchdog_tripped_at = Some(now);
             self.send_status(now);
+        }
+    }
+
+    /// Answers a ping at once (through the status channel's faults), stamped with the
+    /// robot's clock.
+    fn send_pong(&mut self, now: Instant, ping_seq: u32, ping_timestamp_us: u64) {
+        if self.in_window(&self.cfg.link_dropouts, now) {
+            self.counts.status_frames_dropout += 1;
+            return;
+        }
+        self.status_seq = self.status_seq.wrapping_add(1);
+        let frame = LinkFrame {
+            seq: self.status_seq,
+            timestamp_us: self.micros(now),
+            message: Message::Pong {
+                ping_seq,
+                ping_timestamp_us,
+            },
+        };
+        let mut buf = [0u8; MAX_FRAME];
+        if let Ok(n) = frame.encode(&mut buf) {
+            self.counts.pongs_sent += 1;
+            self.send_robot_frame(&buf[..n], now);
+        }
+    }
+
+    /// Queues a robot-to-host frame on the status channel and sends what is due.
+    fn send_robot_frame(&mut self, frame: &[u8], now: Instant) {
+        self.status_out.push(frame, now);
+        while let Some(d) = self.status_out.pop_due(now) {
+            if let Some(host) = self.host {
+                match self.robot.send_to(&d, host) {
+                    Ok(_) => self.counts.status_sent += 1,
+                    Err(_) => self.counts.send_errors += 1,
+                }
+            }
         }
     }
 
@@ -1132,15 +1176,7 @@ impl Core {
         };
         let mut buf = [0u8; MAX_FRAME];
         if let Ok(n) = frame.encode(&mut buf) {
-            self.status_out.push(&buf[..n], now);
-            while let Some(d) = self.status_out.pop_due(now) {
-                if let Some(host) = self.host {
-                    match self.robot.send_to(&d, host) {
-                        Ok(_) => self.counts.status_sent += 1,
-                        Err(_) => self.counts.send_errors += 1,
-                    }
-                }
-            }
+            self.send_robot_frame(&buf[..n], now);
         }
     }
 

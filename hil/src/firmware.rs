@@ -20,7 +20,7 @@ pub const STOP_WATCHDOG: u8 = 255;
 /// What the C robot asked its port to do, in order.
 #[derive(Debug, Clone, PartialEq)]
 pub enum RobotAction {
-    /// Send this status frame to the host.
+    /// Send this frame (a status or a pong) to the host.
     Send(Vec<u8>),
     /// Set the joint-rate command (zeros on a motor stop).
     Motor([f32; 3]),
@@ -115,6 +115,8 @@ mod ffi {
         pub omega_cmd: [f32; 3],
         pub stop_reason: u8,
         pub status: Status,
+        pub ping_seq: u32,
+        pub ping_timestamp_us: u64,
     }
 
     extern "C" {
@@ -140,6 +142,7 @@ mod ffi {
         pub fn harpoon_link_get_ignored(link: *const c_void) -> u32;
         pub fn harpoon_link_get_watchdog_trips(link: *const c_void) -> u32;
         pub fn harpoon_link_get_commands(link: *const c_void) -> u32;
+        pub fn harpoon_link_get_pongs(link: *const c_void) -> u32;
         pub fn harpoon_link_decode(bytes: *const u8, len: usize, out: *mut Frame) -> i32;
         pub fn harpoon_link_encode(
             frame: *const Frame,
@@ -359,6 +362,14 @@ impl CRobotLink {
     }
 }
 
+impl CRobotLink {
+    /// Pongs sent (one per accepted ping).
+    pub fn pongs(&self) -> u32 {
+        // SAFETY: reads the initialised C struct.
+        unsafe { ffi::harpoon_link_get_pongs(self.cptr()) }
+    }
+}
+
 impl Drop for CRobotLink {
     fn drop(&mut self) {
         // SAFETY: `sink` came from `Box::into_raw` in `new` and is freed only here; the C
@@ -403,6 +414,11 @@ pub fn c_decode(datagram: &[u8]) -> Result<LinkFrame, u8> {
             },
         },
         0x06 => Message::Heartbeat,
+        0x07 => Message::Ping,
+        0x82 => Message::Pong {
+            ping_seq: f.ping_seq,
+            ping_timestamp_us: f.ping_timestamp_us,
+        },
         _ => Message::Status(RobotStatus {
             state: match f.status.state {
                 0 => RobotState::Idle,
@@ -448,6 +464,13 @@ pub fn c_encode(frame: &LinkFrame) -> Option<Vec<u8>> {
                 rx_accepted: s.rx_accepted,
                 rx_rejected: s.rx_rejected,
             }
+        }
+        Message::Pong {
+            ping_seq,
+            ping_timestamp_us,
+        } => {
+            f.ping_seq = ping_seq;
+            f.ping_timestamp_us = ping_timestamp_us;
         }
         _ => {}
     }

@@ -7,6 +7,8 @@
 //! - [`emu`]: the Harpoon emulator, the plant model in real time behind both protocols.
 //! - [`firmware`]: the robot's side of the link in C (`hil/firmware`), called from Rust (the
 //!   emulator's C robot side); the crate's one FFI module.
+//! - [`preflight`]: the pre-flight check (motion capture, rigid body, release attitude, robot
+//!   link round trip, status, clock) before a release.
 //! - [`plant_unit`]: the session behind the plant FMU's variable names, for the bench's unit.
 //! - [`session`]: the host-side HIL session (NatNet client and robot link sender, safety
 //!   watchdog, timing statistics, CSV session log).
@@ -19,5 +21,6 @@ pub mod firmware;
 pub mod link;
 pub mod natnet;
 pub mod plant_unit;
+pub mod preflight;
 pub mod session;
 pub mod stats;

@@ -139,8 +139,18 @@ pub enum Message {
     },
     /// Host to robot: keep the watchdog fed without a new command.
     Heartbeat,
+    /// Host to robot: asks for a [`Message::Pong`] at once (link round trip and clock offset,
+    /// `harpoon-bench preflight`); feeds the watchdog like any accepted frame.
+    Ping,
     /// Robot to host: status.
     Status(RobotStatus),
+    /// Robot to host: the answer to a ping, stamped with the robot's clock.
+    Pong {
+        /// The ping's sequence number.
+        ping_seq: u32,
+        /// The ping's timestamp (the host's clock, µs), echoed.
+        ping_timestamp_us: u64,
+    },
 }
 
 impl Message {
@@ -153,7 +163,9 @@ impl Message {
             Self::Fire => 0x04,
             Self::Stop { .. } => 0x05,
             Self::Heartbeat => 0x06,
+            Self::Ping => 0x07,
             Self::Status(_) => 0x81,
+            Self::Pong { .. } => 0x82,
         }
     }
 
@@ -166,7 +178,9 @@ impl Message {
             Self::Fire => "fire",
             Self::Stop { .. } => "stop",
             Self::Heartbeat => "heartbeat",
+            Self::Ping => "ping",
             Self::Status(_) => "status",
+            Self::Pong { .. } => "pong",
         }
     }
 }
@@ -239,6 +253,11 @@ fn f32_at(p: &[u8], at: usize) -> f32 {
 fn u32_at(p: &[u8], at: usize) -> u32 {
     u32::from_le_bytes([p[at], p[at + 1], p[at + 2], p[at + 3]])
 }
+fn u64_at(p: &[u8], at: usize) -> u64 {
+    let mut b = [0u8; 8];
+    b.copy_from_slice(&p[at..at + 8]);
+    u64::from_le_bytes(b)
+}
 
 impl LinkFrame {
     /// Encodes into `buf`; returns the frame length.
@@ -251,7 +270,11 @@ impl LinkFrame {
                 }
                 12
             }
-            Message::Arm | Message::Release | Message::Fire | Message::Heartbeat => 0,
+            Message::Arm
+            | Message::Release
+            | Message::Fire
+            | Message::Heartbeat
+            | Message::Ping => 0,
             Message::Stop { reason } => {
                 payload[0] = *reason as u8;
                 1
@@ -266,6 +289,14 @@ impl LinkFrame {
                 payload[20..24].copy_from_slice(&s.rx_accepted.to_le_bytes());
                 payload[24..28].copy_from_slice(&s.rx_rejected.to_le_bytes());
                 28
+            }
+            Message::Pong {
+                ping_seq,
+                ping_timestamp_us,
+            } => {
+                payload[0..4].copy_from_slice(&ping_seq.to_le_bytes());
+                payload[4..12].copy_from_slice(&ping_timestamp_us.to_le_bytes());
+                12
             }
         };
         let len = HEADER_SIZE + n + CRC_SIZE;
@@ -315,9 +346,7 @@ impl LinkFrame {
             return Err(LinkError::BadCrc { computed, received });
         }
         let seq = u32_at(buf, 8);
-        let timestamp_us = u64::from_le_bytes([
-            buf[12], buf[13], buf[14], buf[15], buf[16], buf[17], buf[18], buf[19],
-        ]);
+        let timestamp_us = u64_at(buf, 12);
         let p = &buf[HEADER_SIZE..body];
         let need = |n: usize| {
             if p.len() == n {
@@ -345,6 +374,14 @@ impl LinkFrame {
                 Message::Stop { reason }
             }
             0x06 => need(0).map(|_| Message::Heartbeat)?,
+            0x07 => need(0).map(|_| Message::Ping)?,
+            0x82 => {
+                need(12)?;
+                Message::Pong {
+                    ping_seq: u32_at(p, 0),
+                    ping_timestamp_us: u64_at(p, 4),
+                }
+            }
             0x81 => {
                 need(28)?;
                 let state = RobotState::from_u8(p[0])

@@ -12,6 +12,7 @@
 //! master paces its run by it, so lost frames make a longer step.
 
 use crate::link::status_flags;
+use crate::preflight::{self, PreflightLimits, PreflightReport};
 use crate::session::{HilSession, MocapPose, SessionConfig, SessionError, SessionReport};
 use harpoon_dynamics::So3;
 use harpoon_interface::plant;
@@ -87,8 +88,31 @@ impl HilPlant {
     /// Connects, waits for a tracked pose, arms and releases: the plant is then at its start
     /// time with the first pose after the release as outputs.
     pub fn start(cfg: SessionConfig) -> Result<Self, SessionError> {
+        Self::start_checked(cfg, None, |_| true)
+    }
+
+    /// [`HilPlant::start`] with the pre-flight check ([`crate::preflight`]) on the session
+    /// between the handshake and the arm, when `limits` are given: its report goes to
+    /// `accept`, and the robot is armed and released only if `accept` returns true (else the
+    /// session closes with [`SessionError::PreflightRefused`]; the motor was never enabled).
+    pub fn start_checked(
+        cfg: SessionConfig,
+        limits: Option<&PreflightLimits>,
+        accept: impl FnOnce(&PreflightReport) -> bool,
+    ) -> Result<Self, SessionError> {
         let nominal_dt = 1.0 / cfg.mocap_rate_hz;
         let mut session = HilSession::connect(cfg)?;
+        if let Some(limits) = limits {
+            let report = preflight::check_session(&mut session, limits)?;
+            if !accept(&report) {
+                let failed = report
+                    .first_failure()
+                    .map(|c| format!("{}: {}", c.kind.name(), c.detail))
+                    .unwrap_or_else(|| "refused".into());
+                session.close(Duration::from_millis(20))?;
+                return Err(SessionError::PreflightRefused(failed));
+            }
+        }
         session.wait_pose()?;
         session.arm()?;
         let pose = session.release()?;

@@ -317,6 +317,10 @@ pub enum SessionError {
         /// The current state.
         state: SessionState,
     },
+    /// The pre-flight check failed (the first failed check, with its message): nothing was
+    /// armed or released.
+    #[error("HIL session: pre-flight check failed, the robot was neither armed nor released: {0}")]
+    PreflightRefused(String),
     /// The log could not be written.
     #[error("HIL session log {path}: {source}")]
     Log {
@@ -420,9 +424,60 @@ pub struct SessionCounts {
     pub link_sent: u64,
     /// Rate commands among them.
     pub commands_sent: u64,
-    /// Status datagrams received.
+    /// Status datagrams received (every robot-to-host datagram: statuses and pongs).
     pub status_received: u64,
+    /// Pongs among them (answers to [`HilSession::probe`]'s pings).
+    pub pongs_received: u64,
 }
+
+/// One answered ping of [`HilSession::probe`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PongSample {
+    /// When the ping was sent (s on the session's clock, since it connected).
+    pub sent_s: f64,
+    /// Ping sent to pong received (µs).
+    pub round_trip_us: f64,
+    /// The robot's clock minus the host's (µs), assuming the two legs of the round trip are
+    /// equally long: the pong's timestamp minus (the ping's + half the round trip).
+    pub clock_offset_us: f64,
+}
+
+/// What [`HilSession::probe`] saw over its window: the motion-capture stream, the rigid body
+/// and the robot's answers, as counted (the pre-flight check judges them).
+#[derive(Debug, Clone, Default)]
+pub struct ProbeReport {
+    /// How long it listened.
+    pub window: Duration,
+    /// Frames of data parsed.
+    pub frames: u64,
+    /// Frame datagrams the parser rejected.
+    pub frames_rejected: u64,
+    /// Frames that held the configured rigid body.
+    pub frames_with_body: u64,
+    /// ... with tracking valid.
+    pub frames_tracked: u64,
+    /// First and last frame (number, NatNet timestamp in s) parsed.
+    pub frame_span: Option<((i32, f64), (i32, f64))>,
+    /// Rigid-body ids in the frames (ascending, at most [`MAX_IDS_SEEN`]).
+    pub ids_seen: Vec<i32>,
+    /// The last fresh pose.
+    pub last_pose: Option<MocapPose>,
+    /// Pings sent.
+    pub pings: u64,
+    /// Pongs received (in arrival order).
+    pub pongs: Vec<PongSample>,
+    /// Status frames received.
+    pub statuses: u64,
+    /// The first and the last status received.
+    pub first_status: Option<RobotStatus>,
+    /// The last status received.
+    pub last_status: Option<RobotStatus>,
+    /// The NatNet server's application name and stream version.
+    pub server: Option<(String, NatNetVersion)>,
+}
+
+/// Most pongs one probe keeps (a ping every ms for 100 s).
+const MAX_PONGS: usize = 100_000;
 
 /// Timing of the control loop.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
@@ -582,6 +637,20 @@ pub struct HilSession {
     jitter: Series,
     latency: Series,
     overruns: u64,
+    /// The probe under way ([`HilSession::probe`]).
+    probe: Option<ProbeReport>,
+    server: Option<(String, NatNetVersion)>,
+}
+
+/// The first sequence number of a session: the wall clock in units of 100 µs (mod 2^32). A
+/// robot that is not restarted between sessions keeps its last accepted number; a session
+/// sends fewer than 10,000 frames a second, so the next one starts ahead of it (for gaps of
+/// up to 59 hours, half the 2^32 window).
+fn initial_sequence() -> u32 {
+    let since_epoch = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap_or_default();
+    (since_epoch.as_micros() / 100) as u32
 }
 
 fn remaining(deadline: Instant) -> Option<Duration> {
@@ -645,7 +714,7 @@ impl HilSession {
             robot,
             state: SessionState::Connected,
             start,
-            seq: 0,
+            seq: initial_sequence(),
             buf: vec![0u8; natnet::MAX_PACKET_SIZE],
             log,
             counts: SessionCounts::default(),
@@ -668,6 +737,8 @@ impl HilSession {
             jitter: Series::with_capacity(1 << 16),
             latency: Series::with_capacity(1 << 16),
             overruns: 0,
+            probe: None,
+            server: None,
         };
         s.handshake()?;
         if let Some(name) = s.cfg.rigid_body_name.clone() {
@@ -808,6 +879,7 @@ impl HilSession {
             if !v.is_supported() {
                 return Err(SessionError::UnsupportedVersion(v));
             }
+            self.server = Some((info.app_name.to_string(), v));
             return Ok(Some(v));
         }
         if id == natnet::NAT_MODELDEF {
@@ -835,6 +907,9 @@ impl HilSession {
         let frame = match FrameOfData::parse_payload(payload, self.version) {
             Ok(f) => f,
             Err(_) => {
+                if let Some(p) = &mut self.probe {
+                    p.frames_rejected += 1;
+                }
                 self.counts.mocap_rejected += 1;
                 self.log
                     .line("in", "mocap", "frame", -1, n, "rejected", &[]);
@@ -849,6 +924,16 @@ impl HilSession {
         let body = frame.rigid_body(self.cfg.rigid_body_id);
         if body.is_some_and(|b| !b.tracking_valid()) {
             self.body_untracked += 1;
+        }
+        if let Some(p) = &mut self.probe {
+            p.frames += 1;
+            p.frames_with_body += u64::from(body.is_some());
+            p.frames_tracked += u64::from(body.is_some_and(|b| b.tracking_valid()));
+            let here = (frame.frame_number, frame.suffix.timestamp);
+            p.frame_span = Some(match p.frame_span {
+                None => (here, here),
+                Some((first, _)) => (first, here),
+            });
         }
         let newer = self
             .last_frame_number
@@ -959,6 +1044,11 @@ impl HilSession {
                         }) => {
                             self.robot_status = Some(s);
                             self.last_status_at = Some(Instant::now());
+                            if let Some(p) = &mut self.probe {
+                                p.statuses += 1;
+                                p.first_status.get_or_insert(s);
+                                p.last_status = Some(s);
+                            }
                             self.log.line(
                                 "in",
                                 "link",
@@ -975,6 +1065,15 @@ impl HilSession {
                                 ],
                             );
                         }
+                        Ok(LinkFrame {
+                            seq,
+                            timestamp_us,
+                            message:
+                                Message::Pong {
+                                    ping_seq,
+                                    ping_timestamp_us,
+                                },
+                        }) => self.take_pong(seq, n, timestamp_us, ping_seq, ping_timestamp_us),
                         Ok(f) => self.log.line(
                             "in",
                             "link",
@@ -998,6 +1097,41 @@ impl HilSession {
                     }
                 }
                 Err(_) => return,
+            }
+        }
+    }
+
+    /// A pong (sequence `seq`, `n` bytes, stamped `robot_us` by the robot) answering the ping
+    /// `ping_seq` sent at `ping_us` on this session's clock: one [`PongSample`] for the probe.
+    /// A pong that answers no ping of this session (a timestamp in the future, a sequence
+    /// number not sent yet) is logged as unexpected.
+    fn take_pong(&mut self, seq: u32, n: usize, robot_us: u64, ping_seq: u32, ping_us: u64) {
+        let now_us = (Instant::now() - self.start).as_secs_f64() * 1e6;
+        let ours = (ping_us as f64) <= now_us && self.seq.wrapping_sub(ping_seq) < 1 << 31;
+        if !ours {
+            self.log
+                .line("in", "link", "pong", seq as i64, n, "unexpected", &[]);
+            return;
+        }
+        self.counts.pongs_received += 1;
+        let round_trip_us = now_us - ping_us as f64;
+        let clock_offset_us = robot_us as f64 - (ping_us as f64 + round_trip_us / 2.0);
+        self.log.line(
+            "in",
+            "link",
+            "pong",
+            seq as i64,
+            n,
+            "ok",
+            &[ping_seq as f64, round_trip_us, clock_offset_us],
+        );
+        if let Some(p) = &mut self.probe {
+            if p.pongs.len() < MAX_PONGS {
+                p.pongs.push(PongSample {
+                    sent_s: ping_us as f64 * 1e-6,
+                    round_trip_us,
+                    clock_offset_us,
+                });
             }
         }
     }
@@ -1116,6 +1250,11 @@ impl HilSession {
         self.operator_stop.clone()
     }
 
+    /// The configuration, with the rigid body's id as resolved from its name.
+    pub fn config(&self) -> &SessionConfig {
+        &self.cfg
+    }
+
     /// The current state.
     pub fn state(&self) -> SessionState {
         self.state
@@ -1191,6 +1330,87 @@ impl HilSession {
             what: "mocap frame with a tracked rigid body",
             timeout: self.cfg.connect_timeout,
         })
+    }
+
+    /// Listens for `window` before the robot is armed (state `Connected`) and pings the robot
+    /// every `ping_period`: counts the frames, the rigid body's presence and tracking, the
+    /// pongs (round trip and clock offset) and the statuses, for the pre-flight check. Waits
+    /// up to `grace` after the window for the last pongs. Nothing is armed or commanded; pings
+    /// are answered by the robot in any state (PROTOCOL.md). The sockets are polled without
+    /// blocking (100 µs sleeps while idle), so round trips are measured to about 0.1 ms.
+    pub fn probe(
+        &mut self,
+        window: Duration,
+        ping_period: Duration,
+        grace: Duration,
+    ) -> Result<ProbeReport, SessionError> {
+        if self.state != SessionState::Connected {
+            return Err(SessionError::WrongState {
+                op: "probe",
+                state: self.state,
+            });
+        }
+        self.probe = Some(ProbeReport {
+            window,
+            server: self.server.clone(),
+            ..ProbeReport::default()
+        });
+        let result = self.probe_loop(window, ping_period.max(Duration::from_micros(100)), grace);
+        self.log.flush();
+        let mut report = self.probe.take().unwrap_or_default();
+        result?;
+        let mut ids = self.ids_seen.clone();
+        ids.sort_unstable();
+        report.ids_seen = ids;
+        report.last_pose = self.last_pose;
+        Ok(report)
+    }
+
+    fn probe_loop(
+        &mut self,
+        window: Duration,
+        ping_period: Duration,
+        grace: Duration,
+    ) -> Result<(), SessionError> {
+        self.set_data_blocking(false)?;
+        let start = Instant::now();
+        let end = start + window;
+        let mut next_ping = start;
+        let mut last_ping_seq = None;
+        loop {
+            self.check_operator()?;
+            let now = Instant::now();
+            if now < end && now >= next_ping {
+                self.send(Message::Ping)?;
+                last_ping_seq = Some(self.seq);
+                if let Some(p) = &mut self.probe {
+                    p.pings += 1;
+                }
+                next_ping += ping_period;
+            }
+            let answered_last = self
+                .probe
+                .as_ref()
+                .is_some_and(|p| p.pongs.len() as u64 == p.pings && last_ping_seq.is_some());
+            if now >= end && (answered_last || now >= end + grace) {
+                return Ok(());
+            }
+            let mut busy = false;
+            match self.data.recv_from(&mut self.buf) {
+                Ok((n, _)) => {
+                    self.take_datagram(n)?;
+                    busy = true;
+                }
+                Err(e) if is_timeout(&e) => {}
+                Err(e) => return Err(e.into()),
+            }
+            let before = self.counts.status_received;
+            self.drain_status();
+            busy |= self.counts.status_received != before;
+            if !busy {
+                std::thread::sleep(Duration::from_micros(100));
+            }
+        }
     }
 
     /// Arms the robot (motor enabled, still held); waits for its acknowledgement. With

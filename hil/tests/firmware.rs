@@ -221,6 +221,11 @@ fn message() -> impl Strategy<Value = Message> {
         Just(Message::Release),
         Just(Message::Fire),
         Just(Message::Heartbeat),
+        Just(Message::Ping),
+        (any::<u32>(), any::<u64>()).prop_map(|(ping_seq, ping_timestamp_us)| Message::Pong {
+            ping_seq,
+            ping_timestamp_us
+        }),
         (0u8..5).prop_map(|r| Message::Stop {
             reason: [
                 harpoon_hil::link::StopReason::Done,

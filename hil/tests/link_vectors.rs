@@ -85,6 +85,13 @@ fn meaning(fr: &LinkFrame) -> (String, String) {
             format!(" # omega_cmd {x:e} {y:e} {z:e}"),
         ),
         Message::Stop { reason } => (format!("{head} {}", reason as u8), String::new()),
+        Message::Pong {
+            ping_seq,
+            ping_timestamp_us,
+        } => (
+            format!("{head} {ping_seq} {ping_timestamp_us}"),
+            String::new(),
+        ),
         Message::Status(s) => (
             format!(
                 "{head} {} {} {} {} {} {} {} {}",
@@ -163,8 +170,9 @@ const HEADER: &str = "\
 #   filter NAME                                          a fresh receive filter, then:
 #   feed HEX VERDICT SEQ                                 its verdict (SEQ `-`: undecodable)
 #   counts RECEIVED ACCEPTED BAD_CRC MALFORMED DUPLICATE OUT_OF_ORDER   at the end
-# TYPE FIELDS: command X Y Z | arm | release | fire | heartbeat | stop REASON |
-#   status STATE FLAGS LAST_SEQ THETA THETA_DOT TAU RX_ACCEPTED RX_REJECTED
+# TYPE FIELDS: command X Y Z | arm | release | fire | heartbeat | ping | stop REASON |
+#   status STATE FLAGS LAST_SEQ THETA THETA_DOT TAU RX_ACCEPTED RX_REJECTED |
+#   pong PING_SEQ PING_TIMESTAMP_US
 # ERROR: short bad_magic version length bad_crc unknown_type bad_payload
 # VERDICT: accepted bad_crc malformed duplicate out_of_order
 ";
@@ -205,6 +213,29 @@ fn generate() -> String {
         (
             "heartbeat_seq_max_time_max",
             encode(u32::MAX, u64::MAX, Message::Heartbeat),
+        ),
+        ("ping", encode(5, 5_000, Message::Ping)),
+        (
+            "pong",
+            encode(
+                43,
+                987_654_400,
+                Message::Pong {
+                    ping_seq: 5,
+                    ping_timestamp_us: 5_000,
+                },
+            ),
+        ),
+        (
+            "pong_extremes",
+            encode(
+                0,
+                0,
+                Message::Pong {
+                    ping_seq: u32::MAX,
+                    ping_timestamp_us: u64::MAX,
+                },
+            ),
         ),
         (
             "stop_done",
@@ -371,14 +402,14 @@ fn generate() -> String {
             recrc(edit(&encode(1, 1, Message::Arm), 5, 0x00)),
         ),
         (
-            "unknown_type_07",
-            recrc(edit(&encode(1, 1, Message::Arm), 5, 0x07)),
+            "unknown_type_08",
+            recrc(edit(&encode(1, 1, Message::Arm), 5, 0x08)),
         ),
         (
             "unknown_type_80",
             recrc(edit(&encode(1, 1, Message::Arm), 5, 0x80)),
         ),
-        ("unknown_type_82", recrc(edit(&status_frame, 5, 0x82))),
+        ("unknown_type_83", recrc(edit(&status_frame, 5, 0x83))),
         (
             "unknown_type_ff",
             recrc(edit(&encode(1, 1, Message::Arm), 5, 0xff)),
@@ -404,6 +435,22 @@ fn generate() -> String {
             recrc(c)
         }),
         ("command_as_status_type", recrc(edit(&base, 5, 0x81))),
+        ("command_as_pong_type", recrc(edit(&base, 5, 0x82))),
+        ("status_as_pong_type", recrc(edit(&status_frame, 5, 0x82))),
+        (
+            "ping_with_payload",
+            recrc(edit(
+                &encode(
+                    9,
+                    9,
+                    Message::Stop {
+                        reason: StopReason::Done,
+                    },
+                ),
+                5,
+                0x07,
+            )),
+        ),
         (
             "status_as_command_type",
             recrc(edit(&status_frame, 5, 0x01)),
@@ -550,9 +597,18 @@ fn generate() -> String {
             ),
             encode(7, 7, Message::Status(status)),
             encode(7, 7, Message::Status(status)),
+            encode(8, 8, Message::Ping),
             encode(
-                8,
-                8,
+                9,
+                9,
+                Message::Pong {
+                    ping_seq: 8,
+                    ping_timestamp_us: 8,
+                },
+            ),
+            encode(
+                10,
+                10,
                 Message::Stop {
                     reason: StopReason::Operator,
                 },
@@ -590,6 +646,11 @@ fn check_frame(name: &str, bytes: &[u8], expect: &Expect) {
                 "release" => Message::Release,
                 "fire" => Message::Fire,
                 "heartbeat" => Message::Heartbeat,
+                "ping" => Message::Ping,
+                "pong" => Message::Pong {
+                    ping_seq: u(3) as u32,
+                    ping_timestamp_us: u(4),
+                },
                 "stop" => Message::Stop {
                     reason: match u(3) {
                         0 => StopReason::Done,
@@ -735,8 +796,10 @@ fn every_vector_decodes_encodes_and_filters_as_written() {
         " ok release ",
         " ok fire ",
         " ok heartbeat ",
+        " ok ping ",
         " ok stop ",
         " ok status ",
+        " ok pong ",
         " err short",
         " err bad_magic",
         " err version",

@@ -75,8 +75,12 @@ static const char *type_name(uint8_t t)
         return "stop";
     case HARPOON_LINK_HEARTBEAT:
         return "heartbeat";
+    case HARPOON_LINK_PING:
+        return "ping";
     case HARPOON_LINK_STATUS:
         return "status";
+    case HARPOON_LINK_PONG:
+        return "pong";
     default:
         return "?";
     }
@@ -170,6 +174,9 @@ static int fields_match(const char *name, char **t, int nt, const harpoon_link_f
              bits(f->status.theta_dot) == bits(from_bits(t[7])) &&
              bits(f->status.tau) == bits(from_bits(t[8])) && num(t[9]) == f->status.rx_accepted &&
              num(t[10]) == f->status.rx_rejected;
+        break;
+    case HARPOON_LINK_PONG:
+        ok = nt == 5 && num(t[3]) == f->ping_seq && num(t[4]) == f->ping_timestamp_us;
         break;
     default:
         ok = nt == 3;
@@ -295,15 +302,30 @@ typedef struct {
     uint8_t last_stop_reason;
     unsigned sent;
     harpoon_link_frame last_status;
+    unsigned pongs;
+    harpoon_link_frame last_pong;
+    uint32_t last_tx_seq;
 } robot;
 
+/* Statuses count in `sent`, pongs in `pongs`; both share one sequence, +1 per frame. */
 static void on_send(void *user, const uint8_t *bytes, size_t len)
 {
     robot *r = (robot *)user;
+    harpoon_link_frame f;
+    CHECK(harpoon_link_decode(bytes, len, &f) == HARPOON_LINK_OK &&
+              (f.type == HARPOON_LINK_STATUS || f.type == HARPOON_LINK_PONG),
+          "the robot sends valid status and pong frames");
+    CHECK(f.seq == r->last_tx_seq + 1u, "robot frames numbered +1 (%lu after %lu)",
+          (unsigned long)f.seq, (unsigned long)r->last_tx_seq);
+    r->last_tx_seq = f.seq;
+    if (f.type == HARPOON_LINK_PONG) {
+        CHECK(len == HARPOON_LINK_PONG_FRAME, "pong frame length %lu", (unsigned long)len);
+        r->last_pong = f;
+        r->pongs++;
+        return;
+    }
     CHECK(len == HARPOON_LINK_STATUS_FRAME, "status frame length %lu", (unsigned long)len);
-    CHECK(harpoon_link_decode(bytes, len, &r->last_status) == HARPOON_LINK_OK &&
-              r->last_status.type == HARPOON_LINK_STATUS,
-          "the robot sends valid status frames");
+    r->last_status = f;
     r->sent++;
 }
 
@@ -376,6 +398,31 @@ static void robot_behaviour(void)
     CHECK(r.sent == 0u, "status before any host frame");
     t += 20000u;
 
+    /* Ping while idle: a pong at the next poll, echoing the ping's number and timestamp,
+     * stamped with the poll's time; no state change, nothing ignored. */
+    {
+        uint32_t ping_seq;
+        n = host_frame(buf, HARPOON_LINK_PING, 0.0f, 777u);
+        ping_seq = host_seq;
+        CHECK(harpoon_link_receive(&l, buf, n, t) == HARPOON_LINK_ACCEPTED, "ping accepted");
+        CHECK(r.pongs == 0u && harpoon_link_next_deadline_us(&l) == 0u,
+              "pong due at the next poll");
+        harpoon_link_poll(&l, t + 3u);
+        CHECK(r.pongs == 1u && r.last_pong.ping_seq == ping_seq &&
+                  r.last_pong.ping_timestamp_us == 777u && r.last_pong.timestamp_us == t + 3u,
+              "pong echoes the ping, stamped with the robot's clock");
+        CHECK(harpoon_link_get_pongs(&l) == 1u && harpoon_link_get_ignored(&l) == 0u &&
+                  harpoon_link_get_state(&l) == HARPOON_LINK_IDLE,
+              "a ping changes nothing else");
+        harpoon_link_poll(&l, t + 4u);
+        CHECK(r.pongs == 1u, "one pong per ping");
+        /* A duplicate ping is dropped by the filter: no second pong. */
+        CHECK(harpoon_link_receive(&l, buf, n, t + 5u) == HARPOON_LINK_REJECTED_DUPLICATE,
+              "duplicate ping");
+        harpoon_link_poll(&l, t + 5u);
+        CHECK(r.pongs == 1u, "no pong for a duplicate");
+    }
+
     /* Command while idle: ignored; arm: armed, a status at once. */
     CHECK(feed(&l, HARPOON_LINK_COMMAND, 5.0f, t) == HARPOON_LINK_ACCEPTED, "command accepted");
     CHECK(r.motor_calls == 0u && harpoon_link_get_ignored(&l) == 1u, "command while idle ignored");
@@ -387,7 +434,7 @@ static void robot_behaviour(void)
     CHECK(r.sent == sent + 1u && r.last_status.status.state == HARPOON_LINK_ARMED,
           "status at once on arming");
     CHECK(r.last_status.status.last_accepted_seq == host_seq &&
-              r.last_status.status.rx_accepted == 3u && r.last_status.status.rx_rejected == 0u,
+              r.last_status.status.rx_accepted == 4u && r.last_status.status.rx_rejected == 1u,
           "status carries the filter's numbers");
     CHECK(bits(r.last_status.status.theta) == bits(0.5f) &&
               bits(r.last_status.status.tau) == bits(0.01f),
@@ -407,7 +454,7 @@ static void robot_behaviour(void)
               harpoon_link_get_state(&l) == HARPOON_LINK_FLYING &&
               (harpoon_link_get_flags(&l) & HARPOON_LINK_FLAG_RELEASED) != 0u,
           "released");
-    CHECK(r.last_status.status.rx_rejected == 2u, "two rejections reported");
+    CHECK(r.last_status.status.rx_rejected == 3u, "three rejections reported");
     t += 5000u;
     feed(&l, HARPOON_LINK_COMMAND, 42.5f, t);
     CHECK(r.motor_calls == 1u && bits(r.omega[1]) == bits(42.5f), "command applied");
@@ -428,6 +475,17 @@ static void robot_behaviour(void)
         CHECK(r.sent == sent + 1u && l.next_status_us == due + HARPOON_LINK_STATUS_PERIOD_US,
               "status at the period");
         t = due;
+    }
+    /* Pings feed the watchdog while flying, and are answered in flight. */
+    {
+        unsigned pongs = r.pongs;
+        uint64_t u;
+        for (u = t + 40000u; u <= t + 200000u; u += 40000u) {
+            feed(&l, HARPOON_LINK_PING, 0.0f, u);
+        }
+        CHECK(harpoon_link_get_state(&l) == HARPOON_LINK_FLYING && r.pongs == pongs + 5u,
+              "pings every 40 ms keep the robot flying, each answered");
+        t += 200000u;
     }
     /* Watchdog: 50 ms without a host frame stops the motor; 50 ms exactly does not. */
     {

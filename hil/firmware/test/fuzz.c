@@ -98,13 +98,13 @@ static uint32_t float_bits(float f)
     return u;
 }
 
-static const uint8_t types[7] = {0x01, 0x02, 0x03, 0x04, 0x05, 0x06, 0x81};
+static const uint8_t types[9] = {0x01, 0x02, 0x03, 0x04, 0x05, 0x06, 0x07, 0x81, 0x82};
 
 static void random_frame(harpoon_link_frame *f)
 {
     unsigned i;
     memset(f, 0, sizeof *f);
-    f->type = types[below(7u)];
+    f->type = types[below(9u)];
     f->seq = below(4u) == 0u ? (uint32_t)next_u64() : below(64u);
     f->timestamp_us = next_u64();
     for (i = 0; i < 3u; i++) {
@@ -120,6 +120,8 @@ static void random_frame(harpoon_link_frame *f)
     f->status.tau = random_float();
     f->status.rx_accepted = (uint32_t)next_u64();
     f->status.rx_rejected = (uint32_t)next_u64();
+    f->ping_seq = (uint32_t)next_u64();
+    f->ping_timestamp_us = next_u64();
 }
 
 static int same_fields(const harpoon_link_frame *a, const harpoon_link_frame *b)
@@ -142,6 +144,8 @@ static int same_fields(const harpoon_link_frame *a, const harpoon_link_frame *b)
                float_bits(a->status.tau) == float_bits(b->status.tau) &&
                a->status.rx_accepted == b->status.rx_accepted &&
                a->status.rx_rejected == b->status.rx_rejected;
+    case HARPOON_LINK_PONG:
+        return a->ping_seq == b->ping_seq && a->ping_timestamp_us == b->ping_timestamp_us;
     default:
         return 1;
     }
@@ -173,8 +177,9 @@ static void on_send(void *user, const uint8_t *bytes, size_t len)
 {
     robot *r = (robot *)user;
     harpoon_link_frame f;
-    ORACLE(harpoon_link_decode(bytes, len, &f) == HARPOON_LINK_OK && f.type == HARPOON_LINK_STATUS,
-           "robot sent an invalid status frame");
+    ORACLE(harpoon_link_decode(bytes, len, &f) == HARPOON_LINK_OK &&
+               (f.type == HARPOON_LINK_STATUS || f.type == HARPOON_LINK_PONG),
+           "robot sent an invalid status or pong frame");
     r->sends++;
 }
 
@@ -252,7 +257,7 @@ int main(int argc, char **argv)
             if (len >= 6u && below(2u)) { /* a plausible header, so later checks are reached */
                 memcpy(tmp, "HRPN", 4);
                 tmp[4] = 1;
-                tmp[5] = types[below(7u)];
+                tmp[5] = types[below(9u)];
                 if (len >= 24u) {
                     tmp[6] = (uint8_t)(len - 24u);
                     tmp[7] = 0;
