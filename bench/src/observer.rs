@@ -5,7 +5,6 @@
 //!
 //! Figures of what they recorded are drawn by [`crate::figures`].
 
-use std::fmt::Write as _;
 use std::io::Write;
 use std::path::Path;
 
@@ -55,6 +54,10 @@ pub struct TimeSeriesRecorder {
     pub columns: Vec<Column>,
     /// Real columns read in one `get_real` per unit: (unit, vrs, column indices, buffer).
     real_groups: Vec<RealGroup>,
+    /// Boolean columns read in one `get_boolean` per unit.
+    boolean_groups: Vec<Group<bool>>,
+    /// Integer columns read in one `get_integer` per unit.
+    integer_groups: Vec<Group<i32>>,
     /// Samples taken so far.
     taken: u64,
     /// One retained sample every `stride` taken.
@@ -71,11 +74,34 @@ pub struct TimeSeriesRecorder {
 struct CsvSink {
     path: std::path::PathBuf,
     out: std::io::BufWriter<std::fs::File>,
-    line: String,
+    line: Vec<u8>,
 }
 
 /// Real columns of one unit: (unit, value references, column indices, read buffer).
 type RealGroup = (usize, Vec<u32>, Vec<usize>, Vec<f64>);
+
+/// Columns of one type of one unit, read in one call: (unit, value references, column
+/// indices, read buffer).
+type Group<T> = (usize, Vec<u32>, Vec<usize>, Vec<T>);
+
+/// The columns of type `kind` grouped by unit, in column order.
+fn groups<T: Clone + Default>(columns: &[Column], kind: VariableType) -> Vec<Group<T>> {
+    let mut groups: Vec<Group<T>> = Vec::new();
+    for (i, c) in columns.iter().enumerate() {
+        if c.kind != kind || !matches!(c.data, ColumnData::Numeric(_)) {
+            continue;
+        }
+        match groups.iter_mut().find(|g| g.0 == c.unit) {
+            Some(g) => {
+                g.1.push(c.vr);
+                g.2.push(i);
+                g.3.push(T::default());
+            }
+            None => groups.push((c.unit, vec![c.vr], vec![i], vec![T::default()])),
+        }
+    }
+    groups
+}
 
 impl TimeSeriesRecorder {
     /// Samples kept in memory at most (per column).
@@ -154,10 +180,14 @@ impl TimeSeriesRecorder {
             }
         }
         let n = columns.len();
+        let boolean_groups = groups(&columns, VariableType::Boolean);
+        let integer_groups = groups(&columns, VariableType::Integer);
         Ok(TimeSeriesRecorder {
             time: Vec::new(),
             columns,
             real_groups,
+            boolean_groups,
+            integer_groups,
             taken: 0,
             stride: 1,
             sink: None,
@@ -184,7 +214,7 @@ impl TimeSeriesRecorder {
         self.sink = Some(CsvSink {
             path: path.to_path_buf(),
             out,
-            line: String::new(),
+            line: Vec::new(),
         });
         Ok(())
     }
@@ -219,22 +249,21 @@ impl TimeSeriesRecorder {
         let Some(sink) = self.sink.as_mut() else {
             return Ok(());
         };
+        // The whole row is formatted into one reused buffer: no allocation per value.
         let line = &mut sink.line;
         line.clear();
-        line.push_str(&format_real(t));
+        write_real(line, t);
         for (k, c) in self.columns.iter().enumerate() {
-            line.push(',');
+            line.push(b',');
             match (&c.data, c.kind) {
-                (ColumnData::Text(_), _) => line.push_str(&csv_field(&self.row_text[k])),
-                (_, VariableType::Real) => line.push_str(&format_real(self.row[k])),
-                _ => {
-                    let _ = write!(line, "{}", self.row[k] as i64);
-                }
+                (ColumnData::Text(_), _) => push_csv_field(line, &self.row_text[k]),
+                (_, VariableType::Real) => write_real(line, self.row[k]),
+                _ => write_integer(line, self.row[k] as i64),
             }
         }
-        line.push('\n');
+        line.push(b'\n');
         sink.out
-            .write_all(line.as_bytes())
+            .write_all(line)
             .map_err(|e| Error::output(&sink.path, e))
     }
 
@@ -270,10 +299,25 @@ impl TimeSeriesRecorder {
 }
 
 fn csv_field(s: &str) -> String {
+    let mut field = Vec::new();
+    push_csv_field(&mut field, s);
+    String::from_utf8(field).unwrap_or_default()
+}
+
+/// Appends `s` to `line` as one CSV field: quoted (with doubled quotes) when it holds a comma, a
+/// quote or a newline.
+fn push_csv_field(line: &mut Vec<u8>, s: &str) {
     if s.contains([',', '"', '\n']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
+        line.push(b'"');
+        for (i, part) in s.split('"').enumerate() {
+            if i > 0 {
+                line.extend_from_slice(b"\"\"");
+            }
+            line.extend_from_slice(part.as_bytes());
+        }
+        line.push(b'"');
     } else {
-        s.to_string()
+        line.extend_from_slice(s.as_bytes());
     }
 }
 
@@ -295,24 +339,21 @@ impl Observer for TimeSeriesRecorder {
                 self.row[ci] = x;
             }
         }
+        for (u, vrs, cols, buf) in &mut self.integer_groups {
+            units[*u].get_integer(vrs, buf)?;
+            for (&x, &ci) in buf.iter().zip(cols.iter()) {
+                self.row[ci] = x as f64;
+            }
+        }
+        for (u, vrs, cols, buf) in &mut self.boolean_groups {
+            units[*u].get_boolean(vrs, buf)?;
+            for (&x, &ci) in buf.iter().zip(cols.iter()) {
+                self.row[ci] = x as i32 as f64;
+            }
+        }
         for (k, c) in self.columns.iter().enumerate() {
-            let unit = &mut units[c.unit];
-            match (&c.data, c.kind) {
-                (ColumnData::Numeric(_), VariableType::Real) => {}
-                (ColumnData::Numeric(_), VariableType::Integer) => {
-                    let mut x = [0];
-                    unit.get_integer(&[c.vr], &mut x)?;
-                    self.row[k] = x[0] as f64;
-                }
-                (ColumnData::Numeric(_), VariableType::Boolean) => {
-                    let mut x = [false];
-                    unit.get_boolean(&[c.vr], &mut x)?;
-                    self.row[k] = x[0] as i32 as f64;
-                }
-                (ColumnData::Text(_), _) => {
-                    self.row_text[k] = unit.get_string(&[c.vr])?.pop().unwrap_or_default();
-                }
-                (ColumnData::Numeric(_), _) => {}
+            if let ColumnData::Text(_) = c.data {
+                self.row_text[k] = units[c.unit].get_string(&[c.vr])?.pop().unwrap_or_default();
             }
         }
         self.write_row(t)?;
@@ -616,10 +657,173 @@ impl Observer for FlipSummaryObserver {
 /// Formats a real for CSV: shortest round-trip text, in scientific notation for very small or
 /// very large magnitudes (so `1e-20` is not written as 22 zeros).
 pub fn format_real(x: f64) -> String {
+    let mut s = Vec::new();
+    write_real(&mut s, x);
+    // ASCII digits, signs, '.', 'e', "NaN", "inf".
+    String::from_utf8(s).unwrap_or_default()
+}
+
+/// Appends [`format_real`]'s text of `x` to `line`, without allocating: the shortest
+/// round-trip digits from `serde_json`'s formatter (zmij, about a quarter of the cost of
+/// `core::fmt`'s), laid out as `core::fmt` lays them out (`1` not `1.0`, `1e16` not `1e+16`;
+/// zmij switches to the exponent form at the same magnitudes), except where the two may choose
+/// different digits (a value exactly halfway between two shortest candidates: see
+/// [`tie_free`]), which go through `core::fmt` itself. The unit test
+/// `write_real_is_format_real` compares the two on a million values.
+pub fn write_real(line: &mut Vec<u8>, x: f64) {
+    if x.is_finite() && tie_free(x) {
+        let start = line.len();
+        // Writing to a Vec cannot fail; zmij writes ASCII straight into the row.
+        if serde_json::to_writer(&mut *line, &x).is_ok() {
+            if !scientific(x) {
+                // `100.0`, `0.0`: core::fmt writes `100`, `0`.
+                if line.ends_with(b".0") {
+                    line.truncate(line.len() - 2);
+                }
+            } else if let Some(plus) = line[start..].iter().position(|&b| b == b'+') {
+                // `1e+16`: core::fmt writes `1e16` (and `1e-7` as zmij does).
+                line.remove(start + plus);
+            }
+            return;
+        }
+        line.truncate(start);
+    }
+    write_real_fmt(line, x);
+}
+
+/// Whether [`format_real`] writes `x` with an exponent (very small or very large magnitudes).
+fn scientific(x: f64) -> bool {
     let a = x.abs();
-    if a != 0.0 && a.is_finite() && !(1e-5..1e16).contains(&a) {
-        format!("{x:e}")
+    a != 0.0 && a.is_finite() && !(1e-5..1e16).contains(&a)
+}
+
+/// [`write_real`] through `core::fmt` (the definition of the text).
+fn write_real_fmt(line: &mut Vec<u8>, x: f64) {
+    // Writing to a Vec cannot fail.
+    let _ = if scientific(x) {
+        write!(line, "{x:e}")
     } else {
-        format!("{x}")
+        write!(line, "{x}")
+    };
+}
+
+/// Whether no two shortest round-trip digit strings of `x` can be equally close to it, so that
+/// every correct shortest formatter prints the same digits (`core::fmt` breaks such ties
+/// upwards, zmij to even). A tie needs the exact decimal value of `x` to have at most 18
+/// significant digits: `x = m 2^e` (m odd) has `log10(m 5^-e)` of them for `e < 0`, and an
+/// integer below 2^53 is its own unique shortest form. Physical values (long binary fractions)
+/// are all tie-free; short ones like 0.5 or 1e13 + 0.25 are not, and are formatted by
+/// `core::fmt`.
+fn tie_free(x: f64) -> bool {
+    let bits = x.to_bits();
+    let biased = ((bits >> 52) & 0x7ff) as i64;
+    let fraction = bits & ((1u64 << 52) - 1);
+    let (mut m, mut e) = if biased == 0 {
+        (fraction, -1074)
+    } else {
+        (fraction | (1u64 << 52), biased - 1075)
+    };
+    if m == 0 {
+        return true;
+    }
+    let zeros = m.trailing_zeros();
+    m >>= zeros;
+    e += i64::from(zeros);
+    if e >= 0 {
+        return e < 53 && m < (1u64 << (53 - e));
+    }
+    // A lower bound of log10(m 5^-e); above 18 the value has at least 19 significant digits.
+    let digits =
+        f64::from(63 - m.leading_zeros()) * std::f64::consts::LOG10_2 + (-e) as f64 * LOG10_5;
+    digits > 18.01
+}
+
+/// log10(5).
+const LOG10_5: f64 = 0.698_970_004_336_018_8;
+
+/// Appends an integer column's value (an `i64` as `core::fmt` writes it) without allocating.
+fn write_integer(line: &mut Vec<u8>, x: i64) {
+    match x {
+        0 => line.push(b'0'),
+        1 => line.push(b'1'),
+        _ => {
+            let _ = write!(line, "{x}");
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{tie_free, write_real, write_real_fmt};
+
+    fn both(x: f64) -> (String, String) {
+        let (mut fast, mut reference) = (Vec::new(), Vec::new());
+        write_real(&mut fast, x);
+        write_real_fmt(&mut reference, x);
+        (
+            String::from_utf8(fast).unwrap(),
+            String::from_utf8(reference).unwrap(),
+        )
+    }
+
+    /// `write_real` writes exactly what `core::fmt` writes: random bit patterns, random
+    /// mantissas over 60 decades, integers, communication times, the neighbours of every power
+    /// of ten (the layout switches at 1e-5 and 1e16), ties (which must take `core::fmt`).
+    #[test]
+    fn write_real_is_format_real() {
+        let mut state: u64 = 0x9E37_79B9_7F4A_7C15;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let mut values = vec![
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            0.5,
+            1e16,
+            1e-5,
+            9.99e-6,
+            f64::MIN_POSITIVE,
+            f64::MAX,
+            f64::MIN,
+            5e-324,
+            9_007_199_254_740_993.0,
+            // Ties (exactly halfway between two 16-digit forms), written as exact sums.
+            662_936_471_232_937.0 + 0.25,
+            -76_279_143_351_208.0 - 0.125,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        for _ in 0..200_000 {
+            values.push(f64::from_bits(next()));
+            let decade = (next() % 60) as i32 - 30;
+            let mantissa = (next() >> 11) as f64 / (1u64 << 53) as f64;
+            values.push(mantissa * 10f64.powi(decade));
+        }
+        for i in 0..50_000i64 {
+            values.extend([
+                i as f64,
+                i as f64 * 0.005,
+                -(i as f64) * 1e-3,
+                (i as f64).sin(),
+            ]);
+        }
+        for decade in -330..310 {
+            let p = 10f64.powi(decade);
+            for d in -20i64..=20 {
+                values.push(f64::from_bits((p.to_bits() as i64 + d) as u64));
+            }
+        }
+        for x in values {
+            let (fast, reference) = both(x);
+            assert_eq!(fast, reference, "{x:?} (bits {:#x})", x.to_bits());
+        }
+        assert!(!tie_free(662_936_471_232_937.0 + 0.25));
+        assert!(tie_free(0.1) && tie_free(1.0) && tie_free(0.0));
     }
 }

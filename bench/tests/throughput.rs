@@ -1,6 +1,7 @@
 //! Throughput measurements for BENCHMARKS.md (ignored by default; run in release with
 //! `cargo test --release -p harpoon-bench --test throughput -- --ignored --nocapture`).
-//! Prints master overhead per step on the trivial C FMU and steps/s of the flip system.
+//! Prints master overhead per step on the trivial C FMU and steps/s of the flip system;
+//! `flip_in_loop_json` prints the flip's in-loop times as JSON lines for `scripts/bench-peers`.
 
 mod common;
 
@@ -106,4 +107,38 @@ fn flip_system_steps_per_second() {
         steps as f64 / best,
         1.0 / best
     );
+}
+
+/// The flip system's in-loop seconds (`SystemOutcome::wall_s`: the master's stepping loop with
+/// its observers) as one JSON line per round, for `scripts/bench-peers`: `in_loop_s` with the
+/// recorder streaming `results.csv` (what `harpoon-bench run --out` does, figures off),
+/// `in_memory_s` with the recorder and the flip summary but no file, `bare_s` the master
+/// without observers. `HARPOON_PEERS_ROUNDS` rounds (default 5).
+#[test]
+#[ignore]
+fn flip_in_loop_json() {
+    let Some(dir) = common::harpoon_fmu_dir() else {
+        println!("SKIPPED: project FMUs not built");
+        return;
+    };
+    std::env::set_var("HARPOON_FMU_DIR", &dir);
+    let system = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../systems/flip180.toml");
+    let rounds: usize = std::env::var("HARPOON_PEERS_ROUNDS")
+        .ok()
+        .and_then(|r| r.parse().ok())
+        .unwrap_or(5);
+    let out = tempfile::tempdir().unwrap();
+    for _ in 0..rounds {
+        let streamed = run_system(&system, Some(out.path()), &[], false).unwrap();
+        let in_memory = run_system(&system, None, &[], false).unwrap();
+        let file = harpoon_bench::system::SystemFile::read(&system).unwrap();
+        let mut loaded = harpoon_bench::system::LoadedSystem::load(&system, file, &[]).unwrap();
+        let t0 = Instant::now();
+        loaded.master.run(&mut [], &mut []).unwrap();
+        let bare = t0.elapsed().as_secs_f64();
+        println!(
+            "{{\"in_loop_s\": {:e}, \"in_memory_s\": {:e}, \"bare_s\": {bare:e}, \"steps\": {}}}",
+            streamed.wall_s, in_memory.wall_s, streamed.report.steps
+        );
+    }
 }

@@ -87,9 +87,9 @@
 
 use crate::governor::{GovernorLimits, GovernorReport, Prediction, ReferenceGovernor};
 use harpoon_dynamics::mechanics::Geometry;
-use harpoon_dynamics::moser_veselov::{existence_brake_direction, existence_margin};
+use harpoon_dynamics::moser_veselov::{existence_brake_direction, ExistenceMargin};
 use harpoon_dynamics::params::{JointKind, ParamError, PlantParams};
-use harpoon_dynamics::so3::{vee, vee2, So3};
+use harpoon_dynamics::so3::{sin_cos_small, vee, So3};
 use harpoon_dynamics::sym3::min_eigenvalue_sym3;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
@@ -155,7 +155,8 @@ pub struct ControllerParams {
     pub gov_theta_max: f64,
     /// Governor: predicted joint-rate command kept below `gov_rate_margin * omega_max`.
     pub gov_rate_margin: f64,
-    /// Governor: bisection steps on `alpha`.
+    /// Governor: resolution of the search on `alpha`, `2^-gov_iterations` (see
+    /// [`GovernorLimits::iterations`]).
     pub gov_iterations: u32,
     /// Governor: take eq. 4 with the locked inertia at the estimated joint state and the locked
     /// momentum `J_lock W` (DESIGN's prototype), instead of the paper's body inertia `J_b` and
@@ -648,12 +649,31 @@ impl JointModel {
     /// The body rate at zero momentum with the joint at `est`: `-A^-1 C omega_rel` (zero for
     /// the locked joint).
     pub fn body_rate(&self, est: &JointEstimate) -> Result<Vector3<f64>, ControllerError> {
+        self.body_rate_with(est, self.sin_cos(est))
+    }
+
+    /// `(sin theta, cos theta)` of a revolute estimate's angle (unused otherwise: `(0, 1)`),
+    /// for [`JointModel::body_rate_with`] and [`JointModel::advance_with`]: a caller that needs
+    /// both at the same estimate computes it once.
+    pub fn sin_cos(&self, est: &JointEstimate) -> (f64, f64) {
+        match self.geo.joint {
+            JointKind::Spherical => (0.0, 1.0),
+            _ => est.theta.sin_cos(),
+        }
+    }
+
+    /// [`JointModel::body_rate`] with `sin_cos = self.sin_cos(est)` given.
+    pub fn body_rate_with(
+        &self,
+        est: &JointEstimate,
+        (sin, cos): (f64, f64),
+    ) -> Result<Vector3<f64>, ControllerError> {
         match self.geo.joint {
             JointKind::Locked => Ok(Vector3::zeros()),
             // Revolute: A W + side theta' = 0 with the bordered mass matrix's blocks.
             JointKind::Revolute => self
                 .geo
-                .revolute_body_rate_per_joint_rate(est.theta)
+                .revolute_body_rate_per_joint_rate_at(cos, sin)
                 .map(|r| r * self.geo.n.dot(&est.rate))
                 .ok_or_else(|| not_definite(est.theta)),
             JointKind::Spherical => Ok(-(self.blocks(&est.q)?.ratio * est.rate)),
@@ -676,6 +696,22 @@ impl JointModel {
         servo: bool,
         velocity_terms: bool,
     ) -> Result<(), ControllerError> {
+        let sin_cos = self.sin_cos(est);
+        self.advance_with(est, sin_cos, m, cmd, h, servo, velocity_terms)
+    }
+
+    /// [`JointModel::advance`] with `sin_cos = self.sin_cos(est)` given.
+    #[allow(clippy::too_many_arguments)]
+    pub fn advance_with(
+        &self,
+        est: &mut JointEstimate,
+        (mut sin, mut cos): (f64, f64),
+        m: &PlantParams,
+        cmd: &Vector3<f64>,
+        h: f64,
+        servo: bool,
+        velocity_terms: bool,
+    ) -> Result<(), ControllerError> {
         let geo = &self.geo;
         let kind = geo.joint;
         if kind == JointKind::Locked {
@@ -690,6 +726,8 @@ impl JointModel {
             }
             _ => clamp_norm(*cmd, m.servo_rate_max).0,
         };
+        // The revolute joint's (sin, cos) are advanced by angle addition over the sub-steps (one
+        // library call per sample instead of one per sub-step).
         for _ in 0..n_sub {
             let rate = if !servo {
                 cmd
@@ -697,9 +735,9 @@ impl JointModel {
                 // The mass matrix is positive definite for a validated model (its Schur
                 // complement, the joint inertia, is then > 0).
                 let (i, di) = if velocity_terms {
-                    geo.revolute_joint_inertia_slope(est.theta)
+                    geo.revolute_joint_inertia_slope_at(cos, sin)
                 } else {
-                    geo.revolute_joint_inertia(est.theta).map(|i| (i, 0.0))
+                    geo.revolute_joint_inertia_at(cos, sin).map(|i| (i, 0.0))
                 }
                 .ok_or_else(|| not_definite(est.theta))?;
                 let w = geo.n.dot(&est.rate);
@@ -723,7 +761,10 @@ impl JointModel {
             };
             est.rate = rate;
             if kind == JointKind::Revolute {
-                est.theta += dt * geo.n.dot(&rate);
+                let step = dt * geo.n.dot(&rate);
+                est.theta += step;
+                let (s, c) = sin_cos_small(step);
+                (sin, cos) = (sin * c + cos * s, cos * c - sin * s);
             } else {
                 est.q = So3::exp(&(dt * rate)) * est.q;
                 est.theta = vee(&(est.q.matrix() - Matrix3::identity()))
@@ -828,8 +869,10 @@ struct Allocation {
     /// Spherical: `A` and `A^-1`.
     a: Matrix3<f64>,
     a_inv: Matrix3<f64>,
-    /// Servo-lag lead `I_eff / k_v` (s; a matrix for the spherical joint), zero when off.
+    /// Spherical: the servo-lag lead `I_eff / k_v` (s), zero when off.
     lead: Matrix3<f64>,
+    /// Revolute: the lead about the axis, `n^T I_eff n / k_v` (s), zero when off.
+    lead_axis: f64,
 }
 
 impl Allocation {
@@ -839,7 +882,7 @@ impl Allocation {
         match self.kind {
             JointKind::Locked => Vector3::zeros(),
             JointKind::Revolute => {
-                let t = self.n.dot(&(self.lead * self.n));
+                let t = self.lead_axis;
                 -((self.n.dot(w_c) + t * self.n.dot(u)) / self.rho) * self.n
             }
             JointKind::Spherical => -(self.a_inv * w_c) - self.lead * (self.a_inv * u),
@@ -851,7 +894,7 @@ impl Allocation {
         match self.kind {
             JointKind::Locked => Vector3::zeros(),
             JointKind::Revolute => {
-                let t = self.n.dot(&(self.lead * self.n));
+                let t = self.lead_axis;
                 -(self.rho * self.n.dot(cmd) + t * self.n.dot(u)) * self.n
             }
             JointKind::Spherical => -(self.a * (cmd + self.lead * (self.a_inv * u))),
@@ -1003,11 +1046,69 @@ impl Controller {
         self.joint.body_rate(&self.state.motion)
     }
 
-    /// The allocation at the current joint estimate, and the locked inertia there.
-    fn allocation(&self) -> Result<(Allocation, Matrix3<f64>), ControllerError> {
+    /// The joint estimates' `(sin theta, cos theta)` (servo estimate, motion estimate): each is
+    /// read by the allocation or the model's body rate at the start of a sample and by the
+    /// estimate's propagation at its end, with the angle unchanged in between.
+    fn joint_sin_cos(&self) -> ((f64, f64), (f64, f64)) {
+        (
+            self.joint.sin_cos(&self.state.joint),
+            self.joint.sin_cos(&self.state.motion),
+        )
+    }
+
+    /// The allocation at the current joint estimate, and the inertia the governor checks eq. 4
+    /// with there (`J_b`, or the locked inertia with `gov_mv_locked`).
+    /// `joint_sin_cos`: the servo estimate's `(sin theta, cos theta)`.
+    fn allocation(
+        &self,
+        (sin, cos): (f64, f64),
+    ) -> Result<(Allocation, Matrix3<f64>), ControllerError> {
         let p = &self.params;
-        let kind = self.joint.geo.joint;
-        let n = self.joint.geo.n;
+        let geo = &self.joint.geo;
+        let kind = geo.joint;
+        let n = geo.n;
+        let kv = p.model.servo_kv;
+        let lead_on = p.servo_lead && kv > 0.0;
+        if kind != JointKind::Spherical {
+            // About the axis only: the joint's scalar inertia, body rate per joint rate and
+            // locked inertia of the revolute mass matrix (`JointModel::blocks` projected on `n`).
+            let theta = self.state.joint.theta;
+            let rho = if p.rho_schedule {
+                let ratio = geo
+                    .revolute_body_rate_per_joint_rate_at(cos, sin)
+                    .ok_or_else(|| not_definite(theta))?;
+                (-n.dot(&ratio)).max(p.rho_min)
+            } else {
+                p.rho
+            };
+            if !rho.is_finite() {
+                return Err(ControllerError(format!(
+                    "scheduled allocation ratio {rho} is not finite"
+                )));
+            }
+            let lead_axis = if lead_on {
+                geo.revolute_joint_inertia_at(cos, sin)
+                    .ok_or_else(|| not_definite(theta))?
+                    / kv
+            } else {
+                0.0
+            };
+            let j_mv = if p.gov_mv_locked {
+                geo.revolute_mass_blocks_at_angle(theta).0
+            } else {
+                geo.j_b
+            };
+            let alloc = Allocation {
+                kind,
+                n,
+                rho,
+                a: Matrix3::identity(),
+                a_inv: Matrix3::identity(),
+                lead: Matrix3::zeros(),
+                lead_axis,
+            };
+            return Ok((alloc, j_mv));
+        }
         let blocks = self.joint.blocks(&self.joint.rotation(&self.state.joint))?;
         let (rho, a) = if p.rho_schedule {
             let rho = n.dot(&(blocks.ratio * n)).max(p.rho_min);
@@ -1027,23 +1128,26 @@ impl Controller {
             )));
         }
         let a_inv = inverse(&a, "allocation matrix")?;
-        let kv = p.model.servo_kv;
-        let lead = if p.servo_lead && kv > 0.0 {
+        let lead = if lead_on {
             blocks.eff_inertia / kv
         } else {
             Matrix3::zeros()
         };
-        Ok((
-            Allocation {
-                kind,
-                n,
-                rho,
-                a,
-                a_inv,
-                lead,
-            },
-            blocks.locked,
-        ))
+        let j_mv = if p.gov_mv_locked {
+            blocks.locked
+        } else {
+            geo.j_b
+        };
+        let alloc = Allocation {
+            kind,
+            n,
+            rho,
+            a,
+            a_inv,
+            lead,
+            lead_axis: 0.0,
+        };
+        Ok((alloc, j_mv))
     }
 
     /// Checks and re-normalises a raw attitude.
@@ -1058,10 +1162,15 @@ impl Controller {
         So3::nearest(m).ok()
     }
 
-    /// `e = vee(K2 Gamma^T R - R^T Gamma K2)`.
-    fn attitude_error(&self, gamma: &So3, r: &So3) -> Vector3<f64> {
-        let k2 = Matrix3::from_diagonal(&Vector3::from(self.params.k_r));
-        vee2(&(k2 * gamma.transpose().matrix() * r.matrix()))
+    /// `e = vee(K2 Gamma^T R - R^T Gamma K2)` from `rel = Gamma^T R` (`K2` diagonal: the rows
+    /// of `rel` scaled, only the off-diagonal entries read).
+    fn attitude_error(&self, rel: &So3) -> Vector3<f64> {
+        let (m, k) = (rel.matrix(), &self.params.k_r);
+        Vector3::new(
+            k[2] * m[(2, 1)] - k[1] * m[(1, 2)],
+            k[0] * m[(0, 2)] - k[2] * m[(2, 0)],
+            k[1] * m[(1, 0)] - k[0] * m[(0, 1)],
+        )
     }
 
     /// One sample: measurement in, command out (held by the plant until the next sample).
@@ -1147,7 +1256,8 @@ impl Controller {
         // The state when the command applies: predicted over the loop delay (and the age of a
         // repeated attitude), at most `ModelTrack::LEN` samples.
         let t_apply = meas.time + delay;
-        let model_rate = self.model_body_rate()?;
+        let (joint_sc, motion_sc) = self.joint_sin_cos();
+        let model_rate = self.joint.body_rate_with(&self.state.motion, motion_sc)?;
         self.state.track.push(t_apply, model_rate);
         if delay_min < delay && !repeat && rate_input.is_none() && self.state.r_last.is_some() {
             let dw = w_meas - self.state.w_last;
@@ -1178,23 +1288,21 @@ impl Controller {
         let early = (t_apply > t_m).then_some((r_m, w_meas));
         // 3. Governor.
         let gamma_prev = self.state.gamma.unwrap_or(r_p);
-        let (alloc, locked) = self.allocation()?;
-        let j_mv = if self.params.gov_mv_locked {
-            locked
-        } else {
-            self.joint.geo.j_b
-        };
+        let (alloc, j_mv) = self.allocation(joint_sc)?;
         let w_c = self.state.w_c;
         let k_omega = self.params.k_omega;
         let h_mv = self.params.gov_mv_factor * h;
+        let eq4 = ExistenceMargin::new(&j_mv);
         let predict = |g: &So3| {
-            let u = -k_omega * w_m - self.attitude_error(g, &r_p);
+            // Gamma^T R_p gives both the attitude error and the angle (`So3::angle_to`).
+            let rel = g.transpose() * r_p;
+            let u = -k_omega * w_m - self.attitude_error(&rel);
             let cmd = alloc.command(&(w_c + h * alloc.project(&u)), &u);
-            let mut angle = g.angle_to(&r_p);
-            let mut mv_margin = existence_margin(&j_mv, h_mv, &(j_mv * (w_m + h * u)));
+            let mut angle = rel.angle();
+            let mut mv_margin = eq4.at(h_mv, &(j_mv * (w_m + h * u)));
             if let Some((r_e, w_e)) = &early {
                 angle = angle.max(g.angle_to(r_e));
-                mv_margin = mv_margin.min(existence_margin(&j_mv, h_mv, &(j_mv * (w_e + h * u))));
+                mv_margin = mv_margin.min(eq4.at(h_mv, &(j_mv * (w_e + h * u))));
             }
             Prediction {
                 angle,
@@ -1206,9 +1314,10 @@ impl Controller {
             // The retreat's braking directions: eq. 4's steepest direction at the measured rate,
             // the integrated body-rate command (whose growth the joint-rate limit bounds), the
             // measured rate.
-            let brakes = [existence_brake_direction(&j_mv, h_mv, &w_m), w_c, w_m];
+            // Only a retreat needs them.
+            let brakes = || [existence_brake_direction(&j_mv, h_mv, &w_m), w_c, w_m];
             self.governor
-                .step(&gamma_prev, &self.r_d, &r_p, &brakes, predict)
+                .step(&gamma_prev, &self.r_d, &r_p, brakes, predict)
         } else {
             let p = predict(&self.r_d);
             (
@@ -1224,7 +1333,7 @@ impl Controller {
             )
         };
         // 4. Control law.
-        let u = -k_omega * w_m - self.attitude_error(&gamma, &r_p);
+        let u = -k_omega * w_m - self.attitude_error(&(gamma.transpose() * r_p));
         // 5. Allocation, clamp, anti-windup.
         let mut w_c_new = w_c + h * alloc.project(&u);
         let raw = alloc.command(&w_c_new, &u);
@@ -1283,7 +1392,7 @@ impl Controller {
             self.state.t_w_last = t_w;
         }
         self.state.last = out;
-        self.propagate_joint(&omega_cmd)?;
+        self.propagate_joint_with(&omega_cmd, joint_sc, motion_sc)?;
         Ok(out)
     }
 
@@ -1321,19 +1430,45 @@ impl Controller {
 
     /// Dead-reckons both joint estimates over one sample with `cmd` held.
     fn propagate_joint(&mut self, cmd: &Vector3<f64>) -> Result<(), ControllerError> {
+        let (joint_sc, motion_sc) = self.joint_sin_cos();
+        self.propagate_joint_with(cmd, joint_sc, motion_sc)
+    }
+
+    /// [`Controller::propagate_joint`] with the estimates' `joint_sin_cos` given.
+    fn propagate_joint_with(
+        &mut self,
+        cmd: &Vector3<f64>,
+        joint_sc: (f64, f64),
+        motion_sc: (f64, f64),
+    ) -> Result<(), ControllerError> {
         let (p, h) = (&self.params, self.params.h);
         let servo = p.bob_servo_model;
-        self.joint
-            .advance(&mut self.state.joint, &p.model, cmd, h, servo, false)?;
-        self.joint
-            .advance(&mut self.state.motion, &p.model, cmd, h, servo, true)
+        let joint = &self.joint;
+        joint.advance_with(
+            &mut self.state.joint,
+            joint_sc,
+            &p.model,
+            cmd,
+            h,
+            servo,
+            false,
+        )?;
+        joint.advance_with(
+            &mut self.state.motion,
+            motion_sc,
+            &p.model,
+            cmd,
+            h,
+            servo,
+            true,
+        )
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use harpoon_dynamics::moser_veselov::MoserVeselov;
+    use harpoon_dynamics::moser_veselov::{existence_margin, MoserVeselov};
     use harpoon_dynamics::sym3::eigenvector_sym3;
 
     #[test]
@@ -1442,6 +1577,7 @@ mod tests {
         ] {
             let pi = j * w;
             let a = existence_margin(&j, 0.005, &pi);
+            assert_eq!(ExistenceMargin::new(&j).at(0.005, &pi), a);
             let b = mv.existence_margin(0.005, &pi);
             assert!(
                 (a - b).abs() <= 1e-9 * 4.0 * mv.j_d().norm_squared(),

@@ -164,6 +164,67 @@ fn assert_governor_constraints(
     );
 }
 
+/// The governor's own admissibility, asserted at every sample of every closed-loop run: the
+/// prediction it reports is the one of the reference the command was computed with
+/// (recomputed here from the outputs: the angle to the attitude acted on, and to the
+/// measurement when they differ; the command before its clamp; eq. 4 at the step
+/// `gov_mv_factor h` for `J_b (W + h u)`), and whenever it reports the reference feasible that
+/// prediction meets every limit exactly (`Prediction::admissible`, no tolerance). A search that
+/// returned a reference it had not evaluated, or another candidate's prediction, fails here.
+fn assert_governor_choice_admissible(
+    ctl: &Controller,
+    r_meas: &Matrix3<f64>,
+    out: &ControllerOutput,
+    t: f64,
+) {
+    let cp = ctl.params();
+    let g = &out.governor;
+    let p = &g.prediction;
+    let limits = ctl.governor().limits;
+    if g.feasible {
+        assert!(
+            p.admissible(&limits),
+            "t = {t}: governor reports a feasible reference whose prediction violates its \
+             limits: {p:?} vs {limits:?}"
+        );
+    }
+    let gamma = So3::from_quaternion(out.ref_q).unwrap();
+    let r_m = So3::nearest(r_meas).unwrap();
+    let mut angle = gamma.angle_to(&out.attitude);
+    let predicted = out.attitude != r_m;
+    if predicted {
+        angle = angle.max(gamma.angle_to(&r_m));
+    }
+    assert!(
+        (p.angle - angle).abs() <= 1e-12,
+        "t = {t}: reported angle {} vs the reference's {angle}",
+        p.angle
+    );
+    let cmd = out.omega_cmd.norm();
+    assert!(
+        (p.cmd_norm.min(cp.omega_max) - cmd).abs() <= 1e-12 * cp.omega_max,
+        "t = {t}: reported command {} vs the command sent {cmd}",
+        p.cmd_norm
+    );
+    let j_b = ctl.joint_model().geometry().j_b;
+    let own = existence_margin(
+        &j_b,
+        cp.gov_mv_factor * cp.h,
+        &(j_b * (out.omega_m + cp.h * out.u)),
+    );
+    let scale = 4.0 * (0.5 * j_b.trace() * Matrix3::identity() - j_b).norm_squared();
+    if predicted {
+        // The measured state's margin enters too: the reported one is the smaller.
+        assert!(p.mv_margin <= own + 1e-12 * scale, "t = {t}: eq. 4 margin");
+    } else {
+        assert!(
+            (p.mv_margin - own).abs() <= 1e-12 * scale,
+            "t = {t}: reported eq. 4 margin {:e} vs {own:e}",
+            p.mv_margin
+        );
+    }
+}
+
 /// Runs the closed loop until `t_end`. `margins`: see [`assert_governor_constraints`].
 fn simulate(
     pp: PlantParams,
@@ -224,6 +285,7 @@ fn simulate_timed(
             assert_eq!(out.attitude, r, "nothing to predict");
         }
         if cp.gov_enable {
+            assert_governor_choice_admissible(&ctl, &r_meas, &out, t);
             // At the measurement and at the prediction the command was computed for.
             assert_governor_constraints(&cp, &mv_body, &r_meas, &out, t, margins);
             assert_governor_constraints(&cp, &mv_body, out.attitude.matrix(), &out, t, margins);
@@ -467,6 +529,7 @@ fn bad_measurements_hold_the_command_raise_a_fault_never_fire_and_recover() {
             assert!(out.omega_cmd.iter().all(|x| x.is_finite()) && out.theta_err.is_finite());
         } else {
             assert!(!out.fault, "k = {k}: valid data refused");
+            assert_governor_choice_admissible(&ctl, &r, &out, t);
             assert_governor_constraints(&cp, &mv_body, &r, &out, t, true);
         }
         if out.fire && t_fire.is_none() {
@@ -531,12 +594,9 @@ fn state_save_and_restore_is_bit_exact() {
     let drive = |ctl: &mut Controller, plant: &mut Plant, n: usize| {
         let mut outs = Vec::new();
         for _ in 0..n {
-            let out = ctl
-                .step(&Measurement::attitude(
-                    *plant.r_body().matrix(),
-                    plant.time(),
-                ))
-                .unwrap();
+            let r = *plant.r_body().matrix();
+            let out = ctl.step(&Measurement::attitude(r, plant.time())).unwrap();
+            assert_governor_choice_admissible(ctl, &r, &out, plant.time());
             plant.set_command(out.omega_cmd);
             plant.do_step(cp.h).unwrap();
             outs.push(out);
@@ -693,6 +753,7 @@ fn a_plant_stepped_every_other_sample_still_flies() {
             r = *plant.r_body().matrix();
         }
         let out = ctl.step(&Measurement::attitude(r, t)).unwrap();
+        assert_governor_choice_admissible(&ctl, &r, &out, t);
         if k > 0 {
             assert!(out.omega_m.norm() > 0.0, "k = {k}: zero rate");
         }

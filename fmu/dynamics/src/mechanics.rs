@@ -40,6 +40,11 @@ pub struct Geometry {
     pub m_aa: Matrix3<f64>,
     /// The revolute mass matrix as a trigonometric polynomial of the joint angle.
     revolute_trig: RevoluteMassTrig,
+    /// The revolute joint's inertia at zero momentum as a ratio of trigonometric polynomials.
+    joint_inertia_trig: JointInertiaTrig,
+    /// `det(top)` and `adj(top) side` of the revolute mass matrix: the body rate per joint rate
+    /// at zero momentum is `-adj(top) side / det(top)`.
+    rate_ratio_trig: TrigPolys<4>,
 }
 
 /// The blocks of the revolute mass matrix `B^T M6 B` as trigonometric polynomials of the joint
@@ -107,6 +112,188 @@ impl RevoluteMassTrig {
     }
 }
 
+/// Degree of the trigonometric polynomials of [`JointInertiaTrig`]: `det(top)` is a cubic form
+/// in the degree-2 entries of `top`.
+const JOINT_INERTIA_DEGREE: usize = 6;
+
+/// The revolute joint's inertia at zero momentum, the Schur complement
+/// `I(theta) = corner - side^T top^-1 side` of the revolute mass matrix, as
+/// `corner - N(theta) / D(theta)` with `D = det(top)` and `N = side^T adj(top) side`: both
+/// trigonometric polynomials of degree 6 (`top` is of degree 2 in `(cos, sin)`, `side` of degree
+/// 1), stored by their Fourier coefficients. One evaluation, with its slope in closed form, is
+/// about 100 flops instead of the 350 of evaluating the blocks and factorising them; the
+/// controller's joint estimates take ten per sample.
+#[derive(Debug, Clone, PartialEq)]
+struct JointInertiaTrig {
+    corner: f64,
+    /// The constant terms of `D` and `N`.
+    constant: [f64; 2],
+    /// Per degree `k = 1, 2, ...`: the coefficients of `cos k theta` and `sin k theta` in `D`,
+    /// then in `N`.
+    terms: [[f64; 4]; JOINT_INERTIA_DEGREE],
+    /// The same times `k`: the slopes' coefficients.
+    slope_terms: [[f64; 4]; JOINT_INERTIA_DEGREE],
+    /// The highest degree with a coefficient above the transform's round-off (the default
+    /// geometry's are of degree 3 and 4: its axis is a principal axis).
+    degree: usize,
+}
+
+impl JointInertiaTrig {
+    /// The coefficients from `D` and `N` sampled at 16 equally spaced angles (exact for degree
+    /// <= 7: the discrete Fourier transform of a trigonometric polynomial of lower degree than
+    /// half the samples has no aliasing).
+    fn new(trig: &RevoluteMassTrig) -> Self {
+        const SAMPLES: usize = 16;
+        let mut constant = [0.0; 2];
+        let mut terms = [[0.0; 4]; JOINT_INERTIA_DEGREE];
+        for m in 0..SAMPLES {
+            let theta = 2.0 * std::f64::consts::PI * m as f64 / SAMPLES as f64;
+            let (s, c) = theta.sin_cos();
+            let (top, side, _) = trig.eval(c, s);
+            let (d, n) = (top.determinant(), side.dot(&(adjugate_sym3(&top) * side)));
+            constant[0] += d / SAMPLES as f64;
+            constant[1] += n / SAMPLES as f64;
+            for (k, t) in (1..).zip(terms.iter_mut()) {
+                let (sk, ck) = (k as f64 * theta).sin_cos();
+                let w = 2.0 / SAMPLES as f64;
+                for (coef, term) in t.iter_mut().zip([d * ck, d * sk, n * ck, n * sk]) {
+                    *coef += w * term;
+                }
+            }
+        }
+        // Coefficients at the level of the transform's round-off (1e-16 of the samples) are
+        // zero in exact arithmetic; the degrees above the last significant one are not summed.
+        let size =
+            |col: usize| constant[col / 2].abs() + terms.iter().map(|t| t[col].abs()).sum::<f64>();
+        let noise = [0, 1, 2, 3].map(|col| 1e-15 * size(col - col % 2));
+        let degree = (1..=JOINT_INERTIA_DEGREE)
+            .rev()
+            .find(|&k| (0..4).any(|col| terms[k - 1][col].abs() > noise[col]))
+            .unwrap_or(0);
+        let mut slope_terms = terms;
+        for (k, t) in (1..).zip(slope_terms.iter_mut()) {
+            *t = t.map(|x| k as f64 * x);
+        }
+        JointInertiaTrig {
+            corner: trig.corner,
+            constant,
+            terms,
+            slope_terms,
+            degree,
+        }
+    }
+
+    /// `(I, dI/dtheta, D)` at `(cos theta, sin theta)`; the slope is 0 unless `with_slope`.
+    #[inline]
+    fn eval(&self, c: f64, s: f64, with_slope: bool) -> (f64, f64, f64) {
+        let [mut d, mut n] = self.constant;
+        let (mut dd, mut dn) = (0.0, 0.0);
+        // (ck, sk) = (cos k theta, sin k theta) by complex multiplication.
+        let (mut ck, mut sk) = (1.0, 0.0);
+        let degree = self.degree;
+        for (t, dt) in self.terms[..degree].iter().zip(&self.slope_terms[..degree]) {
+            (ck, sk) = (ck * c - sk * s, sk * c + ck * s);
+            d += t[0] * ck + t[1] * sk;
+            n += t[2] * ck + t[3] * sk;
+            if with_slope {
+                dd += dt[1] * ck - dt[0] * sk;
+                dn += dt[3] * ck - dt[2] * sk;
+            }
+        }
+        let ratio = n / d;
+        (self.corner - ratio, (ratio * dd - dn) / d, d)
+    }
+}
+
+/// `K` trigonometric polynomials of degree at most 6 in the joint angle, by their Fourier
+/// coefficients (from 16 equally spaced samples: exact, no aliasing, for degree <= 7).
+#[derive(Debug, Clone, PartialEq)]
+struct TrigPolys<const K: usize> {
+    constant: [f64; K],
+    /// Per degree `k = 1, 2, ...`: each polynomial's coefficients of `cos k theta`, `sin k theta`.
+    terms: [[[f64; 2]; K]; JOINT_INERTIA_DEGREE],
+    /// The highest degree with a coefficient above the transform's round-off.
+    degree: usize,
+}
+
+impl<const K: usize> TrigPolys<K> {
+    /// From the polynomials' values `sample(cos, sin)`.
+    fn sampled(sample: impl Fn(f64, f64) -> [f64; K]) -> Self {
+        const SAMPLES: usize = 16;
+        let mut constant = [0.0; K];
+        let mut terms = [[[0.0; 2]; K]; JOINT_INERTIA_DEGREE];
+        for m in 0..SAMPLES {
+            let theta = 2.0 * std::f64::consts::PI * m as f64 / SAMPLES as f64;
+            let (s, c) = theta.sin_cos();
+            let values = sample(c, s);
+            for (sum, v) in constant.iter_mut().zip(values) {
+                *sum += v / SAMPLES as f64;
+            }
+            for (k, t) in (1..).zip(terms.iter_mut()) {
+                let (sk, ck) = (k as f64 * theta).sin_cos();
+                let w = 2.0 / SAMPLES as f64;
+                for (coef, v) in t.iter_mut().zip(values) {
+                    coef[0] += w * v * ck;
+                    coef[1] += w * v * sk;
+                }
+            }
+        }
+        // Coefficients at the transform's round-off (1e-16 of the samples) are zero in exact
+        // arithmetic; degrees above the last significant one are not summed.
+        let noise: [f64; K] = std::array::from_fn(|i| {
+            let size = constant[i].abs()
+                + terms
+                    .iter()
+                    .map(|t| t[i][0].abs() + t[i][1].abs())
+                    .sum::<f64>();
+            1e-15 * size
+        });
+        let degree = (1..=JOINT_INERTIA_DEGREE)
+            .rev()
+            .find(|&k| (0..K).any(|i| terms[k - 1][i].iter().any(|x| x.abs() > noise[i])))
+            .unwrap_or(0);
+        TrigPolys {
+            constant,
+            terms,
+            degree,
+        }
+    }
+
+    /// The polynomials at `(cos theta, sin theta)`.
+    #[inline]
+    fn eval(&self, c: f64, s: f64) -> [f64; K] {
+        let mut sum = self.constant;
+        let (mut ck, mut sk) = (1.0, 0.0);
+        for t in &self.terms[..self.degree] {
+            (ck, sk) = (ck * c - sk * s, sk * c + ck * s);
+            for (v, coef) in sum.iter_mut().zip(t) {
+                *v += coef[0] * ck + coef[1] * sk;
+            }
+        }
+        sum
+    }
+}
+
+/// The adjugate (transposed cofactor matrix) of a symmetric 3x3 matrix, read from its upper
+/// triangle.
+fn adjugate_sym3(a: &Matrix3<f64>) -> Matrix3<f64> {
+    let (a00, a01, a02, a11, a12, a22) = (
+        a[(0, 0)],
+        a[(0, 1)],
+        a[(0, 2)],
+        a[(1, 1)],
+        a[(1, 2)],
+        a[(2, 2)],
+    );
+    let c00 = a11 * a22 - a12 * a12;
+    let c01 = a02 * a12 - a01 * a22;
+    let c02 = a01 * a12 - a02 * a11;
+    let c11 = a00 * a22 - a02 * a02;
+    let c12 = a01 * a02 - a00 * a12;
+    let c22 = a00 * a11 - a01 * a01;
+    Matrix3::new(c00, c01, c02, c01, c11, c12, c02, c12, c22)
+}
+
 /// `J_d = tr(J)/2 I - J`.
 pub fn j_d(j: &Matrix3<f64>) -> Matrix3<f64> {
     0.5 * j.trace() * Matrix3::identity() - j
@@ -126,8 +313,16 @@ impl Geometry {
         );
         let (hb, ha) = (hat(&d_b), hat(&d_a));
         let (m_bb, m_aa) = (j_b - mu * hb * hb, j_a - mu * ha * ha);
+        let revolute_trig = RevoluteMassTrig::new(&m_bb, &m_aa, mu, &d_b, &d_a, &n);
+        let rate_ratio_trig = TrigPolys::sampled(|c, s| {
+            let (top, side, _) = revolute_trig.eval(c, s);
+            let r = adjugate_sym3(&top) * side;
+            [top.determinant(), r.x, r.y, r.z]
+        });
         Ok(Geometry {
-            revolute_trig: RevoluteMassTrig::new(&m_bb, &m_aa, mu, &d_b, &d_a, &n),
+            joint_inertia_trig: JointInertiaTrig::new(&revolute_trig),
+            rate_ratio_trig,
+            revolute_trig,
             m_bb,
             m_aa,
             joint: p.joint_type,
@@ -236,17 +431,51 @@ impl Geometry {
 
     /// The joint's effective inertia about `n` at angle `theta` with the body free (zero total
     /// momentum): the Schur complement `n^T Maa n - side^T top^-1 side` of the revolute mass
-    /// matrix, i.e. `1 / (M4^-1)_33`.
+    /// matrix, i.e. `1 / (M4^-1)_33`. Evaluated as a ratio of trigonometric polynomials
+    /// (`JointInertiaTrig`); `None` where the mass matrix is not positive definite.
     pub fn revolute_joint_inertia(&self, theta: f64) -> Option<f64> {
-        let (top, side, corner) = self.revolute_mass_blocks_at_angle(theta);
-        crate::bordered::Bordered3::new_spd(&top, &side, corner).map(|f| f.schur_complement())
+        let (s, c) = theta.sin_cos();
+        self.revolute_joint_inertia_at(c, s)
     }
 
-    /// [`Geometry::revolute_joint_inertia`] and its slope `dI/dtheta`: with `x = top^-1 side`,
-    /// `dI/dtheta = x^T top' x - 2 side'^T x`. The slope carries the velocity-product term of the
-    /// joint's motion at zero momentum, `I theta'' = tau - 1/2 dI/dtheta theta'^2`.
+    /// [`Geometry::revolute_joint_inertia`] at the joint angle whose cosine and sine are
+    /// `(c, s)` (for callers that advance them without calling `sin_cos`).
+    pub fn revolute_joint_inertia_at(&self, c: f64, s: f64) -> Option<f64> {
+        self.joint_inertia_from_trig(c, s, false).map(|(i, _)| i)
+    }
+
+    /// [`Geometry::revolute_joint_inertia`] and its slope `dI/dtheta`. The slope carries the
+    /// velocity-product term of the joint's motion at zero momentum,
+    /// `I theta'' = tau - 1/2 dI/dtheta theta'^2`.
     pub fn revolute_joint_inertia_slope(&self, theta: f64) -> Option<(f64, f64)> {
         let (s, c) = theta.sin_cos();
+        self.revolute_joint_inertia_slope_at(c, s)
+    }
+
+    /// [`Geometry::revolute_joint_inertia_slope`] at the joint angle whose cosine and sine are
+    /// `(c, s)`.
+    pub fn revolute_joint_inertia_slope_at(&self, c: f64, s: f64) -> Option<(f64, f64)> {
+        self.joint_inertia_from_trig(c, s, true)
+    }
+
+    /// The joint inertia (and slope) from the trigonometric ratio. Where the ratio is not
+    /// positive (a mass matrix at the edge of validation, where its digits cancel), the
+    /// factorisation of [`Geometry::revolute_joint_inertia_factorised`] decides.
+    #[inline]
+    fn joint_inertia_from_trig(&self, c: f64, s: f64, with_slope: bool) -> Option<(f64, f64)> {
+        let (i, di, det) = self.joint_inertia_trig.eval(c, s, with_slope);
+        if det > 0.0 && i > 0.0 && i.is_finite() && di.is_finite() {
+            Some((i, di))
+        } else {
+            self.revolute_joint_inertia_factorised(c, s)
+                .map(|(i, di)| (i, if with_slope { di } else { 0.0 }))
+        }
+    }
+
+    /// [`Geometry::revolute_joint_inertia_slope_at`] by factorising the revolute mass matrix's
+    /// blocks (the reference the trigonometric form is tested against): with `x = top^-1 side`,
+    /// `I = corner - side^T x` and `dI/dtheta = x^T top' x - 2 side'^T x`.
+    pub fn revolute_joint_inertia_factorised(&self, c: f64, s: f64) -> Option<(f64, f64)> {
         let (top, side, corner) = self.revolute_trig.eval(c, s);
         let f = crate::bordered::Bordered3::new_spd(&top, &side, corner)?;
         let (dtop, dside) = self.revolute_trig.slope(c, s);
@@ -262,6 +491,18 @@ impl Geometry {
     /// [`Geometry::body_rate_per_joint_rate`]).
     pub fn revolute_body_rate_per_joint_rate(&self, theta: f64) -> Option<Vector3<f64>> {
         let (s, c) = theta.sin_cos();
+        self.revolute_body_rate_per_joint_rate_at(c, s)
+    }
+
+    /// [`Geometry::revolute_body_rate_per_joint_rate`] at the joint angle whose cosine and sine
+    /// are `(c, s)`: `-adj(top) side / det(top)` as trigonometric polynomials, or by factorising
+    /// the blocks where `det(top)` is not positive.
+    pub fn revolute_body_rate_per_joint_rate_at(&self, c: f64, s: f64) -> Option<Vector3<f64>> {
+        let [det, rx, ry, rz] = self.rate_ratio_trig.eval(c, s);
+        let ratio = -Vector3::new(rx, ry, rz) / det;
+        if det > 0.0 && ratio.iter().all(|x| x.is_finite()) {
+            return Some(ratio);
+        }
         let (top, side, corner) = self.revolute_trig.eval(c, s);
         crate::bordered::Bordered3::new_spd(&top, &side, corner).map(|f| -*f.a_inv_b())
     }
@@ -416,6 +657,58 @@ mod tests {
                 "{theta}: {di:e} vs {fd:e} (I = {i:e})"
             );
         }
+    }
+
+    #[test]
+    fn joint_inertia_as_a_trigonometric_ratio_equals_the_factorisation() {
+        let mut p = PlantParams::harpoon_v2();
+        let (mut worst_i, mut worst_slope): (f64, f64) = (0.0, 0.0);
+        // The default geometry, then a skewed axis with off-axis joint offsets and a
+        // non-spherical appendage.
+        for (axis, d_body, d_app, j_app) in [
+            (p.axis, p.d_body, p.d_app, p.j_app),
+            (
+                [0.3, -0.8, 0.5],
+                [0.01, -0.005, 0.04],
+                [0.003, 0.002, 0.035],
+                [2e-7, 3e-7, 1.5e-7],
+            ),
+        ] {
+            (p.axis, p.d_body, p.d_app, p.j_app) = (axis, d_body, d_app, j_app);
+            let g = Geometry::new(&p).unwrap();
+            for k in 0..500 {
+                let theta = -20.0 + 0.0817 * k as f64;
+                let (i, di) = g.revolute_joint_inertia_slope(theta).unwrap();
+                let (sin, cos) = theta.sin_cos();
+                let (i0, di0) = g.revolute_joint_inertia_factorised(cos, sin).unwrap();
+                let scale = g.revolute_trig.corner;
+                worst_i = worst_i.max((i - i0).abs() / i0);
+                worst_slope = worst_slope.max((di - di0).abs() / scale);
+            }
+        }
+        assert!(
+            worst_i < 2e-14 && worst_slope < 5e-14,
+            "{worst_i:e} {worst_slope:e}"
+        );
+    }
+
+    #[test]
+    fn body_rate_per_joint_rate_as_trigonometric_polynomials_equals_the_factorisation() {
+        let mut p = PlantParams::harpoon_v2();
+        let mut worst: f64 = 0.0;
+        for axis in [p.axis, [0.3, -0.8, 0.5]] {
+            p.axis = axis;
+            let g = Geometry::new(&p).unwrap();
+            for k in 0..200 {
+                let theta = -9.0 + 0.0931 * k as f64;
+                let w = g.revolute_body_rate_per_joint_rate(theta).unwrap();
+                let (sin, cos) = theta.sin_cos();
+                let (top, side, corner) = g.revolute_trig.eval(cos, sin);
+                let f = crate::bordered::Bordered3::new_spd(&top, &side, corner).unwrap();
+                worst = worst.max((w + f.a_inv_b()).norm() / w.norm());
+            }
+        }
+        assert!(worst < 1e-13, "{worst:e}");
     }
 
     #[test]

@@ -19,9 +19,37 @@ use serde::{Deserialize, Serialize};
 
 /// `(h hat Pi)^2 + 4 J_d^2`, the matrix of the existence condition (eq. 4), symmetrised.
 fn existence_matrix(j_d: &Matrix3<f64>, h: f64, pi: &Vector3<f64>) -> Matrix3<f64> {
+    existence_matrix_with(&(4.0 * j_d * j_d), h, pi)
+}
+
+/// [`existence_matrix`] with `4 J_d^2` given.
+fn existence_matrix_with(four_jd2: &Matrix3<f64>, h: f64, pi: &Vector3<f64>) -> Matrix3<f64> {
     let k = hat(&(h * pi));
-    let m = k * k + 4.0 * j_d * j_d;
+    let m = k * k + four_jd2;
     0.5 * (m + m.transpose())
+}
+
+/// Eq. 4's margin for one inertia `J`, with `4 J_d^2` formed once: [`existence_margin`] for a
+/// caller that evaluates it for many momenta (the governor, once per candidate reference).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExistenceMargin {
+    four_jd2: Matrix3<f64>,
+}
+
+impl ExistenceMargin {
+    /// For the inertia `j` (body frame).
+    pub fn new(j: &Matrix3<f64>) -> Self {
+        let jd = 0.5 * j.trace() * Matrix3::identity() - j;
+        ExistenceMargin {
+            four_jd2: 4.0 * jd * jd,
+        }
+    }
+
+    /// The smallest eigenvalue of `(h hat Pi)^2 + 4 J_d^2`: equal to
+    /// `existence_margin(j, h, pi)`, bit for bit.
+    pub fn at(&self, h: f64, pi: &Vector3<f64>) -> f64 {
+        min_eigenvalue_sym3(&existence_matrix_with(&self.four_jd2, h, pi))
+    }
 }
 
 /// The body-rate direction along which eq. 4's margin falls fastest at the rate `w`

@@ -27,7 +27,9 @@ use crate::mechanics::Geometry;
 use crate::moser_veselov::{MoserVeselov, MvError};
 use crate::params::{JointKind, ParamError, PlantParams};
 use crate::servo::RateServo;
-use crate::so3::{compose_increments, exp_minus_identity, hat, increment_log, So3};
+use crate::so3::{
+    compose_increments, exp_minus_identity, hat, increment_log, inverse_right_jacobian_times, So3,
+};
 use nalgebra::{Cholesky, Matrix3, SMatrix, Vector3, Vector6, U3};
 
 /// Why the plant could not be built or stepped.
@@ -88,8 +90,8 @@ pub enum Momenta {
     },
 }
 
-/// Solutions of the last two steps (rotation vectors of `F_b`, `F_a`, and the joint increment),
-/// from which the next step's Newton guess is extrapolated to O(h^3).
+/// Solutions of the last steps (rotation vectors of `F_b`, `F_a`, and the joint increment),
+/// from which the next step's Newton guess is extrapolated.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 struct Guess {
     h: f64,
@@ -98,6 +100,12 @@ struct Guess {
     dtheta: f64,
     /// The step before, if it had the same size.
     prev: Option<(Vector3<f64>, Vector3<f64>, f64)>,
+    /// The step before that, if all three had the same size.
+    #[serde(default)]
+    prev2: Option<(Vector3<f64>, Vector3<f64>, f64)>,
+    /// And the one before that, if all four had.
+    #[serde(default)]
+    prev3: Option<(Vector3<f64>, Vector3<f64>, f64)>,
 }
 
 impl Guess {
@@ -117,6 +125,31 @@ impl Guess {
         }
     }
 
+    /// Cubic extrapolation `4 x[k-1] - 6 x[k-2] + 4 x[k-3] - x[k-4]` of `F_b`'s rotation vector
+    /// and the joint increment where four steps of the same size are known, quadratic
+    /// `3 x[k-1] - 3 x[k-2] + x[k-3]` where three are, else [`Guess::predict`]. Each order
+    /// gains about a factor 10 at 1 ms: the cubic guess is within ~1e-7 rad of the solution,
+    /// close enough for one Newton correction to reach round-off (the linear one, 2e-5, needs
+    /// two).
+    fn predict_cubic(&self, h: f64) -> (Vector3<f64>, f64) {
+        if h == self.h {
+            match (self.prev, self.prev2, self.prev3) {
+                (Some((b1, _, d1)), Some((b2, _, d2)), Some((b3, _, d3))) => {
+                    return (
+                        4.0 * (self.f_b + b2) - 6.0 * b1 - b3,
+                        4.0 * (self.dtheta + d2) - 6.0 * d1 - d3,
+                    );
+                }
+                (Some((b1, _, d1)), Some((b2, _, d2)), None) => {
+                    return (3.0 * (self.f_b - b1) + b2, 3.0 * (self.dtheta - d1) + d2);
+                }
+                _ => {}
+            }
+        }
+        let (fb, _, dt) = self.predict(h);
+        (fb, dt)
+    }
+
     /// The guess after a step of size `h` solved with `(f_b, f_a, dtheta)`.
     fn after(
         previous: Option<Guess>,
@@ -125,15 +158,32 @@ impl Guess {
         f_a: Vector3<f64>,
         dtheta: f64,
     ) -> Guess {
+        let same = previous.filter(|g| g.h == h);
         Guess {
             h,
             f_b,
             f_a,
             dtheta,
-            prev: previous
-                .filter(|g| g.h == h)
-                .map(|g| (g.f_b, g.f_a, g.dtheta)),
+            prev: same.map(|g| (g.f_b, g.f_a, g.dtheta)),
+            prev2: same.and_then(|g| g.prev),
+            prev3: same.and_then(|g| g.prev2),
         }
+    }
+
+    /// Whether every stored number is finite and the step positive.
+    fn is_finite(&self) -> bool {
+        let finite3 = |v: &Vector3<f64>| v.iter().all(|x| x.is_finite());
+        let step = |s: &Option<(Vector3<f64>, Vector3<f64>, f64)>| {
+            s.is_none_or(|(b, a, d)| finite3(&b) && finite3(&a) && d.is_finite())
+        };
+        self.h.is_finite()
+            && self.h > 0.0
+            && finite3(&self.f_b)
+            && finite3(&self.f_a)
+            && self.dtheta.is_finite()
+            && step(&self.prev)
+            && step(&self.prev2)
+            && step(&self.prev3)
     }
 }
 
@@ -290,6 +340,98 @@ fn vee2_diagonal_times(d: &Vector3<f64>, x: &Matrix3<f64>) -> Vector3<f64> {
     )
 }
 
+/// `hat(v) M`: the cross product of `v` with each column of `M` (18 flops fewer than the
+/// product with `hat(v)`).
+#[inline]
+fn cross_columns(v: &Vector3<f64>, m: &Matrix3<f64>) -> Matrix3<f64> {
+    let column = |j: usize| v.cross(&Vector3::new(m[(0, j)], m[(1, j)], m[(2, j)]));
+    Matrix3::from_columns(&[column(0), column(1), column(2)])
+}
+
+/// The revolute step's kinematics at one Newton point `(f_b, dtheta)`: what both the residual
+/// and the forward Legendre transform read.
+#[derive(Debug, Clone, Copy)]
+struct RevolutePoint {
+    /// `X_b = exp(f_b) - I`.
+    x_b: Matrix3<f64>,
+    /// `E1 = E0 exp(dtheta hat n)`, as a product (`E0` is re-derived from the joint angle every
+    /// step, so round-off does not accumulate in the joint rotation).
+    e1: So3,
+    /// `X_a = E0^T X_b E1 + (exp(dtheta hat n) - I)`.
+    x_a: Matrix3<f64>,
+    /// `Dz = E0 X_a d_a - X_b d_b` (body frame at `k`).
+    dz: Vector3<f64>,
+    /// `E0^T Dz`.
+    dz_a: Vector3<f64>,
+}
+
+impl RevolutePoint {
+    fn new(
+        e0: &So3,
+        f_b: &Vector3<f64>,
+        dtheta: f64,
+        n: &Vector3<f64>,
+        d_a: &Vector3<f64>,
+        d_b: &Vector3<f64>,
+    ) -> Self {
+        let x_b = exp_minus_identity(f_b);
+        let x_d = exp_minus_identity(&(dtheta * n));
+        let e1 = e0.compose_increment(&x_d);
+        let e0t = e0.matrix().transpose();
+        let x_a = e0t * x_b * e1.matrix() + x_d;
+        let dz = e0.matrix() * (x_a * d_a) - x_b * d_b;
+        RevolutePoint {
+            x_b,
+            e1,
+            x_a,
+            dz,
+            dz_a: e0t * dz,
+        }
+    }
+}
+
+/// `M hat(v)`: row `i` is `m_i x v`.
+#[inline]
+fn times_hat(m: &Matrix3<f64>, v: &Vector3<f64>) -> Matrix3<f64> {
+    let row = |i: usize| Vector3::new(m[(i, 0)], m[(i, 1)], m[(i, 2)]).cross(v);
+    let (r0, r1, r2) = (row(0), row(1), row(2));
+    Matrix3::new(r0.x, r0.y, r0.z, r1.x, r1.y, r1.z, r2.x, r2.y, r2.z)
+}
+
+/// The factorised Jacobian of the revolute step's residual at a Newton point, in `(delta, eps)`:
+/// `F_b <- F_b exp(delta)`, `theta1 <- theta1 + eps`, so `F_a <- F_a exp(delta_a)` with
+/// `delta_a = E1^T delta + n eps`. With `P = E0 F_a` (`= F_b E1`) every appendage term is taken
+/// in the body frame at `k` (`E0 (a x M) = (E0 a) x (E0 M)`, `E0 n = n`): four 3x3 products and
+/// six column cross products.
+fn revolute_jacobian(g: &Geometry, at: &RevolutePoint, e0: &So3, h: f64) -> Option<Bordered3> {
+    let n = g.n;
+    let mu_h = g.mu / h;
+    let (mu_da, mu_db) = (mu_h * g.d_a, mu_h * g.d_b);
+    let (e0, e1) = (e0.matrix(), at.e1.matrix());
+    let eye = Matrix3::identity();
+    let fbm = eye + at.x_b;
+    let fam = eye + at.x_a;
+    let p = e0 + e0 * at.x_a;
+    let mu_da0 = e0 * mu_da;
+    // d(Dz) = F_b hat(d_b) delta - E0 F_a hat(d_a) delta_a.
+    let gb = times_hat(&fbm, &g.d_b);
+    let ga = times_hat(&p, &g.d_a);
+    // d(P_b-)/d(delta) and E0 d(P_a-)/d(delta), through F_b.
+    let dpb_db = dmv(&fbm, &g.jd_b) / h - cross_columns(&mu_db, &gb);
+    let dpa_db = cross_columns(&mu_da0, &gb);
+    // d(P_b-)/d(delta_a) and E0 d(P_a-)/d(delta_a), through F_a: E0 dmv(F_a) =
+    // (tr(F_a J_d) E0 - P J_d) F_a.
+    let dpb_da = cross_columns(&mu_db, &ga);
+    let trace = (0..3).map(|i| fam[(i, i)] * g.jd_a[i]).sum::<f64>();
+    let dpa_da = (trace * e0 - times_diagonal(&p, &g.jd_a)) * fam / h - cross_columns(&mu_da0, &ga);
+    let through_a = dpb_da + dpa_da;
+    let j11 = dpb_db + dpa_db + through_a * e1.transpose();
+    let j12 = through_a * n;
+    let j21 = dpa_db.transpose() * n + e1 * (dpa_da.transpose() * n);
+    let j22 = n.dot(&(dpa_da * n));
+    Bordered3::new(&j11, &j12, &j21, j22)
+}
+
 const NEWTON_MAX_ITER: usize = 30;
 /// What the chord-Newton loop does after an update of norm `last` (the one before: `prev`).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -318,7 +460,9 @@ fn newton_next(last: f64, prev: f64, tol: f64) -> NewtonNext {
 }
 
 /// Newton stops once the error left is below this (rad): the last update, or the error it leaves
-/// under the chord iteration's observed contraction (`last^2 / prev`, typically 1e-16).
+/// under the chord iteration's observed contraction (`last^2 / prev`, typically 1e-16); the
+/// revolute step also accepts a point (after at least one correction) whose own Newton
+/// correction is below it (typically 1e-14).
 pub const NEWTON_TOL: f64 = 1e-13;
 
 impl Plant {
@@ -526,14 +670,7 @@ impl Plant {
             ));
         }
         if let Some(g) = &s.guess {
-            let ok = g.h.is_finite()
-                && g.h > 0.0
-                && finite3(&g.f_b)
-                && finite3(&g.f_a)
-                && g.dtheta.is_finite()
-                && g.prev
-                    .is_none_or(|(b, a, d)| finite3(&b) && finite3(&a) && d.is_finite());
-            if !ok {
+            if !g.is_finite() {
                 return bad("the Newton predictor is not finite".into());
             }
         }
@@ -902,6 +1039,14 @@ impl Plant {
     /// then `P[k+1] = P_b+ + E1 P_a+`, `p_theta[k+1] = n . P_a+ + h/2 tau[k+1]`.
     /// Increments `X = F - I` are carried instead of `F` so that `F J_d - J_d F^T` loses no
     /// digits to cancellation (this is what keeps momentum at round-off over 1e6 steps).
+    ///
+    /// Newton's unknowns are `F_b`'s rotation vector `f_b` (so `X_b = exp(f_b) - I` is formed
+    /// once per point, never composed) and the joint increment; the guess is the quadratic
+    /// extrapolation of the last four steps. The point at which the residual is evaluated is
+    /// also the one whose forward Legendre transform ends the step: a point is accepted when the
+    /// Newton correction it yields is below the tolerance (typically after one update: the
+    /// guess is within ~1e-7 rad, so the first correction leaves ~1e-15), or when the chord
+    /// iteration's contraction says the update that led to it left less ([`newton_next`]).
     fn step_revolute(
         &mut self,
         h: f64,
@@ -916,94 +1061,69 @@ impl Plant {
         let theta0 = self.state.theta;
         let e0_rot = g.joint_rotation(theta0);
         let e0 = *e0_rot.matrix();
-        let e0t = e0.transpose();
         let tau0 = n.dot(&self.state.tau);
-        let (mut x_b, mut dtheta) = match self.state.guess {
-            Some(gs) => {
-                let (fb, _, dt) = gs.predict(h);
-                (exp_minus_identity(&fb), dt)
-            }
+        let (mut f_b, mut dtheta) = match self.state.guess {
+            Some(gs) => gs.predict_cubic(h),
             None => {
                 let r = self.try_rates()?;
                 let f = MoserVeselov::new(g.locked_inertia(theta0))
                     .and_then(|mv| mv.solve(h, &p, self.params.mv_solver))
                     .unwrap_or_else(|_| So3::exp(&(h * r.w_b)));
-                (exp_minus_identity(&f.log()), h * r.theta_dot)
+                (f.log(), h * r.theta_dot)
             }
         };
-        let ha = hat(&g.d_a);
-        let hb = hat(&g.d_b);
-        let eye = Matrix3::identity();
-        // E1 = E0 exp(dtheta hat n) and X_a = E0^T X_b E1 + (exp(dtheta hat n) - I).
-        let joint_step = |x_b: &Matrix3<f64>, dtheta: f64| {
-            let x_d = exp_minus_identity(&(dtheta * n));
-            let e1 = e0 + e0 * x_d;
-            (e1, e0t * x_b * e1 + x_d)
-        };
-        let mut converged = false;
-        let mut last = f64::INFINITY;
-        let mut lu = None;
+        // mu/h hat(d) as cross products with scaled offsets.
+        let (mu_da, mu_db) = (mu_h * g.d_a, mu_h * g.d_b);
+        let p_theta_target = p_theta + 0.5 * h * tau0;
+        let mut accepted = None;
+        // The last two updates applied (`last` the newer), infinite before there are any.
+        let (mut last, mut prev) = (f64::INFINITY, f64::INFINITY);
+        let mut lu: Option<Bordered3> = None;
         for _ in 0..NEWTON_MAX_ITER {
-            let (e1, x_a) = joint_step(&x_b, dtheta);
-            let dz = e0 * (x_a * g.d_a) - x_b * g.d_b;
-            let dz_a = e0t * dz;
-            let pbm = vee2_times_diagonal(&x_b, &g.jd_b) / h + mu_h * dz.cross(&g.d_b);
-            let pam = vee2_times_diagonal(&x_a, &g.jd_a) / h - mu_h * dz_a.cross(&g.d_a);
+            let at = RevolutePoint::new(&e0_rot, &f_b, dtheta, &n, &g.d_a, &g.d_b);
+            // The update that led here left an error below the tolerance.
+            if newton_next(last, prev, tol) == NewtonNext::Done {
+                accepted = Some(at);
+                break;
+            }
+            let pbm = vee2_times_diagonal(&at.x_b, &g.jd_b) / h + at.dz.cross(&mu_db);
+            let pam = vee2_times_diagonal(&at.x_a, &g.jd_a) / h - at.dz_a.cross(&mu_da);
             let r1 = pbm + e0 * pam - p;
-            let r2 = n.dot(&pam) - p_theta - 0.5 * h * tau0;
-            // Jacobian in (delta, eps): F_b <- F_b exp(delta), theta1 <- theta1 + eps,
-            // so F_a <- F_a exp(delta_a) with delta_a = E1^T delta + n eps. Chord Newton: the
-            // factorised Jacobian is kept while the updates shrink fast (the guess is within
-            // O(h^2) of the solution, so the contraction is ~1e-5 per iteration).
+            let r2 = n.dot(&pam) - p_theta_target;
+            // Chord Newton: the factorised Jacobian is kept while the updates shrink fast.
             if lu.is_none() {
-                let fbm = eye + x_b;
-                let fam = eye + x_a;
-                let gb = fbm * hb;
-                let ga = -(e0 * (fam * ha));
-                let mu_hb = mu_h * hb;
-                let mu_ha_e0t = mu_h * (ha * e0t);
-                let dpb_db = dmv(&fbm, &g.jd_b) / h - mu_hb * gb;
-                let dpb_da = -(mu_hb * ga);
-                let dpa_db = mu_ha_e0t * gb;
-                let ka = dmv(&fam, &g.jd_a) / h + mu_ha_e0t * ga;
-                let e1t = e1.transpose();
-                // d(P_a-)/d(delta) through both F_b and F_a.
-                let dpa_d = dpa_db + ka * e1t;
-                let ka_n = ka * n;
-                let j11 = dpb_db + dpb_da * e1t + e0 * dpa_d;
-                let j12 = dpb_da * n + e0 * ka_n;
-                let j21 = dpa_d.transpose() * n;
-                let j22 = n.dot(&ka_n);
-                lu = Bordered3::new(&j11, &j12, &j21, j22);
+                lu = revolute_jacobian(g, &at, &e0_rot, h);
             }
             let Some((delta, eps)) = lu.as_ref().map(|f| f.solve(&-r1, -r2)) else {
                 break;
             };
-            x_b = compose_increments(&x_b, &exp_minus_identity(&delta));
-            dtheta += eps;
-            let prev = last;
-            last = (delta.norm_squared() + eps * eps).sqrt();
-            match newton_next(last, prev, tol) {
-                NewtonNext::Done => {
-                    converged = true;
-                    break;
-                }
+            let size = (delta.norm_squared() + eps * eps).sqrt();
+            // Accepted as it is when its own Newton correction is below the tolerance; the guess
+            // itself is always corrected once (as a plain Newton iteration would), so that a
+            // body moving by less than the tolerance per step still moves.
+            if size <= tol && last.is_finite() {
+                accepted = Some(at);
+                break;
+            }
+            match newton_next(size, last, tol) {
                 NewtonNext::Fail => break,
                 NewtonNext::RefreshJacobian => lu = None,
-                NewtonNext::Continue => {}
+                NewtonNext::Done | NewtonNext::Continue => {}
             }
+            // The right perturbation exp(f_b) exp(delta) is exp(f_b + Jr(f_b)^-1 delta) to
+            // O(|delta|^2 |f_b|).
+            f_b += inverse_right_jacobian_times(&f_b, &delta);
+            dtheta += eps;
+            (prev, last) = (last, size);
         }
-        if !converged {
+        let Some(at) = accepted else {
             return Err(PlantError::Solver {
                 t: self.state.t,
                 h,
                 detail: format!("revolute Newton did not converge (last update {last:e})"),
             });
-        }
-        // Re-derive X_b from its rotation vector so composition round-off is not carried on.
-        let f_b = increment_log(&x_b);
-        let x_b = exp_minus_identity(&f_b);
-        // Forward Legendre transform at the converged point.
+        };
+        // Forward Legendre transform at the accepted point.
         let theta1 = theta0 + dtheta;
         if !theta1.is_finite() {
             return Err(PlantError::Solver {
@@ -1012,15 +1132,11 @@ impl Plant {
                 detail: format!("joint angle {theta0} + {dtheta} is not finite"),
             });
         }
-        // E1 = E0 exp(dtheta hat n) as a product: E0 itself is re-derived from theta every step,
-        // so round-off does not accumulate in the joint rotation.
-        let x_d = exp_minus_identity(&(dtheta * n));
-        let e1 = e0_rot.compose_increment(&x_d);
-        let x_a = e0t * x_b * e1.matrix() + x_d;
-        let dz = e0 * (x_a * g.d_a) - x_b * g.d_b;
-        let dz_a = e0t * dz;
-        let pap = vee2_diagonal_times(&g.jd_a, &x_a) / h
-            - mu_h * (dz_a + x_a.transpose() * dz_a).cross(&g.d_a);
+        let RevolutePoint {
+            x_b, e1, x_a, dz_a, ..
+        } = at;
+        let pap =
+            vee2_diagonal_times(&g.jd_a, &x_a) / h - (dz_a + x_a.transpose() * dz_a).cross(&mu_da);
         // P[k+1] = P_b+ + E1 P_a+ equals F_b^T P[k] at the solution (discrete Noether, paper
         // eq. 3); the rotated form keeps |P| and R_b P to round-off instead of summing the large,
         // cancelling coupling terms.

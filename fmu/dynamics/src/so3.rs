@@ -46,6 +46,28 @@ pub(crate) fn sinc_and_versinc(x: f64) -> (f64, f64) {
     }
 }
 
+/// `(sin x, cos x)`: below 0.25 rad by their Taylor series (to `x^11` and `x^12`; truncation
+/// below 1e-17, a tenth of the cost of the library call), else [`f64::sin_cos`]. For advancing
+/// an angle's sine and cosine by small increments (angle addition).
+#[inline]
+pub fn sin_cos_small(x: f64) -> (f64, f64) {
+    if x.abs() >= 0.25 {
+        return x.sin_cos();
+    }
+    let x2 = x * x;
+    let sin = x
+        * (1.0
+            - x2 / 6.0
+                * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0 * (1.0 - x2 / 72.0 * (1.0 - x2 / 110.0)))));
+    let cos = 1.0
+        - x2 / 2.0
+            * (1.0
+                - x2 / 12.0
+                    * (1.0
+                        - x2 / 30.0 * (1.0 - x2 / 56.0 * (1.0 - x2 / 90.0 * (1.0 - x2 / 132.0)))));
+    (sin, cos)
+}
+
 /// `exp(hat(w)) - I`, computed without forming the identity, so that a small rotation's
 /// increment keeps full relative precision: `sin|w|/|w| hat(w) + (1-cos|w|)/|w|^2 hat(w)^2`.
 #[inline]
@@ -61,6 +83,24 @@ pub fn exp_minus_identity(w: &Vector3<f64>) -> Matrix3<f64> {
     );
     let (xy, xz, yz) = (c * w.x * w.y, c * w.x * w.z, c * w.y * w.z);
     Matrix3::new(xx, xy - d, xz + b, xy + d, yy, yz - a, xz - b, yz + a, zz)
+}
+
+/// `Jr(w)^-1 d`, the increment of the rotation vector that a right perturbation `exp(d)` makes to
+/// first order (`exp(w) exp(d) = exp(w + Jr(w)^-1 d + O(|d|^2 |w|))`, `Jr` the right Jacobian of
+/// the exponential map): `d + 1/2 w x d + c w x (w x d)`,
+/// `c = 1/|w|^2 - (1 + cos|w|) / (2 |w| sin|w|)` (its series `1/12 + |w|^2/720 + ...` below
+/// 0.1 rad). For `|w| < pi`.
+#[inline]
+pub fn inverse_right_jacobian_times(w: &Vector3<f64>, d: &Vector3<f64>) -> Vector3<f64> {
+    let x2 = w.norm_squared();
+    let c = if x2 < 0.01 {
+        1.0 / 12.0 + x2 * (1.0 / 720.0 + x2 * (1.0 / 30240.0 + x2 / 1209600.0))
+    } else {
+        let x = x2.sqrt();
+        1.0 / x2 - (1.0 + x.cos()) / (2.0 * x * x.sin())
+    };
+    let wd = w.cross(d);
+    d + 0.5 * wd + c * w.cross(&wd)
 }
 
 /// The rotation vector of a small increment `x = F - I` (rotation angle below pi/2), from its
@@ -521,6 +561,33 @@ mod tests {
         assert!(So3::nearest(&Matrix3::zeros()).is_err());
         assert!(So3::nearest(&-Matrix3::identity()).is_err());
         assert!(So3::from_matrix(&(2.0 * Matrix3::identity()), 1e-9).is_err());
+    }
+
+    #[test]
+    fn inverse_right_jacobian_maps_right_perturbations_to_the_rotation_vector() {
+        for w in [
+            v(1e-4, -2e-4, 3e-5),
+            v(0.02, 0.06, -0.03),
+            v(0.4, -0.9, 0.3),
+        ] {
+            let d = v(1e-7, -2e-7, 1.5e-7);
+            let lhs = So3::exp(&w) * So3::exp(&d);
+            let rhs = So3::exp(&(w + inverse_right_jacobian_times(&w, &d)));
+            // The O(|d|^2 |w|) remainder: 1e-14.
+            assert!((lhs.matrix() - rhs.matrix()).norm() < 1e-13, "{w:?}");
+            // A wrong coefficient leaves O(|d| |w|^2): 1e-8 for the largest w.
+        }
+    }
+
+    #[test]
+    fn small_angle_sine_and_cosine_match_the_library() {
+        let mut worst: f64 = 0.0;
+        for k in 0..=2000 {
+            let x = -0.3 + 0.6 * k as f64 / 2000.0;
+            let (s, c) = sin_cos_small(x);
+            worst = worst.max((s - x.sin()).abs()).max((c - x.cos()).abs());
+        }
+        assert!(worst <= 2.3e-16, "{worst:e}");
     }
 
     #[test]

@@ -13,34 +13,38 @@ use crate::instance::{describe_kind, CallResult, Failure, Instance, Phase, Saved
 use crate::model::{Events, Model, StepError};
 use crate::state_envelope;
 use crate::status::{Standard, Status};
-use crate::variables::{Accessor, BaseType, Causality, Initial, Variability, Variable};
+use crate::variables::{
+    Accessor, BaseType, Causality, Initial, Slot, SlotTable, Variability, Variable,
+};
 use std::ffi::{c_char, c_void, CStr};
 
 // ---------------------------------------------------------------------------------------------
 // Pointer helpers: the only places that turn environment pointers into references.
 // ---------------------------------------------------------------------------------------------
 
-/// Checks a pointer the environment passes for `n` elements of `T`.
+/// Checks a pointer the environment passes for `n` elements of `T`: non-NULL (unless `n` is 0),
+/// aligned, and `n` elements fit in memory.
+#[inline]
 pub fn check_array<T>(ptr: *const T, n: usize, what: &str) -> Result<(), Failure> {
-    if n == 0 {
-        return Ok(());
+    let size = std::mem::size_of::<T>().max(1);
+    if n == 0 || (!ptr.is_null() && ptr.is_aligned() && n <= isize::MAX as usize / size) {
+        Ok(())
+    } else {
+        Err(bad_array(ptr.is_null(), ptr.is_aligned(), n, what))
     }
-    if ptr.is_null() {
-        return Err(Failure::rejected(format!(
-            "argument {what} is NULL but {n} element(s) were announced"
-        )));
-    }
-    if !ptr.is_aligned() {
-        return Err(Failure::rejected(format!("argument {what} is misaligned")));
-    }
-    if n.checked_mul(std::mem::size_of::<T>().max(1))
-        .is_none_or(|bytes| bytes > isize::MAX as usize)
-    {
-        return Err(Failure::rejected(format!(
-            "argument {what}: {n} elements is more than memory can hold"
-        )));
-    }
-    Ok(())
+}
+
+/// Why [`check_array`] refused an array.
+#[cold]
+#[inline(never)]
+fn bad_array(null: bool, aligned: bool, n: usize, what: &str) -> Failure {
+    Failure::rejected(if null {
+        format!("argument {what} is NULL but {n} element(s) were announced")
+    } else if !aligned {
+        format!("argument {what} is misaligned")
+    } else {
+        format!("argument {what}: {n} elements is more than memory can hold")
+    })
 }
 
 /// An input array from the environment.
@@ -111,43 +115,68 @@ pub fn type_name(base: BaseType, standard: Standard) -> &'static str {
 }
 
 /// Looks up `vr` as a variable of `base` type (types named in `standard`'s terms).
+#[inline]
 pub fn variable_of<M: Model>(
     vr: u32,
     base: BaseType,
     standard: Standard,
 ) -> Result<&'static Variable<M>, Failure> {
-    let v = M::info().variable(vr).ok_or_else(|| {
-        Failure::rejected(format!(
-            "unknown value reference {vr} ({} has no such variable)",
-            M::info().model_identifier
-        ))
-    })?;
-    if v.accessor.base_type() != base {
-        return Err(Failure::rejected(format!(
-            "{} is of type {}, not {}",
-            describe(v),
-            type_name(v.accessor.base_type(), standard),
-            type_name(base, standard)
-        )));
-    }
-    Ok(v)
+    slot_of::<M>(vr, base, standard).map(|s| s.variable)
 }
 
-/// Whether `v` may be set in `phase` (FMI 2.0 section 4.2.4; the same in FMI 3.0 for the
-/// variables these FMUs have).
-pub fn check_settable<M: Model>(
-    v: &Variable<M>,
-    phase: Phase,
+/// The [`Slot`] of `vr`, a variable of `base` type: the hot path is one table load and one
+/// compare; the messages are built only on failure.
+#[inline]
+pub fn slot_of<M: Model>(
+    vr: u32,
+    base: BaseType,
     standard: Standard,
-) -> Result<(), Failure> {
-    if !v.accessor.settable() {
-        return Err(Failure::rejected(format!(
-            "{} has causality {} and cannot be set",
-            describe(v),
-            v.causality.as_str()
-        )));
+) -> Result<&'static Slot<M>, Failure> {
+    slot_in(M::info().slots(), vr, base, standard)
+}
+
+/// [`slot_of`] in `table` (`M::info().slots()`, fetched once per call).
+#[inline]
+fn slot_in<M: Model>(
+    table: &'static SlotTable<M>,
+    vr: u32,
+    base: BaseType,
+    standard: Standard,
+) -> Result<&'static Slot<M>, Failure> {
+    match table.get(vr) {
+        Some(slot) if slot.base == base => Ok(slot),
+        found => Err(wrong_variable::<M>(vr, found, base, standard)),
     }
-    let allowed = match phase {
+}
+
+/// Why `vr` is not a variable of type `base`: unknown, or of another type.
+#[cold]
+#[inline(never)]
+fn wrong_variable<M: Model>(
+    vr: u32,
+    found: Option<&Slot<M>>,
+    base: BaseType,
+    standard: Standard,
+) -> Failure {
+    match found {
+        None => Failure::rejected(format!(
+            "unknown value reference {vr} ({} has no such variable)",
+            M::info().model_identifier
+        )),
+        Some(slot) => Failure::rejected(format!(
+            "{} is of type {}, not {}",
+            describe(slot.variable),
+            type_name(slot.base, standard),
+            type_name(base, standard)
+        )),
+    }
+}
+
+/// Whether `v` (which has a setter) may be set in `phase` by its causality, variability and
+/// initial (FMI 2.0 section 4.2.4; the same in FMI 3.0 for the variables these FMUs have). Each
+/// variable's phases are computed from this once, into its [`Slot`].
+pub fn settable_in<M>(v: &Variable<M>, phase: Phase) -> bool {
+    match phase {
         Phase::Instantiated => {
             v.causality == Causality::Input
                 || matches!(v.initial, Some(Initial::Exact) | Some(Initial::Approx))
@@ -160,34 +189,71 @@ pub fn check_settable<M: Model>(
                 || (v.causality == Causality::Parameter && v.variability == Variability::Tunable)
         }
         _ => false,
-    };
-    if allowed {
+    }
+}
+
+/// Whether `v` may be set in `phase` (FMI 2.0 section 4.2.4; the same in FMI 3.0 for the
+/// variables these FMUs have).
+pub fn check_settable<M: Model>(
+    v: &Variable<M>,
+    phase: Phase,
+    standard: Standard,
+) -> Result<(), Failure> {
+    if v.accessor.settable() && settable_in(v, phase) {
         Ok(())
     } else {
-        Err(Failure::rejected(format!(
-            "{} ({} {}) cannot be set in state {}: fixed parameters are set before \
-             {}ExitInitializationMode",
-            describe(v),
-            v.variability.as_str(),
-            v.causality.as_str(),
-            phase.name(standard),
-            prefix(standard)
-        )))
+        Err(not_settable(v, phase, standard))
     }
+}
+
+/// [`check_settable`] through the slot's precomputed phases.
+#[inline]
+fn check_slot_settable<M: Model>(
+    slot: &Slot<M>,
+    phase: Phase,
+    standard: Standard,
+) -> Result<(), Failure> {
+    if slot.settable_in & phase.bit() != 0 {
+        Ok(())
+    } else {
+        Err(not_settable(slot.variable, phase, standard))
+    }
+}
+
+/// Why `v` cannot be set in `phase`.
+#[cold]
+#[inline(never)]
+fn not_settable<M>(v: &Variable<M>, phase: Phase, standard: Standard) -> Failure {
+    if !v.accessor.settable() {
+        return Failure::rejected(format!(
+            "{} has causality {} and cannot be set",
+            describe(v),
+            v.causality.as_str()
+        ));
+    }
+    Failure::rejected(format!(
+        "{} ({} {}) cannot be set in state {}: fixed parameters are set before \
+         {}ExitInitializationMode",
+        describe(v),
+        v.variability.as_str(),
+        v.causality.as_str(),
+        phase.name(standard),
+        prefix(standard)
+    ))
 }
 
 /// Before reading calculated variables: in initialization mode (re)build the model, then let it
 /// bring its calculated values up to date with the inputs.
+#[inline(always)]
 pub fn prepare_get<M: Model>(
     instance: &mut Instance<M>,
     function: &str,
     vrs: &[u32],
 ) -> Result<(), Failure> {
-    let needs_model = vrs.iter().any(|vr| {
-        M::info()
-            .variable(*vr)
-            .is_some_and(|v| !matches!(v.causality, Causality::Parameter | Causality::Input))
-    });
+    let table = M::info().slots();
+    let needs_model = vrs
+        .iter()
+        .any(|vr| table.get(*vr).is_some_and(|s| s.calculated));
     if !needs_model {
         return Ok(());
     }
@@ -205,6 +271,7 @@ pub fn prepare_get<M: Model>(
 }
 
 /// Reads `vrs` into `out` through the table.
+#[inline]
 pub fn get_values<M: Model, T>(
     instance: &mut Instance<M>,
     function: &str,
@@ -213,19 +280,70 @@ pub fn get_values<M: Model, T>(
     base: BaseType,
     read: impl Fn(&Accessor<M>, &M) -> Option<T>,
 ) -> CallResult {
+    get_values_with(instance, function, vrs, out, base, read, |_, _| None)
+}
+
+/// [`get_values`] where a value reference that is no table variable may still be answered by
+/// `other` (FMI 3.0's independent variable `time`); `None` refuses it as unknown.
+pub fn get_values_with<M: Model, T>(
+    instance: &mut Instance<M>,
+    function: &str,
+    vrs: &[u32],
+    out: &mut [T],
+    base: BaseType,
+    read: impl Fn(&Accessor<M>, &M) -> Option<T>,
+    other: impl Fn(u32, &Instance<M>) -> Option<T>,
+) -> CallResult {
     prepare_get(instance, function, vrs)?;
     let standard = instance.logger.standard();
-    for (vr, slot) in vrs.iter().zip(out.iter_mut()) {
-        let v = variable_of::<M>(*vr, base, standard)?;
-        *slot = read(&v.accessor, &instance.model).ok_or_else(|| {
-            Failure::rejected(format!(
-                "{} is not available before the model is initialized",
-                describe(v)
-            ))
-        })?;
+    let table = M::info().slots();
+    for (&vr, slot) in vrs.iter().zip(out.iter_mut()) {
+        match table.get(vr) {
+            Some(found) if found.base == base => {
+                match read(&found.variable.accessor, &instance.model) {
+                    Some(x) => *slot = x,
+                    None => return Err(not_available(found.variable)),
+                }
+            }
+            found => *slot = not_in_table(vr, found, base, standard, instance, &other)?,
+        }
     }
     Ok(Status::Ok)
 }
+
+/// A value of [`get_values_with`] that is not a table variable of type `base`: `other`'s, or
+/// the refusal.
+#[cold]
+#[inline(never)]
+fn not_in_table<M: Model, T>(
+    vr: u32,
+    found: Option<&Slot<M>>,
+    base: BaseType,
+    standard: Standard,
+    instance: &Instance<M>,
+    other: &impl Fn(u32, &Instance<M>) -> Option<T>,
+) -> Result<T, Failure> {
+    if found.is_none() {
+        if let Some(x) = other(vr, instance) {
+            return Ok(x);
+        }
+    }
+    Err(wrong_variable::<M>(vr, found, base, standard))
+}
+
+/// A value read before the model has it.
+#[cold]
+#[inline(never)]
+fn not_available<M>(v: &Variable<M>) -> Failure {
+    Failure::rejected(format!(
+        "{} is not available before the model is initialized",
+        describe(v)
+    ))
+}
+
+/// The most values a set call checks into a buffer of their slots on the stack (one lookup per
+/// value); longer calls look each value up again for writing.
+const SET_BATCH: usize = 16;
 
 /// Checks every value first, then writes them all: a rejected call changes nothing.
 pub fn set_values<M: Model, T: Copy>(
@@ -237,18 +355,28 @@ pub fn set_values<M: Model, T: Copy>(
     write: impl Fn(&Accessor<M>, &mut M, T),
 ) -> CallResult {
     let standard = instance.logger.standard();
+    let phase = instance.phase;
+    let table = M::info().slots();
     // Two passes without allocating (this runs for every set call of every step): all checks,
-    // then all writes; the second lookup cannot fail after the first succeeded.
-    for (vr, value) in vrs.iter().zip(values) {
-        let v = variable_of::<M>(*vr, base, standard)?;
-        check_settable(v, instance.phase, instance.logger.standard())?;
-        check(v, *value).map_err(Failure::rejected)?;
+    // then all writes, through the slots the checks found (or, for long calls, looked up again:
+    // the second lookup cannot fail after the first succeeded).
+    let mut slots: [Option<&'static Slot<M>>; SET_BATCH] = [None; SET_BATCH];
+    for (i, (&vr, &value)) in vrs.iter().zip(values).enumerate() {
+        let slot = slot_in(table, vr, base, standard)?;
+        check_slot_settable(slot, phase, standard)?;
+        check(slot.variable, value).map_err(Failure::rejected)?;
+        if let Some(keep) = slots.get_mut(i) {
+            *keep = Some(slot);
+        }
     }
     let mut input = false;
-    for (vr, &value) in vrs.iter().zip(values) {
-        let v = variable_of::<M>(*vr, base, standard)?;
+    for (i, (&vr, &value)) in vrs.iter().zip(values).enumerate() {
+        let v = match slots.get(i) {
+            Some(Some(slot)) => slot.variable,
+            _ => slot_in(table, vr, base, standard)?.variable,
+        };
         write(&v.accessor, &mut instance.model, value);
-        if v.causality == Causality::Parameter && instance.phase != Phase::StepComplete {
+        if v.causality == Causality::Parameter && phase != Phase::StepComplete {
             instance.dirty = true;
         }
         input |= v.causality == Causality::Input;
@@ -448,7 +576,20 @@ pub fn read_real<M>(a: &Accessor<M>, m: &M) -> Option<f64> {
 }
 
 /// A `Real` value to set: finite, within `min`/`max`.
+#[inline]
 pub fn check_real<M>(v: &Variable<M>, x: f64) -> Result<(), String> {
+    if let Accessor::Real { min, max, .. } = v.accessor {
+        if x.is_finite() && min.is_none_or(|lo| x >= lo) && max.is_none_or(|hi| x <= hi) {
+            return Ok(());
+        }
+    }
+    refuse_real(v, x)
+}
+
+/// [`check_real`]'s verdict with its message, off the hot path.
+#[cold]
+#[inline(never)]
+fn refuse_real<M>(v: &Variable<M>, x: f64) -> Result<(), String> {
     if !x.is_finite() {
         return Err(format!(
             "{} = {x} rejected: not a finite number",

@@ -377,6 +377,7 @@ pub fn register<M: Model>(instance: Instance<M>) -> *mut c_void {
 }
 
 /// The instance behind `c`, if `c` is a live instance of model `M`.
+#[inline]
 pub fn lookup<M: Model>(c: *mut c_void) -> Option<Arc<Mutex<Instance<M>>>> {
     if c.is_null() {
         return None;

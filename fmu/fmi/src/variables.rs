@@ -233,6 +233,91 @@ impl VrIndex {
     }
 }
 
+/// A variable as every `fmi*Get*`/`fmi*Set*` value needs it, resolved once per model: the
+/// table entry and what the calls would otherwise derive from it per value (its base type,
+/// the phases it may be set in, whether reading it needs the model).
+pub struct Slot<M: 'static> {
+    /// The table entry.
+    pub variable: &'static Variable<M>,
+    /// Its base type.
+    pub base: BaseType,
+    /// The phases ([`crate::instance::Phase::bit`]) in which the environment may set it
+    /// (0 for variables without a setter; see [`crate::calls::settable_in`]).
+    pub settable_in: u8,
+    /// Reading it needs the model (neither a parameter nor an input).
+    pub calculated: bool,
+}
+
+impl<M> Clone for Slot<M> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
+impl<M> Copy for Slot<M> {}
+
+impl<M> Slot<M> {
+    fn new(variable: &'static Variable<M>) -> Self {
+        let settable_in = if variable.accessor.settable() {
+            crate::instance::Phase::ALL
+                .iter()
+                .filter(|p| crate::calls::settable_in(variable, **p))
+                .fold(0, |bits, p| bits | p.bit())
+        } else {
+            0
+        };
+        Slot {
+            variable,
+            base: variable.accessor.base_type(),
+            settable_in,
+            calculated: !matches!(variable.causality, Causality::Parameter | Causality::Input),
+        }
+    }
+}
+
+/// Value reference -> [`Slot`], laid out as the [`VrIndex`] of the table: a direct table of
+/// slots (an absent reference is `None`), or the sorted pairs. Built once per model
+/// ([`ModelInfo::slots`]); a call looks up all its values in the one table.
+pub struct SlotTable<M: 'static>(Slots<M>);
+
+enum Slots<M: 'static> {
+    Dense(Box<[Option<Slot<M>>]>),
+    Sorted(Box<[(u32, Slot<M>)]>),
+}
+
+impl<M> SlotTable<M> {
+    fn new(variables: &'static [Variable<M>]) -> Self {
+        SlotTable(
+            match VrIndex::new(variables.iter().map(|v| v.value_reference)) {
+                VrIndex::Dense(table) => Slots::Dense(
+                    table
+                        .iter()
+                        .map(|&i| (i != u32::MAX).then(|| Slot::new(&variables[i as usize])))
+                        .collect(),
+                ),
+                VrIndex::Sorted(pairs) => Slots::Sorted(
+                    pairs
+                        .iter()
+                        .map(|&(vr, i)| (vr, Slot::new(&variables[i as usize])))
+                        .collect(),
+                ),
+            },
+        )
+    }
+
+    /// The slot of `vr`, if a variable has that value reference (the first one).
+    #[inline]
+    pub fn get(&self, vr: u32) -> Option<&Slot<M>> {
+        match &self.0 {
+            Slots::Dense(table) => table.get(vr as usize).and_then(Option::as_ref),
+            Slots::Sorted(pairs) => pairs
+                .binary_search_by_key(&vr, |&(v, _)| v)
+                .ok()
+                .map(|k| &pairs[k].1),
+        }
+    }
+}
+
 /// Everything static about a model: identity, capabilities are fixed by the layer.
 pub struct ModelInfo<M: 'static> {
     /// `modelName` and `modelIdentifier` (the shared library's name).
@@ -253,8 +338,8 @@ pub struct ModelInfo<M: 'static> {
     pub feedthrough: &'static [Feedthrough],
     /// Extra sections of `documentation/index.html` (an HTML fragment; empty for none).
     pub documentation: &'static str,
-    /// Value reference -> index into `variables`, built on first use.
-    pub index: std::sync::OnceLock<VrIndex>,
+    /// Value reference -> slot of `variables`, built on first use.
+    slots: std::sync::OnceLock<SlotTable<M>>,
     /// FMI 2.0 GUID, derived from the generated XML on first use.
     pub guid: std::sync::OnceLock<String>,
     /// FMI 3.0 instantiation token, derived from the generated XML on first use.
@@ -263,7 +348,7 @@ pub struct ModelInfo<M: 'static> {
 
 impl<M: 'static> ModelInfo<M> {
     /// A model's info (`feedthrough`: see [`Feedthrough`]; `documentation`: extra sections of
-    /// `documentation/index.html`, HTML); `index` and `guid` are computed lazily.
+    /// `documentation/index.html`, HTML); the value-reference slots and `guid` are computed lazily.
     // A const constructor of a static table: each argument is one named static of the model
     // crate, and a builder cannot be const (the lazy cells cannot be dropped at compile time).
     #[allow(clippy::too_many_arguments)]
@@ -286,7 +371,7 @@ impl<M: 'static> ModelInfo<M> {
             variables,
             feedthrough,
             documentation,
-            index: std::sync::OnceLock::new(),
+            slots: std::sync::OnceLock::new(),
             guid: std::sync::OnceLock::new(),
             token: std::sync::OnceLock::new(),
         }
@@ -307,11 +392,22 @@ impl<M: 'static> ModelInfo<M> {
     }
 
     /// The variable with value reference `vr`, if any (the first one of that reference).
-    pub fn variable(&self, vr: u32) -> Option<&Variable<M>> {
-        let index = self
-            .index
-            .get_or_init(|| VrIndex::new(self.variables.iter().map(|v| v.value_reference)));
-        index.get(vr).map(|i| &self.variables[i])
+    #[inline]
+    pub fn variable(&self, vr: u32) -> Option<&'static Variable<M>> {
+        self.slot(vr).map(|s| s.variable)
+    }
+
+    /// The [`Slot`] of value reference `vr`, if any (the first variable of that reference): a
+    /// few instructions, for every value of every `fmi*Get*`/`fmi*Set*` call.
+    #[inline]
+    pub fn slot(&self, vr: u32) -> Option<&Slot<M>> {
+        self.slots().get(vr)
+    }
+
+    /// The value-reference table of the variables, built on first use.
+    #[inline]
+    pub fn slots(&self) -> &SlotTable<M> {
+        self.slots.get_or_init(|| SlotTable::new(self.variables))
     }
 
     /// The variable named `name`, if any.

@@ -367,18 +367,16 @@ impl Scalar3 for Float64 {
     const SET: &'static str = "fmi3SetFloat64";
 
     fn get_into<M: Model>(instance: &mut Instance<M>, vrs: &[u32], out: &mut [f64]) -> CallResult {
-        if !vrs.contains(&TIME_VALUE_REFERENCE) {
-            return get_values(instance, Self::GET, vrs, out, BaseType::Real, read_real);
-        }
-        for (vr, slot) in vrs.iter().zip(out.iter_mut()) {
-            if *vr == TIME_VALUE_REFERENCE {
-                *slot = instance.time;
-            } else {
-                let one = std::slice::from_mut(slot);
-                get_values(instance, Self::GET, &[*vr], one, BaseType::Real, read_real)?;
-            }
-        }
-        Ok(Status::Ok)
+        // `time` is no table variable: answered where the table has no such reference.
+        get_values_with(
+            instance,
+            Self::GET,
+            vrs,
+            out,
+            BaseType::Real,
+            read_real,
+            |vr, instance| (vr == TIME_VALUE_REFERENCE).then_some(instance.time),
+        )
     }
 
     unsafe fn set_from<M: Model>(
@@ -574,14 +572,22 @@ absent_types! {
 }
 
 /// `nValues` must equal `nValueReferences`: no variable of these FMUs is an array.
+#[inline]
 fn check_n_values(n_value_references: usize, n_values: usize) -> Result<(), Failure> {
     if n_values == n_value_references {
         return Ok(());
     }
-    Err(Failure::rejected(format!(
+    Err(n_values_differ(n_value_references, n_values))
+}
+
+/// [`check_n_values`]'s refusal.
+#[cold]
+#[inline(never)]
+fn n_values_differ(n_value_references: usize, n_values: usize) -> Failure {
+    Failure::rejected(format!(
         "nValues = {n_values} but nValueReferences = {n_value_references}: every variable of \
          this FMU is a scalar, so each value reference takes exactly one value"
-    )))
+    ))
 }
 
 /// `fmi3Get{Float64,Int32,Boolean,String,...}`: the one body over [`Scalar3`].
