@@ -180,7 +180,9 @@ impl PreflightReport {
                 checks.push(Check {
                     kind,
                     passed: true,
-                    detail: "the server answered".into(),
+                    detail: "the server answered (its stream was not measured: the session \
+                             stopped at the next check)"
+                        .into(),
                 });
             }
         }
