@@ -405,6 +405,11 @@ fn bad_settings_and_systems_without_a_hil_unit_are_refused() {
             "unknown field `max_rtt`",
         ),
         (
+            "not-this-host",
+            "local = \"192.0.2.1\"\n",
+            "cannot bind 192.0.2.1 (",
+        ),
+        (
             "bad-emulator-axis",
             "[unit.hil.emulator]\nup_axis = \"x\"\n",
             "[unit.hil.emulator] up_axis = \"x\": use \"y\" or \"z\"",
@@ -416,5 +421,9 @@ fn bad_settings_and_systems_without_a_hil_unit_are_refused() {
         assert_ne!(code, 0, "{name}");
         assert!(stderr.contains(want), "{name}: {stderr}");
         assert!(!stdout.contains("PASS"), "{name}: {stdout}");
+        if name == "not-this-host" {
+            assert_eq!(code, 8, "{stderr}");
+            assert!(stderr.contains("`local` in [unit.hil] must be an address of this host"));
+        }
     }
 }

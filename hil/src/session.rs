@@ -653,6 +653,17 @@ fn initial_sequence() -> u32 {
     (since_epoch.as_micros() / 100) as u32
 }
 
+/// A bind to the configured local address failed: the error says which setting to fix.
+fn not_local(local: Ipv4Addr, e: std::io::Error) -> std::io::Error {
+    std::io::Error::new(
+        e.kind(),
+        format!(
+            "cannot bind {local} ({e}): `local` in [unit.hil] must be an address of this host \
+             (on the robot's and the motion capture's network)"
+        ),
+    )
+}
+
 fn remaining(deadline: Instant) -> Option<Duration> {
     let now = Instant::now();
     (deadline > now).then(|| (deadline - now).max(Duration::from_micros(50)))
@@ -664,7 +675,7 @@ impl HilSession {
     pub fn connect(cfg: SessionConfig) -> Result<Self, SessionError> {
         let local = SocketAddr::V4(SocketAddrV4::new(cfg.local, 0));
         let data = match cfg.multicast {
-            None => UdpSocket::bind(local)?,
+            None => UdpSocket::bind(local).map_err(|e| not_local(cfg.local, e))?,
             Some(group) => {
                 if !group.ip().is_multicast() {
                     return Err(SessionError::Io(std::io::Error::new(
@@ -673,11 +684,21 @@ impl HilSession {
                     )));
                 }
                 let s = UdpSocket::bind(SocketAddrV4::new(Ipv4Addr::UNSPECIFIED, group.port()))?;
-                s.join_multicast_v4(group.ip(), &cfg.local)?;
+                s.join_multicast_v4(group.ip(), &cfg.local).map_err(|e| {
+                    std::io::Error::new(
+                        e.kind(),
+                        format!(
+                            "cannot join the multicast group {group} on the interface {} ({e}); \
+                             set `local` in [unit.hil] to this host's address on the motion \
+                             capture's network",
+                            cfg.local
+                        ),
+                    )
+                })?;
                 s
             }
         };
-        let robot = UdpSocket::bind(local)?;
+        let robot = UdpSocket::bind(local).map_err(|e| not_local(cfg.local, e))?;
         robot.set_nonblocking(true)?;
         let start = Instant::now();
         let out = match &cfg.log_path {
