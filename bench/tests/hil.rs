@@ -74,33 +74,7 @@ fn run_ok(system: &Path, out: &Path, fmu_dir: &Path) -> serde_json::Value {
     o.summary.expect("summary.json written")
 }
 
-/// `systems/hil-emulated.toml` edited by `edit` (which must change it), written as `name.toml`.
-fn variant(name: &str, edit: impl FnOnce(&str) -> String) -> PathBuf {
-    let base = std::fs::read_to_string(root().join("systems/hil-emulated.toml")).unwrap();
-    let text = edit(&base);
-    assert_ne!(text, base, "{name}: the edit changed nothing");
-    let dir = common::scratch().join(name);
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join(format!("{name}.toml"));
-    std::fs::write(&path, text).unwrap();
-    path
-}
-
-/// Adds lines to `[unit.hil]` (and tables after it) of `hil-emulated.toml`.
-fn with_hil(base: &str, lines: &str) -> String {
-    base.replace(
-        "log = \"session.csv\"\n",
-        &format!("log = \"session.csv\"\n{lines}"),
-    )
-}
-
-/// The HIL unit against a robot at these addresses instead of the in-process emulator.
-fn external(base: &str, natnet: std::net::SocketAddr, robot: std::net::SocketAddr) -> String {
-    base.replace(
-        "emulate = true\n",
-        &format!("emulate = false\nnatnet_server = \"{natnet}\"\nrobot = \"{robot}\"\n"),
-    )
-}
+use common::{external, hil_variant as variant, with_hil};
 
 /// An emulator in this process for runs against an "external" robot.
 fn emulator(cfg: EmulatorConfig) -> EmulatorHandle {

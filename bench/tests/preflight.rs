@@ -21,37 +21,7 @@ fn realtime() -> std::sync::MutexGuard<'static, ()> {
     LOCK.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// `systems/hil-emulated.toml` edited by `edit` (which must change it, unless `name` is
-/// "base"), written as `name.toml`.
-fn variant(name: &str, edit: impl FnOnce(&str) -> String) -> PathBuf {
-    let base = std::fs::read_to_string(root().join("systems/hil-emulated.toml")).unwrap();
-    let text = edit(&base);
-    assert!(
-        name == "base" || text != base,
-        "{name}: the edit changed nothing"
-    );
-    let dir = common::scratch().join(name);
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join(format!("{name}.toml"));
-    std::fs::write(&path, text).unwrap();
-    path
-}
-
-/// Adds lines after `log = "session.csv"` in `[unit.hil]` (tables may follow).
-fn with_hil(base: &str, lines: &str) -> String {
-    base.replace(
-        "log = \"session.csv\"\n",
-        &format!("log = \"session.csv\"\n{lines}"),
-    )
-}
-
-/// The HIL unit against a server and robot at these addresses, not the in-process emulator.
-fn external(base: &str, natnet: std::net::SocketAddr, robot: std::net::SocketAddr) -> String {
-    base.replace(
-        "emulate = true\n",
-        &format!("emulate = false\nnatnet_server = \"{natnet}\"\nrobot = \"{robot}\"\n"),
-    )
-}
+use common::{external, hil_emulated, hil_variant as variant, with_hil};
 
 fn emulator() -> EmulatorHandle {
     emu::start(EmulatorConfig {
@@ -177,15 +147,12 @@ fn each_failure_has_its_own_message_and_exit_code() {
     let quiet = silent.local_addr().unwrap();
     let e = emulator();
     let natnet = e.natnet_command_addr();
+    let base = hil_emulated();
     type Case<'a> = (&'a str, String, i32, &'a [&'a str], &'a str, &'a str);
     let cases: Vec<Case> = vec![
         (
             "no-mocap",
-            external(
-                &std::fs::read_to_string(root().join("systems/hil-emulated.toml")).unwrap(),
-                quiet,
-                quiet,
-            ),
+            external(&base, quiet, quiet),
             8,
             &CHECKS,
             "motion capture",
@@ -194,9 +161,7 @@ fn each_failure_has_its_own_message_and_exit_code() {
         (
             "wrong-id",
             with_hil(
-                &std::fs::read_to_string(root().join("systems/hil-emulated.toml"))
-                    .unwrap()
-                    .replace("rigid_body_id = 1\n", "rigid_body_id = 7\n"),
+                &base.replace("rigid_body_id = 1\n", "rigid_body_id = 7\n"),
                 "[unit.hil.emulator]\nrigid_body_id = 1\n",
             ),
             8,
@@ -206,10 +171,7 @@ fn each_failure_has_its_own_message_and_exit_code() {
         ),
         (
             "wrong-name",
-            with_hil(
-                &std::fs::read_to_string(root().join("systems/hil-emulated.toml")).unwrap(),
-                "rigid_body = \"Harpon\"\n",
-            ),
+            with_hil(&base, "rigid_body = \"Harpon\"\n"),
             8,
             &CHECKS[1..],
             "rigid body",
@@ -218,10 +180,7 @@ fn each_failure_has_its_own_message_and_exit_code() {
         ),
         (
             "up-axis",
-            with_hil(
-                &std::fs::read_to_string(root().join("systems/hil-emulated.toml")).unwrap(),
-                "[unit.hil.emulator]\nup_axis = \"z\"\n",
-            ),
+            with_hil(&base, "[unit.hil.emulator]\nup_axis = \"z\"\n"),
             11,
             &["release attitude"],
             "release attitude",
@@ -229,11 +188,7 @@ fn each_failure_has_its_own_message_and_exit_code() {
         ),
         (
             "silent-robot",
-            external(
-                &std::fs::read_to_string(root().join("systems/hil-emulated.toml")).unwrap(),
-                natnet,
-                quiet,
-            ),
+            external(&base, natnet, quiet),
             8,
             &["robot link", "robot status", "robot clock"],
             "robot link",
@@ -241,10 +196,7 @@ fn each_failure_has_its_own_message_and_exit_code() {
         ),
         (
             "slow-link",
-            with_hil(
-                &std::fs::read_to_string(root().join("systems/hil-emulated.toml")).unwrap(),
-                "[unit.hil.emulator]\ndelay_ms = 20\n",
-            ),
+            with_hil(&base, "[unit.hil.emulator]\ndelay_ms = 20\n"),
             10,
             &["robot link"],
             "robot link",
@@ -318,8 +270,8 @@ fn run_checks_before_it_arms_and_skip_preflight_opts_out() {
             .unwrap()
     };
     // A good system: the check runs on the session that flies, its report is in the summary.
-    let good = variant("base", |b| b.to_string());
-    let out = good.parent().unwrap().join("run");
+    let good = root().join("systems/hil-emulated.toml");
+    let out = common::scratch().join("run-good");
     let o = run(&good, &out, &[]);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(0), "{stderr}");

@@ -1080,11 +1080,9 @@ impl Core {
                     }
                 }
                 RobotAction::Send(frame) => {
-                    if self.in_window(&self.cfg.link_dropouts, now) {
-                        self.counts.status_frames_dropout += 1;
-                        continue;
+                    if !self.link_down(now) {
+                        self.send_robot_frame(&frame, now);
                     }
-                    self.send_robot_frame(&frame, now);
                 }
             }
         }
@@ -1112,22 +1110,39 @@ impl Core {
     /// Answers a ping at once (through the status channel's faults), stamped with the
     /// robot's clock.
     fn send_pong(&mut self, now: Instant, ping_seq: u32, ping_timestamp_us: u64) {
-        if self.in_window(&self.cfg.link_dropouts, now) {
-            self.counts.status_frames_dropout += 1;
+        if self.link_down(now) {
             return;
         }
+        self.counts.pongs_sent += 1;
+        self.send_robot_message(
+            now,
+            Message::Pong {
+                ping_seq,
+                ping_timestamp_us,
+            },
+        );
+    }
+
+    /// Whether `now` is in a link dropout window (counted: nothing is sent then).
+    fn link_down(&mut self, now: Instant) -> bool {
+        let down = self.in_window(&self.cfg.link_dropouts, now);
+        if down {
+            self.counts.status_frames_dropout += 1;
+        }
+        down
+    }
+
+    /// Sends a robot-to-host message stamped `now`, with the next number of the robot's one
+    /// sequence (statuses and pongs).
+    fn send_robot_message(&mut self, now: Instant, message: Message) {
         self.status_seq = self.status_seq.wrapping_add(1);
         let frame = LinkFrame {
             seq: self.status_seq,
             timestamp_us: self.micros(now),
-            message: Message::Pong {
-                ping_seq,
-                ping_timestamp_us,
-            },
+            message,
         };
         let mut buf = [0u8; MAX_FRAME];
         if let Ok(n) = frame.encode(&mut buf) {
-            self.counts.pongs_sent += 1;
             self.send_robot_frame(&buf[..n], now);
         }
     }
@@ -1146,11 +1161,7 @@ impl Core {
     }
 
     fn send_status(&mut self, now: Instant) {
-        if self.host.is_none() {
-            return;
-        }
-        if self.in_window(&self.cfg.link_dropouts, now) {
-            self.counts.status_frames_dropout += 1;
+        if self.host.is_none() || self.link_down(now) {
             return;
         }
         // The status reports the joint as it is now, as the robot's encoder reads it.
@@ -1168,16 +1179,7 @@ impl Core {
             rx_accepted: c.accepted as u32,
             rx_rejected: c.rejected() as u32,
         };
-        self.status_seq = self.status_seq.wrapping_add(1);
-        let frame = LinkFrame {
-            seq: self.status_seq,
-            timestamp_us: (now - self.start).as_micros() as u64,
-            message: Message::Status(status),
-        };
-        let mut buf = [0u8; MAX_FRAME];
-        if let Ok(n) = frame.encode(&mut buf) {
-            self.send_robot_frame(&buf[..n], now);
-        }
+        self.send_robot_message(now, Message::Status(status));
     }
 
     fn publish_snapshot(&mut self) {

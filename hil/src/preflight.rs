@@ -411,27 +411,18 @@ pub fn judge(
             let expected = release.attitude.map(f64::to_degrees);
             match release.verify(pose.q) {
                 None => {
-                    let m = harpoon_dynamics::So3::from_quaternion(pose.q)
-                        .map(|r| {
-                            let (a, b, c) = r.to_euler_zyx();
-                            let e = harpoon_dynamics::So3::from_euler_zyx(
-                                release.attitude[0],
-                                release.attitude[1],
-                                release.attitude[2],
-                            );
-                            ([a, b, c].map(f64::to_degrees), e.angle_to(&r).to_degrees())
-                        })
-                        .unwrap_or(([f64::NAN; 3], f64::NAN));
+                    let (measured, angle) = release.measure(pose.q);
+                    let m = measured.map(f64::to_degrees);
                     Check {
                         kind: CheckKind::ReleaseAttitude,
                         passed: true,
                         detail: format!(
                             "roll {:.1} / pitch {:.1} / yaw {:.1} deg: {:.1} deg from the release \
                              attitude [{:.1}, {:.1}, {:.1}] (tolerance {:.1} deg)",
-                            m.0[0] + 0.0,
-                            m.0[1] + 0.0,
-                            m.0[2] + 0.0,
-                            m.1,
+                            m[0] + 0.0,
+                            m[1] + 0.0,
+                            m[2] + 0.0,
+                            angle.to_degrees(),
                             expected[0],
                             expected[1],
                             expected[2],

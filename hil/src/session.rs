@@ -91,17 +91,23 @@ pub struct ReleaseCheck {
 }
 
 impl ReleaseCheck {
-    /// `None` if the attitude `q` (`w, x, y, z`) is within the tolerance, else the refusal.
-    pub fn verify(&self, q: [f64; 4]) -> Option<AbortReason> {
+    /// The attitude `q` (`w, x, y, z`) as `(roll, pitch, yaw)` (rad, ZYX) and its rotation
+    /// angle from the expected attitude (rad); NaN for a quaternion that is no rotation.
+    pub fn measure(&self, q: [f64; 4]) -> ([f64; 3], f64) {
         let [r, p, y] = self.attitude;
         let expected = So3::from_euler_zyx(r, p, y);
-        let (measured, angle) = match So3::from_quaternion(q) {
+        match So3::from_quaternion(q) {
             Ok(m) => {
                 let (mr, mp, my) = m.to_euler_zyx();
                 ([mr, mp, my], expected.angle_to(&m))
             }
             Err(_) => ([f64::NAN; 3], f64::NAN),
-        };
+        }
+    }
+
+    /// `None` if the attitude `q` (`w, x, y, z`) is within the tolerance, else the refusal.
+    pub fn verify(&self, q: [f64; 4]) -> Option<AbortReason> {
+        let (measured, angle) = self.measure(q);
         (angle.is_nan() || angle > self.tolerance).then_some(AbortReason::PoseRefused {
             measured,
             expected: self.attitude,

@@ -309,3 +309,40 @@ pub fn fmi3_fmu() -> Option<PathBuf> {
     })
     .clone()
 }
+
+/// The text of `systems/hil-emulated.toml`.
+pub fn hil_emulated() -> String {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    std::fs::read_to_string(root.join("systems/hil-emulated.toml")).unwrap()
+}
+
+/// `systems/hil-emulated.toml` edited by `edit` (which must change it), written as
+/// `name/name.toml` in the scratch directory.
+pub fn hil_variant(name: &str, edit: impl FnOnce(&str) -> String) -> PathBuf {
+    let base = hil_emulated();
+    let text = edit(&base);
+    assert_ne!(text, base, "{name}: the edit changed nothing");
+    let dir = scratch().join(name);
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// Adds lines after `log = "session.csv"` in `[unit.hil]` of `hil-emulated.toml` (tables may
+/// follow).
+pub fn with_hil(base: &str, lines: &str) -> String {
+    base.replace(
+        "log = \"session.csv\"\n",
+        &format!("log = \"session.csv\"\n{lines}"),
+    )
+}
+
+/// The HIL unit against a server and robot at these addresses instead of the in-process
+/// emulator.
+pub fn external(base: &str, natnet: std::net::SocketAddr, robot: std::net::SocketAddr) -> String {
+    base.replace(
+        "emulate = true\n",
+        &format!("emulate = false\nnatnet_server = \"{natnet}\"\nrobot = \"{robot}\"\n"),
+    )
+}
