@@ -293,9 +293,8 @@ pub fn compare(dirs: &[PathBuf], out: &Path) -> Result<(Comparison, String)> {
     for f in &figs {
         f.render(&fig_dir)?;
         page.push(PageFigure {
-            title: f.title.clone(),
             caption: format!("{} Runs overlaid: {}.", f.caption, labels.join(", ")),
-            file: format!("figures/{}.svg", f.name),
+            ..PageFigure::from(f)
         });
     }
     let json_path = out.join("compare.json");
@@ -335,6 +334,7 @@ pub fn compare(dirs: &[PathBuf], out: &Path) -> Result<(Comparison, String)> {
             rows: cells.into_iter().map(|r| (r, false)).collect(),
             sortable: false,
         }],
+        listings: Vec::new(),
         system_file: None,
         provenance: Some(Provenance::now(
             runs.iter()

@@ -283,6 +283,17 @@ pub enum Error {
     /// A calibration fit did not converge (exit 6).
     #[error("fit: {0}; nothing was written")]
     FitFailed(String),
+    /// A fit was made and written, but `fit --tune` found no controller tuning (exit 6).
+    #[error(
+        "the fit is written to {out} (its model.toml holds the fitted model, no tuned gains); \
+         tuning the controller failed: {detail}"
+    )]
+    TuneFailed {
+        /// The fit's output directory.
+        out: PathBuf,
+        /// Why.
+        detail: String,
+    },
     /// A HIL session could not start or ended by an abort (motor stop was sent).
     #[error("{unit}: {kind}: {detail}")]
     Hil {
@@ -384,7 +395,8 @@ impl Error {
             Error::AlgebraicLoop { .. }
             | Error::NonFinite { .. }
             | Error::Discarded { .. }
-            | Error::FitFailed(_) => 6,
+            | Error::FitFailed(_)
+            | Error::TuneFailed { .. } => 6,
             Error::Output { .. } => 7,
             Error::InFmu { source, .. } => source.exit_code(),
             Error::Hil { kind, .. } => kind.exit_code(),

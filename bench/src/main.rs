@@ -33,6 +33,10 @@ enum Command {
         /// Extra start value `unit.variable=value` (repeatable).
         #[arg(long = "set", value_name = "UNIT.NAME=VALUE")]
         set: Vec<String>,
+        /// Start values for UNIT from FILE's `[unit.start]` table, e.g. the model.toml of
+        /// `fit` for the controller (repeatable; applied before `--set`).
+        #[arg(long = "start-file", value_name = "UNIT=FILE")]
+        start_file: Vec<String>,
         /// Skip the figures (report.html is still written, without them).
         #[arg(long, alias = "no-figures")]
         no_plots: bool,
@@ -132,7 +136,7 @@ enum Command {
     },
     /// Calibrate the robot from flights: estimate the plant's parameters from the logs of run
     /// directories (a HIL session log, or a simulated run's results) by replaying the logged
-    /// commands on the LGVI model; writes DIR/fit.json, model.toml and figures/.
+    /// commands on the LGVI model; writes DIR/fit.json, model.toml, figures/ and report.html.
     Fit {
         /// Run directories (one or more flights).
         #[arg(num_args = 1.., required = true)]
@@ -144,6 +148,11 @@ enum Command {
         /// default J_body_yy,m_app,servo_kv,delay_ms. The others stay at harpoon-v2's values.
         #[arg(long, value_delimiter = ',')]
         free: Vec<String>,
+        /// Also tune the controller for the fitted robot: its gains and `loop_delay` chosen by
+        /// flying the fitted model in simulation, with the flights' noise, frame loss and
+        /// delay (about 1-2 s); model.toml's controller block then holds them.
+        #[arg(long)]
+        tune: bool,
     },
     /// Print an FMU's model description.
     Info {
@@ -352,10 +361,25 @@ fn execute(cli: Cli) -> Result<u8, Error> {
             system,
             out,
             set,
+            start_file,
             no_plots,
             skip_preflight,
         } => {
             let mut overrides = Vec::new();
+            for s in &start_file {
+                let (unit, file) = s
+                    .split_once('=')
+                    .filter(|(u, f)| !u.trim().is_empty() && !f.trim().is_empty())
+                    .ok_or_else(|| {
+                        Error::Usage(format!(
+                            "--start-file '{s}': use UNIT=FILE, e.g. controller=fit/model.toml"
+                        ))
+                    })?;
+                overrides.extend(harpoon_bench::system::start_file_overrides(
+                    unit.trim(),
+                    std::path::Path::new(file.trim()),
+                )?);
+            }
             for s in &set {
                 let (lhs, rhs) = split_assignment(s)?;
                 let (u, v) = harpoon_bench::system::split_qualified(&lhs)
@@ -416,7 +440,12 @@ fn execute(cli: Cli) -> Result<u8, Error> {
                 None => Ok(0),
             }
         }
-        Command::Fit { runs, out, free } => {
+        Command::Fit {
+            runs,
+            out,
+            free,
+            tune,
+        } => {
             use harpoon_bench::fit;
             let flights = runs
                 .iter()
@@ -435,7 +464,30 @@ fn execute(cli: Cli) -> Result<u8, Error> {
                 }
                 fit::FitError::Solver(_) => Error::FitFailed(e.to_string()),
             })?;
-            fit::output::write(&out, &result, &flights, &nominal)?;
+            let tuning = if tune {
+                let conditions = fit::tune::TuneConditions::measured(&result, &flights);
+                eprintln!(
+                    "harpoon-bench: tuning the controller for the fitted robot (delay {:.2} ms, \
+                     noise {:.3} deg, {:.0} % of the frames lost)",
+                    1e3 * result.delay,
+                    conditions.noise.to_degrees(),
+                    100.0 * conditions.frame_loss
+                );
+                match fit::tune::tune(&result.plant, result.delay, &conditions) {
+                    Ok(t) => Some(t),
+                    Err(e) => {
+                        // The fit stands: it is written; the tuning it was asked for failed.
+                        fit::output::write(&out, &result, None, &flights, &nominal)?;
+                        return Err(Error::TuneFailed {
+                            out: out.clone(),
+                            detail: e.to_string(),
+                        });
+                    }
+                }
+            } else {
+                None
+            };
+            fit::output::write(&out, &result, tuning.as_ref(), &flights, &nominal)?;
             out!(
                 "{:<16} {:>14} {:>14} {:>30} {:>14}",
                 "parameter",
@@ -458,16 +510,20 @@ fn execute(cli: Cli) -> Result<u8, Error> {
                     e.nominal
                 );
             }
-            out!(
-                "fixed at nominal: {}",
+            let fixed = |scaled: bool| {
                 result
                     .parameters
                     .iter()
-                    .filter(|e| e.fixed)
+                    .filter(|e| e.fixed && (e.estimate != e.nominal) == scaled)
                     .map(|e| e.name.as_str())
                     .collect::<Vec<_>>()
                     .join(", ")
-            );
+            };
+            out!("fixed at nominal: {}", fixed(false));
+            let scaled = fixed(true);
+            if !scaled.is_empty() {
+                out!("not estimated, scaled with their body's free moments (its shape held): {scaled}");
+            }
             out!(
                 "attitude residual RMS {:.3} deg (nominal model {:.3} deg); {} poses, {} joint angles",
                 result.residual_rms_deg,
@@ -475,9 +531,19 @@ fn execute(cli: Cli) -> Result<u8, Error> {
                 result.samples[0],
                 result.samples[1]
             );
+            if let Some(t) = &tuning {
+                out!("controller tuned for the fitted robot, in simulation:");
+                out!("  tuned:                       {}", t.tuned);
+                out!("  defaults (nominal model):    {}", t.defaults);
+                out!("  default gains, fitted model: {}", t.default_gains);
+            }
             eprintln!(
-                "harpoon-bench: fit.json, model.toml and figures in {}",
-                out.display()
+                "harpoon-bench: fit.json, model.toml, figures and report in {}; open {}\n\
+                 harpoon-bench: fly the fitted model: harpoon-bench run SYSTEM --start-file \
+                 controller={} --out DIR",
+                out.display(),
+                out.join("report.html").display(),
+                out.join("model.toml").display()
             );
             Ok(0)
         }

@@ -69,12 +69,139 @@ pub struct TimeSeriesRecorder {
     row_text: Vec<String>,
 }
 
-/// A CSV file written row by row.
+/// How a column's values are written.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Cell {
+    /// Shortest round-trip text ([`write_real`]).
+    Real,
+    /// An integer (Integer, Boolean 0/1).
+    Integer,
+    /// A CSV-quoted string (the next of the batch's texts).
+    Text,
+}
+
+/// Rows handed to the writer thread: per row the time and then one value per column (a text
+/// column's value is a placeholder; its text is the next of `texts`).
+#[derive(Debug, Default)]
+struct RowBatch {
+    values: Vec<f64>,
+    texts: Vec<String>,
+}
+
+/// The results file, written by a thread of its own: the stepping loop only copies each
+/// row's values into a batch ([`CsvSink::ROWS_PER_BATCH`] rows) and hands full batches over
+/// through a bounded channel (at most [`CsvSink::BATCHES_IN_FLIGHT`] waiting, so memory is
+/// bounded and a slow disk slows the loop instead of filling memory); the thread formats and
+/// writes them in order. The first I/O error ends the thread and is reported, with the path,
+/// by the next row handed over or by [`CsvSink::close`]; every row before it is in the file.
 #[derive(Debug)]
 struct CsvSink {
     path: std::path::PathBuf,
-    out: std::io::BufWriter<std::fs::File>,
-    line: Vec<u8>,
+    batch: RowBatch,
+    /// Values per row: 1 + the columns.
+    width: usize,
+    /// Whether any column is a text column.
+    has_text: bool,
+    tx: Option<std::sync::mpsc::SyncSender<RowBatch>>,
+    writer: Option<std::thread::JoinHandle<std::io::Result<()>>>,
+}
+
+impl CsvSink {
+    /// Rows per batch handed to the writer thread.
+    const ROWS_PER_BATCH: usize = 128;
+    /// Full batches that may wait for the writer thread.
+    const BATCHES_IN_FLIGHT: usize = 4;
+
+    /// Starts the writer thread on `out` (the header already written).
+    fn start(
+        path: &Path,
+        mut out: std::io::BufWriter<std::fs::File>,
+        cells: Vec<Cell>,
+    ) -> Result<CsvSink> {
+        let width = cells.len() + 1;
+        let has_text = cells.contains(&Cell::Text);
+        let (tx, rx) = std::sync::mpsc::sync_channel::<RowBatch>(Self::BATCHES_IN_FLIGHT);
+        let writer = std::thread::Builder::new()
+            .name("results.csv".into())
+            .spawn(move || -> std::io::Result<()> {
+                let mut line = Vec::with_capacity(64 * width);
+                for batch in rx {
+                    let mut texts = batch.texts.iter();
+                    for row in batch.values.chunks_exact(width) {
+                        line.clear();
+                        write_real(&mut line, row[0]);
+                        for (&cell, &x) in cells.iter().zip(&row[1..]) {
+                            line.push(b',');
+                            match cell {
+                                Cell::Real => write_real(&mut line, x),
+                                Cell::Integer => write_integer(&mut line, x as i64),
+                                Cell::Text => {
+                                    push_csv_field(&mut line, texts.next().map_or("", |s| s))
+                                }
+                            }
+                        }
+                        line.push(b'\n');
+                        out.write_all(&line)?;
+                    }
+                }
+                out.flush()
+            })
+            .map_err(|e| Error::output(path, e))?;
+        Ok(CsvSink {
+            path: path.to_path_buf(),
+            batch: RowBatch {
+                values: Vec::with_capacity(Self::ROWS_PER_BATCH * width),
+                texts: Vec::new(),
+            },
+            width,
+            has_text,
+            tx: Some(tx),
+            writer: Some(writer),
+        })
+    }
+
+    /// Hands the current batch to the writer thread; an error if the thread has stopped on
+    /// one (the rows before it are written).
+    fn send(&mut self) -> Result<()> {
+        let full = std::mem::replace(
+            &mut self.batch,
+            RowBatch {
+                values: Vec::with_capacity(Self::ROWS_PER_BATCH * self.width),
+                texts: Vec::new(),
+            },
+        );
+        match self.tx.as_ref() {
+            Some(tx) if tx.send(full).is_ok() => Ok(()),
+            _ => self.close(),
+        }
+    }
+
+    /// Hands over the last rows, waits for the writer thread to write and flush them, and
+    /// reports its first I/O error. Idempotent.
+    fn close(&mut self) -> Result<()> {
+        if let Some(tx) = self.tx.take() {
+            if !self.batch.values.is_empty() {
+                // A refused batch means the thread stopped on an error, reported below.
+                let _ = tx.send(std::mem::take(&mut self.batch));
+            }
+        }
+        match self.writer.take().map(std::thread::JoinHandle::join) {
+            None | Some(Ok(Ok(()))) => Ok(()),
+            Some(Ok(Err(e))) => Err(Error::output(&self.path, e)),
+            Some(Err(_)) => Err(Error::output(
+                &self.path,
+                std::io::Error::other("the results writer thread panicked"),
+            )),
+        }
+    }
+}
+
+impl Drop for CsvSink {
+    /// Writes what was recorded (a run that ended in an error keeps its rows); an I/O error
+    /// cannot be reported here: [`TimeSeriesRecorder::finish`] reports it.
+    fn drop(&mut self) {
+        let _ = self.close();
+    }
 }
 
 /// Real columns of one unit: (unit, value references, column indices, read buffer).
@@ -211,21 +338,26 @@ impl TimeSeriesRecorder {
             header.push_str(&csv_field(&c.name));
         }
         writeln!(out, "{header}").map_err(|e| Error::output(path, e))?;
-        self.sink = Some(CsvSink {
-            path: path.to_path_buf(),
-            out,
-            line: Vec::new(),
-        });
+        let cells = self
+            .columns
+            .iter()
+            .map(|c| match (&c.data, c.kind) {
+                (ColumnData::Text(_), _) => Cell::Text,
+                (_, VariableType::Real) => Cell::Real,
+                _ => Cell::Integer,
+            })
+            .collect();
+        self.sink = Some(CsvSink::start(path, out, cells)?);
         Ok(())
     }
 
-    /// Flushes the CSV file (rows written as they were taken; also done on drop, where an I/O
-    /// error cannot be reported).
+    /// Writes the last rows and flushes the CSV file, waiting for its writer thread; reports
+    /// the first I/O error. Also done on drop, where an error cannot be reported.
     pub fn finish(&mut self) -> Result<()> {
-        if let Some(s) = self.sink.as_mut() {
-            s.out.flush().map_err(|e| Error::output(&s.path, e))?;
+        match self.sink.as_mut() {
+            Some(s) => s.close(),
+            None => Ok(()),
         }
-        Ok(())
     }
 
     /// Samples taken (rows written).
@@ -244,27 +376,24 @@ impl TimeSeriesRecorder {
             })
     }
 
-    /// Writes the current row to the sink.
+    /// Hands the current row to the sink's writer thread (formatted there).
     fn write_row(&mut self, t: f64) -> Result<()> {
         let Some(sink) = self.sink.as_mut() else {
             return Ok(());
         };
-        // The whole row is formatted into one reused buffer: no allocation per value.
-        let line = &mut sink.line;
-        line.clear();
-        write_real(line, t);
-        for (k, c) in self.columns.iter().enumerate() {
-            line.push(b',');
-            match (&c.data, c.kind) {
-                (ColumnData::Text(_), _) => push_csv_field(line, &self.row_text[k]),
-                (_, VariableType::Real) => write_real(line, self.row[k]),
-                _ => write_integer(line, self.row[k] as i64),
+        sink.batch.values.push(t);
+        sink.batch.values.extend_from_slice(&self.row);
+        if sink.has_text {
+            for (c, text) in self.columns.iter().zip(&self.row_text) {
+                if let ColumnData::Text(_) = c.data {
+                    sink.batch.texts.push(text.clone());
+                }
             }
         }
-        line.push(b'\n');
-        sink.out
-            .write_all(line)
-            .map_err(|e| Error::output(&sink.path, e))
+        if sink.batch.values.len() >= CsvSink::ROWS_PER_BATCH * sink.width {
+            sink.send()?;
+        }
+        Ok(())
     }
 
     /// Keeps the current row if it falls on the stride, halving the retained copy when full.
@@ -755,6 +884,68 @@ fn write_integer(line: &mut Vec<u8>, x: i64) {
 #[cfg(test)]
 mod tests {
     use super::{tie_free, write_real, write_real_fmt};
+    use super::{write_integer, Cell, CsvSink};
+
+    /// Rows of (time, real, integer, text) through the writer thread: the file is the rows
+    /// formatted in order, across batch boundaries and the last partial batch.
+    #[test]
+    fn the_writer_thread_writes_every_row_in_order() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("rows.csv");
+        let out = std::io::BufWriter::new(std::fs::File::create(&path).unwrap());
+        let mut sink =
+            CsvSink::start(&path, out, vec![Cell::Real, Cell::Integer, Cell::Text]).unwrap();
+        let rows = 3 * CsvSink::ROWS_PER_BATCH + 5;
+        let mut want = Vec::new();
+        for k in 0..rows {
+            let (t, x, n) = (k as f64 * 0.005, (k as f64).sin() * 1e-7, k as i64 - 7);
+            let text = format!("s,{k}");
+            sink.batch.values.extend_from_slice(&[t, x, n as f64, 0.0]);
+            sink.batch.texts.push(text.clone());
+            if sink.batch.values.len() >= CsvSink::ROWS_PER_BATCH * sink.width {
+                sink.send().unwrap();
+            }
+            write_real(&mut want, t);
+            want.push(b',');
+            write_real(&mut want, x);
+            want.push(b',');
+            write_integer(&mut want, n);
+            want.extend_from_slice(format!(",\"{text}\"\n").as_bytes());
+        }
+        sink.close().unwrap();
+        assert_eq!(
+            String::from_utf8(std::fs::read(&path).unwrap()).unwrap(),
+            String::from_utf8(want).unwrap()
+        );
+    }
+
+    /// A disk that fails (Linux's /dev/full: every write is ENOSPC) is reported, with the
+    /// path, by a later row or by the close; nothing panics or hangs.
+    #[test]
+    fn a_write_error_of_the_writer_thread_is_reported_with_the_path() {
+        let path = std::path::Path::new("/dev/full");
+        let Ok(file) = std::fs::OpenOptions::new().write(true).open(path) else {
+            return; // not Linux
+        };
+        let mut sink =
+            CsvSink::start(path, std::io::BufWriter::new(file), vec![Cell::Real]).unwrap();
+        let mut error = None;
+        for k in 0..100_000 {
+            sink.batch.values.extend_from_slice(&[k as f64, 0.1]);
+            if sink.batch.values.len() >= CsvSink::ROWS_PER_BATCH * sink.width {
+                if let Err(e) = sink.send() {
+                    error = Some(e);
+                    break;
+                }
+            }
+        }
+        let e = error
+            .or_else(|| sink.close().err())
+            .expect("the write error is reported");
+        assert!(e.to_string().contains("/dev/full"), "{e}");
+        // Closing again reports nothing new and does not hang.
+        assert!(sink.close().is_ok());
+    }
 
     fn both(x: f64) -> (String, String) {
         let (mut fast, mut reference) = (Vec::new(), Vec::new());

@@ -95,6 +95,17 @@ pub struct PageFigure {
     pub file: String,
 }
 
+impl From<&crate::figures::Figure> for PageFigure {
+    /// The figure as rendered into `figures/` beside the page (its SVG), with its caption.
+    fn from(f: &crate::figures::Figure) -> Self {
+        PageFigure {
+            title: f.title.clone(),
+            caption: f.caption.clone(),
+            file: format!("figures/{}.svg", f.name),
+        }
+    }
+}
+
 /// A table of the page.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Table {
@@ -127,6 +138,8 @@ pub struct Report {
     pub figures: Vec<PageFigure>,
     /// Tables.
     pub tables: Vec<Table>,
+    /// Text files shown whole, after the tables: (heading, file name, text).
+    pub listings: Vec<(String, String, String)>,
     /// The system file: (name, text).
     pub system_file: Option<(String, String)>,
     /// Provenance.
@@ -213,6 +226,15 @@ impl Report {
         }
         for t in &self.tables {
             self.table_html(&mut h, t);
+        }
+        for (heading, name, text) in &self.listings {
+            let _ = writeln!(
+                h,
+                "<h2>{}</h2>\n<p><code>{}</code></p>\n<pre>{}</pre>",
+                escape(heading),
+                escape(name),
+                escape(text)
+            );
         }
         if let Some((name, text)) = &self.system_file {
             let _ = writeln!(

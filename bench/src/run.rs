@@ -23,7 +23,7 @@ pub struct SystemOutcome {
     pub flip: Option<FlipSummary>,
     /// The recorded time series.
     pub recorder: TimeSeriesRecorder,
-    /// Wall-clock seconds of the stepping loop.
+    /// Wall-clock seconds of the stepping loop, with the recorder's last rows written.
     pub wall_s: f64,
     /// The summary as JSON.
     pub summary_json: serde_json::Value,
@@ -146,6 +146,9 @@ pub fn run_system_with(
         }
         master.run(&mut observers, &mut [])?
     };
+    // The results' last rows are written and flushed (their writer thread joined) inside the
+    // timed loop: `wall_s` is the run with its recording.
+    recorder.finish()?;
     let wall_s = started.elapsed().as_secs_f64();
     let simulated = report.end_time - file.start_time;
     let flip = match flip.as_mut() {
@@ -388,11 +391,7 @@ fn write_report(
     let mut page = Vec::new();
     for f in figures {
         f.render(&fig_dir)?;
-        page.push(PageFigure {
-            title: f.title.clone(),
-            caption: f.caption.clone(),
-            file: format!("figures/{}.svg", f.name),
-        });
+        page.push(PageFigure::from(f));
     }
     let record = RunRecord {
         provenance: provenance.clone(),
@@ -418,6 +417,7 @@ fn write_report(
         summary: crate::report::run_rows(summary),
         figures: page,
         tables: Vec::new(),
+        listings: Vec::new(),
         system_file: std::fs::read_to_string(system)
             .ok()
             .map(|t| (system.display().to_string(), t)),

@@ -1268,15 +1268,9 @@ fn report_page(
         headline,
         summary_file: "sweep.json".into(),
         summary: summary.into_iter().flatten().collect(),
-        figures: figures
-            .iter()
-            .map(|f| PageFigure {
-                title: f.title.clone(),
-                caption: f.caption.clone(),
-                file: format!("figures/{}.svg", f.name),
-            })
-            .collect(),
+        figures: figures.iter().map(PageFigure::from).collect(),
         tables,
+        listings: Vec::new(),
         system_file: system_text.map(|t| (p.system.clone(), t.to_string())),
         provenance: Some(crate::report::Provenance::now(page_fmus)),
     }

@@ -226,6 +226,45 @@ pub fn split_qualified(s: &str) -> Option<(String, String)> {
     Some((u.to_string(), v.to_string()))
 }
 
+/// Start values for `unit` read from a start-values file: a TOML file whose `[unit.start]`
+/// table holds `name = value` pairs (the `model.toml` that `harpoon-bench fit` writes), as
+/// overrides `(unit, name, value)` in the file's order (`run --start-file UNIT=FILE`).
+pub fn start_file_overrides(unit: &str, path: &Path) -> Result<Vec<(String, String, toml::Value)>> {
+    let bad = |detail: String| Error::SystemFile {
+        path: path.to_path_buf(),
+        detail,
+    };
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| bad(format!("cannot read the start-values file: {e}")))?;
+    let doc: toml::Table = toml::from_str(&text).map_err(|e| bad(e.to_string()))?;
+    let start = match doc.get("unit") {
+        Some(toml::Value::Table(u)) => u.get("start"),
+        Some(toml::Value::Array(_)) => {
+            return Err(bad(
+                "a system file (it has [[unit]] tables), not a start-values file: give a file \
+                 with one [unit.start] table, as the model.toml of `harpoon-bench fit`"
+                    .into(),
+            ))
+        }
+        _ => None,
+    };
+    let Some(toml::Value::Table(start)) = start else {
+        return Err(bad(format!(
+            "no [unit.start] table: a start-values file holds the start values for unit \
+             '{unit}' under [unit.start], as the model.toml of `harpoon-bench fit`"
+        )));
+    };
+    if let Some(other) = doc.keys().find(|k| *k != "unit") {
+        return Err(bad(format!(
+            "unexpected `{other}`: a start-values file holds only a [unit.start] table"
+        )));
+    }
+    Ok(start
+        .iter()
+        .map(|(name, v)| (unit.to_string(), name.clone(), v.clone()))
+        .collect())
+}
+
 /// Parses `a.y -> b.u`.
 pub fn parse_connection(s: &str) -> Option<ConnectionSpec> {
     let (a, b) = s.split_once("->")?;

@@ -441,6 +441,78 @@ fn run_writes_results_summary_and_plots() {
     assert!(out.join("summary.json").is_file() && out.join("figures/x.png").is_file());
 }
 
+/// `run --start-file UNIT=FILE` applies FILE's `[unit.start]` (the model.toml of `fit`) as
+/// start values for UNIT, exactly as `--set` would, with `--set` applied after it; a file that
+/// is not a start-values file, a variable or unit that does not exist, and a malformed flag
+/// are each refused with the file or name.
+#[test]
+fn start_file_sets_start_values_before_set() {
+    let p = system(
+        "start-file",
+        "algorithm = \"gauss-seidel\"\norder = [\"a\", \"b\"]\nconnections = [\"a.x -> b.u\"]\nrecord = [\"a.x\", \"b.x\"]",
+    );
+    let ps = p.to_str().unwrap();
+    let file = scratch().join("a-start.toml");
+    std::fs::write(&file, "# as fit writes it\n[unit.start]\nu = 2.5\n").unwrap();
+    let arg = format!("a={}", file.display());
+    let results = |dir: &str, extra: &[&str]| {
+        let out = scratch().join(dir);
+        let mut args = vec!["run", ps, "--out", out.to_str().unwrap(), "--no-plots"];
+        args.extend_from_slice(extra);
+        let (rc, _, err, _) = run_cli(&args);
+        assert_eq!(rc, 0, "{args:?}: {err}");
+        std::fs::read_to_string(out.join("results.csv")).unwrap()
+    };
+    let by_file = results("sf-file", &["--start-file", &arg]);
+    let by_set = results("sf-set", &["--set", "a.u=2.5"]);
+    let neither = results("sf-none", &[]);
+    assert_eq!(by_file, by_set);
+    assert_ne!(by_file, neither, "the start value changed nothing");
+    // `--set` comes after the file: it wins.
+    let both = results("sf-both", &["--start-file", &arg, "--set", "a.u=0"]);
+    assert_eq!(both, results("sf-zero", &["--set", "a.u=0"]));
+
+    let o = scratch().join("sf-bad");
+    let o = o.to_str().unwrap();
+    let bad = |name: &str, text: &str| {
+        let f = scratch().join(name);
+        std::fs::write(&f, text).unwrap();
+        format!("a={}", f.display())
+    };
+    let cases = [
+        (
+            bad("sf-novar.toml", "[unit.start]\nnope = 1.0\n"),
+            4,
+            "unit 'a': no variable named 'nope'",
+        ),
+        (
+            bad("sf-notable.toml", "u = 1.0\n"),
+            4,
+            "no [unit.start] table",
+        ),
+        (
+            bad("sf-system.toml", "[[unit]]\nname = \"a\"\n"),
+            4,
+            "a system file",
+        ),
+        (bad("sf-toml.toml", "[unit.start\n"), 4, "sf-toml.toml"),
+        (format!("z={}", file.display()), 4, "no unit named 'z'"),
+        (
+            "a=/no/such/start.toml".to_string(),
+            4,
+            "/no/such/start.toml: cannot read",
+        ),
+        (file.display().to_string(), 2, "use UNIT=FILE"),
+    ];
+    for (arg, code, want) in cases {
+        assert_fails(
+            &["run", ps, "--out", o, "--start-file", &arg],
+            code,
+            &[want],
+        );
+    }
+}
+
 /// The exit codes of the README's table that this file triggers, each by a case below; the
 /// others are triggered by the named tests.
 const ELSEWHERE: &[(i32, &str)] = &[

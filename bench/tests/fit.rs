@@ -95,6 +95,7 @@ fn flight(seed: u64, pitch_d: f64) -> Flight {
         thetas,
         commands,
         theta0: PlantParams::harpoon_v2().theta0,
+        theta_stamped: false,
     }
 }
 

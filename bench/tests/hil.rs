@@ -845,8 +845,9 @@ fn sigint_and_sigterm_mid_flight_are_operator_stops() {
 /// The emulated robot can differ from the nominal model (`[unit.hil.emulator.plant]`): a
 /// robot with the body's inertia x1.3, the appendage's mass x0.8 and the servo gain x2 flies
 /// the default controller's flip late (it fires after 0.3 s, the nominal robot at 0.215 s),
-/// and `harpoon-bench fit` of its session log finds the body's inertia and the appendage's
-/// mass within 5 %.
+/// and `harpoon-bench fit` of its session log finds the body's inertia, the appendage's mass
+/// and the servo gain within 5 % (the noisy, lossy and delayed case over many seeds is
+/// `tests/fit_emulated.rs`).
 #[test]
 fn a_perturbed_emulated_robot_is_flown_and_fitted() {
     let _realtime = realtime();
@@ -854,9 +855,11 @@ fn a_perturbed_emulated_robot_is_flown_and_fitted() {
         common::skip("project FMUs not built (scripts/build-fmus)");
         return;
     };
-    // servo_kv is not yet found to 5 % against the emulator (measured -9 % .. +3 %: the
-    // replay's joint angle leaves a systematic residual there); it is printed, not checked.
-    let truth = [("J_body_yy", 1.2285e-5), ("m_app", 3.84e-3)];
+    let truth = [
+        ("J_body_yy", 1.2285e-5),
+        ("m_app", 3.84e-3),
+        ("servo_kv", 4e-4),
+    ];
     let system = variant("perturbed", |b| {
         with_hil(
             b,
@@ -895,13 +898,6 @@ fn a_perturbed_emulated_robot_is_flown_and_fitted() {
         println!("{name}: {got:e} (truth {want:e}, 95 % {})", e["ci95"]);
         assert!(((got - want) / want).abs() < 0.05, "{name}: {e}");
     }
-    let kv = fit["parameters"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|p| p["name"] == "servo_kv")
-        .unwrap();
-    println!("servo_kv: {} (truth 4e-4)", kv["estimate"]);
     assert!(fit_dir.join("model.toml").is_file());
     assert!(fit_dir.join("figures/fit_flight1.svg").is_file());
 }

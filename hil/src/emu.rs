@@ -368,7 +368,8 @@ impl Drop for EmulatorHandle {
 
 enum Event {
     NatNet(Vec<u8>, SocketAddr),
-    Link(Vec<u8>, SocketAddr),
+    /// A host frame, with the instant it came off the socket.
+    Link(Vec<u8>, SocketAddr, Instant),
 }
 
 fn bind(addr: Ipv4Addr, port: u16, what: &'static str) -> Result<UdpSocket, EmuError> {
@@ -384,14 +385,15 @@ fn spawn_receiver(
     socket: UdpSocket,
     stop: Arc<AtomicBool>,
     tx: Sender<Event>,
-    make: fn(Vec<u8>, SocketAddr) -> Event,
+    make: fn(Vec<u8>, SocketAddr, Instant) -> Event,
 ) -> JoinHandle<()> {
     std::thread::spawn(move || {
         let mut buf = vec![0u8; natnet::MAX_PACKET_SIZE];
         while !stop.load(Ordering::Relaxed) {
             match socket.recv_from(&mut buf) {
                 Ok((n, from)) => {
-                    if tx.send(make(buf[..n].to_vec(), from)).is_err() {
+                    let at = Instant::now();
+                    if tx.send(make(buf[..n].to_vec(), from, at)).is_err() {
                         return;
                     }
                 }
@@ -460,7 +462,7 @@ pub fn start(config: EmulatorConfig) -> Result<EmulatorHandle, EmuError> {
             command.try_clone()?,
             stop.clone(),
             tx.clone(),
-            Event::NatNet,
+            |d, from, _| Event::NatNet(d, from),
         ),
         spawn_receiver(robot.try_clone()?, stop.clone(), tx, Event::Link),
     ];
@@ -509,6 +511,11 @@ struct Core {
     state: RobotState,
     flags: u8,
     last_feed: Instant,
+    /// The latest instant the robot's side has handled (host frames are delivered no earlier).
+    robot_time: Instant,
+    /// The host's clock, from its frames' stamps: (sender, the instant of its zero, the last
+    /// stamp).
+    host_clock: Option<(SocketAddr, Instant, u64)>,
     status_seq: u32,
     counts: EmulatorCounts,
     events: EmulatorEvents,
@@ -560,6 +567,8 @@ impl Core {
             state: RobotState::Idle,
             flags: 0,
             last_feed: now,
+            robot_time: now,
+            host_clock: None,
             status_seq: 0,
             counts: EmulatorCounts::default(),
             events: EmulatorEvents::default(),
@@ -586,6 +595,7 @@ impl Core {
         while !stop.load(Ordering::Relaxed) && self.start.elapsed() < self.cfg.max_runtime {
             let now = Instant::now();
             if now >= next_frame {
+                self.deliver_link(next_frame);
                 self.advance_to(next_frame);
                 self.publish_frame(next_frame, &mut buf);
                 next_frame += period;
@@ -597,6 +607,7 @@ impl Core {
                     }
                 }
             }
+            self.deliver_link(now);
             if self.c_robot.is_some() {
                 // The C robot keeps its own watchdog and status timer.
                 self.poll_c(now);
@@ -649,17 +660,41 @@ impl Core {
     fn handle(&mut self, ev: Event) {
         match ev {
             Event::NatNet(d, from) => self.handle_natnet(&d, from),
-            Event::Link(d, from) => {
+            Event::Link(d, from, at) => {
                 self.counts.link_datagrams_received += 1;
-                if self.in_window(&self.cfg.link_dropouts, Instant::now()) {
+                if self.in_window(&self.cfg.link_dropouts, at) {
                     self.counts.link_frames_dropout += 1;
                     return;
                 }
                 self.link_in_from = Some(from);
-                self.link_in.push(&d, Instant::now());
+                let at = self.arrival(&d, from, at);
+                self.link_in.push(&d, at);
                 self.flush(Instant::now());
             }
         }
+    }
+
+    /// When a host frame arrived: when the receiver thread took it off the socket, or earlier
+    /// by what the frame's own stamp (the host's clock when it sent it, the same monotonic
+    /// clock on loopback) shows the thread to have been late: the host's clock zero is taken as
+    /// the earliest `received - stamp` of its frames so far (the quickest delivery), and the
+    /// frame as arrived at that zero plus its stamp. On a busy machine the thread can wake
+    /// milliseconds late; the emulated robot's link should not be.
+    fn arrival(&mut self, d: &[u8], from: SocketAddr, received: Instant) -> Instant {
+        let Ok(frame) = LinkFrame::decode(d) else {
+            return received;
+        };
+        let sent = Duration::from_micros(frame.timestamp_us);
+        let Some(zero) = received.checked_sub(sent) else {
+            return received;
+        };
+        // A new sender, or a clock that went back (a new session), starts a new estimate.
+        let zero = match self.host_clock {
+            Some((addr, z, last)) if addr == from && frame.timestamp_us >= last => z.min(zero),
+            _ => zero,
+        };
+        self.host_clock = Some((from, zero, frame.timestamp_us));
+        (zero + sent).min(received)
     }
 
     fn sim_time(&self) -> f64 {
@@ -804,8 +839,19 @@ impl Core {
                 }
             }
         }
-        while let Some(d) = self.link_in.pop_due(now) {
-            self.handle_link(&d, now);
+        self.deliver_link(now);
+    }
+
+    /// Hands the host frames due by `until` to the robot, each at its own delivery time: a
+    /// frame takes effect when it arrives, as on the robot, not when this thread got to it
+    /// (which, on a busy machine, can be milliseconds later).
+    fn deliver_link(&mut self, until: Instant) {
+        while let Some(at) = self.link_in.next_due().filter(|t| *t <= until) {
+            let Some(d) = self.link_in.pop_due(until) else {
+                break;
+            };
+            // Never before what the robot side has already seen (its clock is monotonic).
+            self.handle_link(&d, at.max(self.robot_time));
         }
     }
 
@@ -895,6 +941,7 @@ impl Core {
     }
 
     fn handle_link(&mut self, d: &[u8], now: Instant) {
+        self.robot_time = self.robot_time.max(now);
         if self.c_robot.is_some() {
             self.handle_link_c(d, now);
             return;
@@ -1016,6 +1063,7 @@ impl Core {
     /// The C robot's timers at `now` (watchdog, due and periodic status), with the plant
     /// brought to `now` first (the status reports it, a watchdog stop acts on it).
     fn poll_c(&mut self, now: Instant) {
+        self.robot_time = self.robot_time.max(now);
         self.advance_to(now);
         let now_us = self.micros(now);
         let rates = self.plant.rates();

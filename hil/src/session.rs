@@ -1066,8 +1066,8 @@ impl HilSession {
                     match self.filter.accept(&b[..n]) {
                         Ok(LinkFrame {
                             seq,
+                            timestamp_us,
                             message: Message::Status(s),
-                            ..
                         }) => {
                             self.robot_status = Some(s);
                             self.last_status_at = Some(Instant::now());
@@ -1089,6 +1089,9 @@ impl HilSession {
                                     s.theta as f64,
                                     s.theta_dot as f64,
                                     s.tau as f64,
+                                    // The robot's clock when it sent the status (µs): when
+                                    // the joint was read, unlike this line's receive time.
+                                    timestamp_us as f64,
                                 ],
                             );
                         }
@@ -1187,8 +1190,20 @@ impl HilSession {
             Message::Stop { reason } => &[reason as u8 as f64],
             _ => &[],
         };
-        self.log
-            .line("out", "link", message.name(), self.seq as i64, n, "sent", v);
+        // Logged at the frame's own stamp, when it was sent (not after the send returned: a
+        // thread preempted in between would log it late).
+        let t_hil = self.log.hil_time(now);
+        self.log.line_at(
+            now,
+            t_hil,
+            "out",
+            "link",
+            message.name(),
+            self.seq as i64,
+            n,
+            "sent",
+            v,
+        );
         Ok(sent)
     }
 

@@ -103,6 +103,25 @@ def flip_dir(out_dir, plant_fmu, controller_fmu) -> Path:
 
 
 @pytest.fixture(scope="module")
+def fit_dir(out_dir, plant_fmu, controller_fmu) -> Path:
+    """The fit of a simulated flight of a robot unlike the nominal one (its results record the
+    plant's attitude, applied command and joint angle, as `fit` needs)."""
+    system = out_dir / "flip180-recorded.toml"
+    extra = [f"plant.R_{i}{j}" for i in (1, 2, 3) for j in (1, 2, 3)] + \
+        [f"plant.cmd_applied_{a}" for a in "xyz"]
+    text = (ROOT / "systems/flip180.toml").read_text()
+    text = text.replace('record = [\n', 'record = [\n    ' + ", ".join(f'"{v}"' for v in extra)
+                        + ',\n', 1)
+    system.write_text(text.replace("../target/fmu", str(FMU_DIR)))
+    flight = out_dir / "flight-perturbed"
+    bench("run", str(system), "--out", str(flight), "--no-plots", "--set", "plant.servo_kv=4e-4",
+          "--set", "plant.m_app=3.84e-3")
+    d = out_dir / "fit"
+    bench("fit", str(flight), "--out", str(d))
+    return d
+
+
+@pytest.fixture(scope="module")
 def sweep_dir(out_dir, plant_fmu, controller_fmu) -> Path:
     system = out_dir / "flip180-failing.toml"
     system.write_text((ROOT / "systems/flip180.toml").read_text() + FAILING_SPREAD)
@@ -408,6 +427,25 @@ def test_flip_report(open_report, flip_dir):
     report.check_loaded_cleanly()
     report.check_figures()
     report.check_numbers(required=FLIP_KEYS)
+    report.check_loaded_cleanly()
+
+
+def test_fit_report(open_report, fit_dir):
+    report = open_report(fit_dir, "fit")
+    fit = json.loads(report.summary_file().read_text())
+    assert report.summary_file().name == "fit.json"
+    report.check_loaded_cleanly()
+    report.check_figures()
+    report.check_numbers(required=["residual_rms_deg", "nominal_rms_deg", "samples.poses"])
+    page = report.page
+    rows = page.locator("table#parameters tbody tr")
+    assert rows.count() == len(fit["parameters"]), "one row per parameter of fit.json"
+    for i, p in enumerate(fit["parameters"]):
+        cells = rows.nth(i).locator("td, th").all_text_contents()
+        status = "free" if not p["fixed"] else \
+            "fixed" if p["estimate"] == p["nominal"] else "scaled with its body"
+        assert cells[0] == p["name"] and cells[-1] == status, cells
+    assert "[unit.start]" in page.locator("pre").first.text_content(), "model.toml not shown"
     report.check_loaded_cleanly()
 
 

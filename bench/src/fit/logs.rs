@@ -33,6 +33,20 @@ fn field(fields: &csv::StringRecord, i: usize) -> Option<f64> {
 }
 
 /// A HIL session log (hil/PROTOCOL.md section 4).
+///
+/// Times. A pose's is its frame's own (`t_hil_s`: the motion capture's clock, when the frame
+/// was taken). Every other line's `t_hil_s` is the last pose's time plus the host's time since
+/// that pose arrived, which is early by however late the pose arrived (a frame the server or
+/// the host was slow to pass on: milliseconds on a busy machine), so the commands are timed
+/// by the host's own clock `t_s` instead, put on the HIL axis by the typical (median) arrival
+/// latency of the poses: a constant left in it is part of the fitted delay. A status reports
+/// the joint as the robot read it when it sent the status, stamped by the robot's clock
+/// (`v5`); the host reads the robot's socket only between mocap frames, so its receive time is
+/// later by up to a frame period (5 ms at 200 Hz whenever a frame is lost). The stamp is used,
+/// on the HIL axis by the robot clock's median offset from the receive times (robust to those
+/// late reads; the latency of tens of µs left in it is refined by the fit,
+/// [`Flight::theta_stamped`]). A log without the stamps (written before the session recorded
+/// them) times the joint angles by their receive times.
 pub fn read_session_log(path: &Path, label: &str) -> Result<Flight> {
     let mut reader = csv::ReaderBuilder::new()
         .flexible(true)
@@ -56,18 +70,26 @@ pub fn read_session_log(path: &Path, label: &str) -> Result<Flight> {
         col("v0")?,
         col("t_hil_s")?,
     );
+    let t_host = header.iter().position(|h| h == "t_s");
     let mut flight = Flight {
         label: label.to_string(),
         poses: Vec::new(),
         thetas: Vec::new(),
         commands: Vec::new(),
         theta0: f64::NAN,
+        theta_stamped: false,
     };
-    let mut theta_before = f64::NAN;
+    // Host receive latencies of the poses (HIL time minus host time).
+    let mut latencies = Vec::new();
+    // Commands and statuses as logged: (HIL time, host time, ...); the HIL time is empty
+    // before the release frame. A status's stamp (s) is NaN in logs without it.
+    let mut commands: Vec<(f64, Option<f64>, Vector3<f64>)> = Vec::new();
+    let mut statuses: Vec<(Option<f64>, Option<f64>, f64, f64)> = Vec::new();
     for (line, rec) in reader.records().enumerate() {
         let rec = rec.map_err(|e| bad(path, format!("line {}: {e}", line + 2)))?;
         let get = |i: usize| rec.get(i).unwrap_or("");
         let t = field(&rec, t_hil);
+        let host = t_host.and_then(|c| field(&rec, c));
         let v = |k: usize| field(&rec, v0 + k);
         match (get(dir_c), get(channel_c), get(kind_c), get(result_c)) {
             ("in", "mocap", "frame", "fresh") => {
@@ -82,26 +104,74 @@ pub fn read_session_log(path: &Path, label: &str) -> Result<Flight> {
                     )
                 })?;
                 flight.poses.push((t, *r.matrix()));
+                if let Some(h) = host {
+                    latencies.push(t - h);
+                }
             }
             // A stop frame stops the motor: the command is zero from then on.
             ("out", "link", "stop", _) => {
                 if let Some(t) = t {
-                    flight.commands.push((t, Vector3::zeros()));
+                    commands.push((t, host, Vector3::zeros()));
                 }
             }
             ("out", "link", "command", _) => {
                 if let (Some(t), Some(x), Some(y), Some(z)) = (t, v(0), v(1), v(2)) {
-                    flight.commands.push((t, Vector3::new(x, y, z)));
+                    commands.push((t, host, Vector3::new(x, y, z)));
                 }
             }
-            ("in", "link", "status", "ok") => match (t, v(2)) {
-                (Some(t), Some(theta)) => flight.thetas.push((t, theta)),
-                (None, Some(theta)) => theta_before = theta,
-                _ => {}
-            },
+            ("in", "link", "status", "ok") => {
+                if let Some(theta) = v(2) {
+                    let stamp = v(5).map_or(f64::NAN, |us| 1e-6 * us);
+                    statuses.push((t, host, stamp, theta));
+                }
+            }
             _ => {}
         }
     }
+    // The host clock on the HIL axis (every pose has its host time, or none has).
+    let host_offset =
+        (latencies.len() == flight.poses.len() && !latencies.is_empty()).then(|| median(latencies));
+    let on_hil = |t_hil: f64, host: Option<f64>| match (host_offset, host) {
+        (Some(c), Some(h)) => h + c,
+        _ => t_hil,
+    };
+    flight.commands = commands
+        .iter()
+        .map(|&(t, host, c)| (on_hil(t, host), c))
+        .collect();
+    flight.commands.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let received: Vec<(Option<f64>, f64, f64)> = statuses
+        .iter()
+        .map(|&(t, host, stamp, theta)| (t.map(|t| on_hil(t, host)), stamp, theta))
+        .collect();
+    let offsets: Vec<f64> = received
+        .iter()
+        .filter_map(|&(t, stamp, _)| t.map(|t| t - stamp))
+        .collect();
+    let stamped = !offsets.is_empty() && offsets.iter().all(|d| d.is_finite());
+    let mut theta_before = f64::NAN;
+    if stamped {
+        let offset = median(offsets);
+        flight.theta_stamped = true;
+        for &(_, stamp, theta) in &received {
+            if stamp.is_finite() {
+                let t = stamp + offset;
+                if t < 0.0 {
+                    theta_before = theta;
+                } else {
+                    flight.thetas.push((t, theta));
+                }
+            }
+        }
+    } else {
+        for &(t, _, theta) in &received {
+            match t {
+                Some(t) => flight.thetas.push((t, theta)),
+                None => theta_before = theta,
+            }
+        }
+    }
+    flight.thetas.sort_by(|a, b| a.0.total_cmp(&b.0));
     flight.theta0 = if theta_before.is_finite() {
         theta_before
     } else {
@@ -111,6 +181,17 @@ pub fn read_session_log(path: &Path, label: &str) -> Result<Flight> {
     flight.poses.retain(|p| p.0 >= 0.0);
     flight.thetas.retain(|p| p.0 >= 0.0);
     Ok(flight)
+}
+
+/// The median of `v` (not empty).
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
 }
 
 /// A simulated run's `results.csv`, with the plant's unit from `run.json`.
@@ -163,6 +244,7 @@ pub fn read_results(dir: &Path) -> Result<Flight> {
         thetas: Vec::new(),
         commands: Vec::new(),
         theta0: 0.0,
+        theta_stamped: false,
     };
     let mut previous_t: Option<f64> = None;
     for (line, rec) in reader.records().enumerate() {

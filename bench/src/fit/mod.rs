@@ -6,7 +6,10 @@
 //! fitted as `ln(value / nominal)`, so they stay positive and their intervals are the
 //! asymmetric ones a ratio has), the command-to-motion delay `delay_ms`, and per flight three
 //! nuisance parameters: the release attitude's small rotation from the first measured pose
-//! (which carries the motion capture's noise). The residuals are the attitude errors
+//! (which carries the motion capture's noise); a HIL flight whose joint angles carry the
+//! robot's own time stamps ([`Flight::theta_stamped`]) adds a fourth, the correction of the
+//! clock offset that put those stamps on the HIL axis (estimated from receive times, it keeps
+//! their latency: tens of µs, a fraction of a degree of joint angle at full rate). The residuals are the attitude errors
 //! `vee(log(R_sim^T R_meas))` at every pose and the joint-angle errors at every status, each
 //! group scaled by its own noise level, estimated from the data: a first fit with nominal
 //! scales, then the scales from that fit's residual RMS (the joint angle's no finer than
@@ -26,11 +29,12 @@ pub mod lm;
 pub mod logs;
 pub mod output;
 pub mod replay;
+pub mod tune;
 
 use harpoon_dynamics::{PlantParams, So3};
 use lm::{LmError, LmSolution};
 use nalgebra::{DVector, Vector3};
-pub use replay::{replay, Flight, Replayed};
+pub use replay::{replay, replay_shifted, Flight, Replayed};
 use serde::Serialize;
 
 /// The smallest joint-angle noise a fit assumes (rad): a 12-bit encoder's quantization,
@@ -39,6 +43,14 @@ use serde::Serialize;
 /// `h_max` on a different partition of the flight than the robot's) is of that order; weighing
 /// them by their digits would make the intervals claim what the model cannot hold.
 pub const THETA_SIGMA_MIN: f64 = 2.0 * std::f64::consts::PI / 4096.0 / 3.464_101_615_137_754_6;
+
+/// How far (a factor) a short window of the continuation may move a parameter from its
+/// nominal value before the next window restarts it there ([`fit`]).
+const WANDERED: f64 = 20.0;
+
+/// The same for a joint-angle clock correction (ms): more than a few times the latency it
+/// corrects.
+const WANDERED_CLOCK_MS: f64 = 2.0;
 
 /// The delay's name among the free parameters (ms; 0 nominal).
 pub const DELAY: &str = "delay_ms";
@@ -105,7 +117,7 @@ impl std::error::Error for FitError {}
 pub struct Estimate {
     /// The plant FMU's name (or `delay_ms`).
     pub name: String,
-    /// Estimated value (the nominal one if fixed).
+    /// Estimated value (if fixed: the nominal one, or the scaled one for a principal moment).
     pub estimate: f64,
     /// Standard error (0 if fixed).
     pub stderr: f64,
@@ -113,7 +125,8 @@ pub struct Estimate {
     pub ci95: [f64; 2],
     /// The nominal value the fit started from.
     pub nominal: f64,
-    /// Held at its nominal value.
+    /// Not estimated: held at its nominal value (a principal moment of a body with free
+    /// moments: scaled with them, the body's shape held).
     pub fixed: bool,
 }
 
@@ -146,6 +159,10 @@ pub struct FitResult {
     /// The fitted release attitude of each flight.
     #[serde(skip)]
     pub releases: Vec<So3>,
+    /// Per flight, the fitted correction of its joint angles' clock offset (ms; the replay
+    /// samples the joint at the logged time plus this), `None` where it was not fitted.
+    #[serde(skip)]
+    pub clock_shifts_ms: Vec<Option<f64>>,
 }
 
 impl FitResult {
@@ -170,6 +187,8 @@ struct Problem<'a> {
     free: Vec<(String, Carrier, f64)>,
     /// First measured attitude of each flight.
     r0: Vec<So3>,
+    /// Per flight, the index in the parameter vector of its joint-angle clock correction (ms).
+    clock: Vec<Option<usize>>,
     /// Noise scales (rad): attitude, joint angle.
     sigma: [f64; 2],
     /// Only samples up to this time count (s).
@@ -181,9 +200,14 @@ impl Problem<'_> {
         self.free.len()
     }
 
-    /// Parameters and delay (s) of a point. A free principal moment that would break its body's
-    /// triangle inequality raises the largest of the other two just enough (a planar flight
-    /// does not see them; their nominal values stand wherever they are physical).
+    /// Parameters and delay (s) of a point. A body with free principal moments keeps its
+    /// shape: its fixed moments scale by the free ones' ratio to nominal (their geometric mean),
+    /// since a planar flight does not see them and a body made heavier or lighter scales as a
+    /// whole; holding them at nominal instead would leave a free moment that grows a body near
+    /// the triangle inequality's edge (a lamina: `J_d` about that axis near 0, where the
+    /// controller's eq. 4 check never holds and the fitted model never fires). Where free
+    /// moments of one body disagree so much that the inequality still breaks, the largest of
+    /// the other two is raised just enough.
     fn plant(&self, x: &DVector<f64>) -> (PlantParams, f64) {
         let mut p = self.nominal.clone();
         let mut delay = 0.0;
@@ -197,14 +221,29 @@ impl Problem<'_> {
                 Carrier::DelayMs => delay = 1e-3 * x[i],
             }
         }
-        for (name, j) in [("J_body_", &mut p.j_body), ("J_app_", &mut p.j_app)] {
-            for (k, axis) in ["xx", "yy", "zz"].iter().enumerate() {
-                let freed = self
-                    .free
+        let nominal = (self.nominal.j_body, self.nominal.j_app);
+        for (name, j, j0) in [
+            ("J_body_", &mut p.j_body, nominal.0),
+            ("J_app_", &mut p.j_app, nominal.1),
+        ] {
+            let freed: [bool; 3] = ["xx", "yy", "zz"].map(|axis| {
+                self.free
                     .iter()
-                    .any(|(n, _, _)| n.strip_prefix(name) == Some(axis));
+                    .any(|(n, _, _)| n.strip_prefix(name) == Some(axis))
+            });
+            let free_ratios: Vec<f64> =
+                (0..3).filter(|&k| freed[k]).map(|k| j[k] / j0[k]).collect();
+            if !free_ratios.is_empty() && free_ratios.len() < 3 {
+                let ratio = (free_ratios.iter().map(|r| r.ln()).sum::<f64>()
+                    / free_ratios.len() as f64)
+                    .exp();
+                for k in (0..3).filter(|&k| !freed[k]) {
+                    j[k] = j0[k] * ratio;
+                }
+            }
+            for k in 0..3 {
                 let (a, b) = ((k + 1) % 3, (k + 2) % 3);
-                if freed && j[a] + j[b] <= j[k] * (1.0 + 1e-9) {
+                if freed[k] && j[a] + j[b] <= j[k] * (1.0 + 1e-9) {
                     let other = if j[a] >= j[b] { a } else { b };
                     let rest = j[3 - k - other];
                     j[other] = (j[k] - rest) * (1.0 + 1e-6);
@@ -223,7 +262,8 @@ impl Problem<'_> {
             let tilt = Vector3::new(x[base], x[base + 1], x[base + 2]);
             let r0 =
                 So3::from_matrix(&(self.r0[k].matrix() * So3::exp(&tilt).matrix()), 1e-9).ok()?;
-            let sim = replay(f, &p, &r0, delay).ok()?;
+            let shift = self.clock[k].map_or(0.0, |i| 1e-3 * x[i]);
+            let sim = replay_shifted(f, &p, &r0, delay, shift).ok()?;
             for ((t, meas), s) in f.poses.iter().zip(&sim.attitudes) {
                 if *t > self.horizon {
                     break;
@@ -299,6 +339,24 @@ impl Problem<'_> {
         sums.map(|[lag, zero]| if zero > 0.0 { lag / zero } else { 0.0 })
     }
 
+    /// Hands a short window's estimate on without what that window could not see: a
+    /// parameter the data do not determine yet (the servo gain while the servo is saturated,
+    /// as it is for most of the first tens of ms) wanders off in a window, and from beyond a
+    /// factor of [`WANDERED`] of its nominal value (or a clock correction beyond
+    /// [`WANDERED_CLOCK_MS`]) the next window restarts it from nominal.
+    fn restart_unseen(&self, x: &mut DVector<f64>) {
+        for (i, (_, c, _)) in self.free.iter().enumerate() {
+            if matches!(c, Carrier::LogRatio(_)) && x[i].abs() > WANDERED.ln() {
+                x[i] = 0.0;
+            }
+        }
+        for i in self.clock.iter().flatten() {
+            if x[*i].abs() > WANDERED_CLOCK_MS {
+                x[*i] = 0.0;
+            }
+        }
+    }
+
     fn steps(&self) -> Vec<f64> {
         let mut h: Vec<f64> = self
             .free
@@ -309,6 +367,8 @@ impl Problem<'_> {
             })
             .collect();
         h.extend(std::iter::repeat_n(1e-6, 3 * self.flights.len()));
+        // Clock corrections in ms: 1 µs.
+        h.extend(self.clock.iter().flatten().map(|_| 1e-3));
         h
     }
 }
@@ -377,15 +437,25 @@ pub fn fit(
         .map(|f| So3::from_matrix(&f.poses[0].1, 1e-3))
         .collect::<Result<Vec<_>, _>>()
         .map_err(|e| FitError::NoData(format!("first pose is not a rotation: {e}")))?;
+    let base = free_set.len() + 3 * flights.len();
+    let mut clock = Vec::with_capacity(flights.len());
+    let mut n_clock = 0;
+    for f in flights {
+        clock.push((f.theta_stamped && !f.thetas.is_empty()).then(|| {
+            n_clock += 1;
+            base + n_clock - 1
+        }));
+    }
     let mut problem = Problem {
         flights,
         nominal: nominal.clone(),
         free: free_set,
         r0,
+        clock,
         sigma: [1e-3, 1e-3],
         horizon: f64::INFINITY,
     };
-    let n = problem.n_free() + 3 * flights.len();
+    let n = base + n_clock;
     let x0 = DVector::zeros(n);
     let nominal_r = problem.residuals(&x0).ok_or_else(|| {
         FitError::Solver(LmError::Start(
@@ -427,6 +497,9 @@ pub fn fit(
             );
         }
         x = s.x;
+        if !whole {
+            problem.restart_unseen(&mut x);
+        }
         if whole {
             let (att, th) = problem.rms(&s.r);
             problem.sigma = [att.max(1e-9), th.unwrap_or(1.0).max(THETA_SIGMA_MIN)];
@@ -450,10 +523,21 @@ pub fn fit(
         .jtj_inverse
         .clone()
         .ok_or(FitError::Solver(LmError::Singular))?;
+    // The replay's own discretization is a model error the residuals do not show as noise
+    // (it runs smoothly along the flight, below the motion capture's noise): the estimate
+    // with the replay at half the step differs by one Gauss-Newton step on the changed
+    // residuals, and that shift is added to the covariance as a systematic error.
+    let mut fine = problem.nominal.clone();
+    fine.h_max *= 0.5;
+    let coarse = std::mem::replace(&mut problem.nominal, fine);
+    let refined = problem.residuals(&last.x);
+    problem.nominal = coarse;
+    let systematic = refined.map(|r| -(&jtj_inverse * (last.jacobian.transpose() * (r - &last.r))));
     Ok(result(
         &problem,
         &last,
         &jtj_inverse,
+        systematic.as_ref(),
         nominal_rms,
         iterations,
     ))
@@ -463,13 +547,27 @@ fn result(
     p: &Problem<'_>,
     s: &LmSolution,
     jtj_inverse: &nalgebra::DMatrix<f64>,
+    systematic: Option<&DVector<f64>>,
     nominal_rms: f64,
     iterations: usize,
 ) -> FitResult {
     let m = s.r.len();
     let n = s.x.len();
     let s2 = s.r.norm_squared() / (m.saturating_sub(n)).max(1) as f64;
-    let cov = jtj_inverse * s2;
+    let mut cov = jtj_inverse * s2;
+    if std::env::var_os("HARPOON_FIT_TRACE").is_some() {
+        eprintln!(
+            "fit: statistical sd {:?}",
+            (0..n).map(|i| cov[(i, i)].sqrt()).collect::<Vec<_>>()
+        );
+        eprintln!(
+            "fit: discretization shift {:?}",
+            systematic.map(|d| d.as_slice().to_vec())
+        );
+    }
+    if let Some(d) = systematic {
+        cov += d * d.transpose();
+    }
     let k = p.n_free();
     let mut parameters = Vec::new();
     for (i, (name, carrier, nominal)) in p.free.iter().enumerate() {
@@ -497,15 +595,18 @@ fn result(
             fixed: false,
         });
     }
+    let (plant, delay) = p.plant(&s.x);
     for name in FITTABLE {
         if p.free.iter().all(|(n, _, _)| n != name) {
-            let v = value_of(&p.nominal, name);
+            // Not estimated: the nominal value, or for a principal moment of a body with free
+            // ones, the nominal scaled with them (`Problem::plant`).
+            let (v, nominal) = (value_of(&plant, name), value_of(&p.nominal, name));
             parameters.push(Estimate {
                 name: name.to_string(),
                 estimate: v,
                 stderr: 0.0,
                 ci95: [v, v],
-                nominal: v,
+                nominal,
                 fixed: true,
             });
         }
@@ -528,7 +629,6 @@ fn result(
         })
         .collect();
     let (att, th) = p.rms(&s.r);
-    let (plant, delay) = p.plant(&s.x);
     let releases =
         p.r0.iter()
             .enumerate()
@@ -538,10 +638,12 @@ fn result(
                 So3::from_matrix(&(r0.matrix() * So3::exp(&tilt).matrix()), 1e-9).unwrap_or(*r0)
             })
             .collect();
+    let clock_shifts_ms = p.clock.iter().map(|c| c.map(|i| s.x[i])).collect();
     FitResult {
         plant,
         delay,
         releases,
+        clock_shifts_ms,
         parameters,
         correlation,
         residual_rms_deg: att.to_degrees(),

@@ -19,6 +19,11 @@ pub struct Flight {
     pub commands: Vec<(f64, Vector3<f64>)>,
     /// The joint angle at the release (rad); NaN if not measured (the plant's nominal one).
     pub theta0: f64,
+    /// The joint angles' times are the robot's own stamps put on the HIL axis by a clock
+    /// offset estimated from the log (a HIL session): a fit refines that offset per flight.
+    /// False when they are on the measurement axis already (a simulation's, or a log that
+    /// has only receive times).
+    pub theta_stamped: bool,
 }
 
 impl Flight {
@@ -50,6 +55,18 @@ pub fn replay(
     r0: &So3,
     delay: f64,
 ) -> Result<Replayed, PlantError> {
+    replay_shifted(flight, params, r0, delay, 0.0)
+}
+
+/// [`replay`] with the joint angles sampled `theta_shift` (s) after their logged times: a
+/// correction of the clock offset that put the robot's stamps on the HIL axis.
+pub fn replay_shifted(
+    flight: &Flight,
+    params: &PlantParams,
+    r0: &So3,
+    delay: f64,
+    theta_shift: f64,
+) -> Result<Replayed, PlantError> {
     let mut p = params.clone();
     let (roll, pitch, yaw) = r0.to_euler_zyx();
     (p.roll0, p.pitch0, p.yaw0) = (roll, pitch, yaw);
@@ -71,7 +88,13 @@ pub fn replay(
             .map(|(i, c)| (c.0 + delay, 0, i)),
     );
     events.extend(flight.poses.iter().enumerate().map(|(i, s)| (s.0, 1, i)));
-    events.extend(flight.thetas.iter().enumerate().map(|(i, s)| (s.0, 2, i)));
+    events.extend(
+        flight
+            .thetas
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (s.0 + theta_shift, 2, i)),
+    );
     events.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     let mut out = Replayed {
         attitudes: vec![So3::identity(); flight.poses.len()],

@@ -58,6 +58,16 @@
 //! ([`DelayIdentification`]; a revolute flip decides by 50 ms, the coarser spherical model does
 //! not decide and the constraints keep holding for both).
 //!
+//! A sample whose command will never be applied is no decision: [`Controller::coast`] takes
+//! none. The controller FMU meets one when the master's step spans two samples at a point where
+//! it sets the attitude before it reads the command (a lost motion-capture frame in the paced
+//! HIL loop): the first sample's command is sent, the second's would be replaced at the next
+//! point before anyone reads it, and the robot keeps the first for the whole step. Coasting
+//! advances the joint estimates and the model track under the command in force and holds
+//! everything else (`W_c`, the reference, the latch, the last measurement), so the models stay
+//! in step with the robot; taking that sample with [`Controller::step`] instead would dead-reckon
+//! a command the robot never got.
+//!
 //! Joint-state estimates: the controller measures the body attitude only, so it dead-reckons the
 //! bob from its own commands through the nominal model of the rate servo
 //! (`tau = clamp(k_v (omega_cmd - omega_rel), tau_max)`, `I_eff d omega_rel/dt = tau`,
@@ -1393,6 +1403,36 @@ impl Controller {
         }
         self.state.last = out;
         self.propagate_joint_with(&omega_cmd, joint_sc, motion_sc)?;
+        Ok(out)
+    }
+
+    /// A sample whose command can never be applied (a master that steps over it and replaces its
+    /// command before anyone reads it): no measurement, no decision. The joint and motion
+    /// estimates advance by `h` under the command in force (the last output's), the model track
+    /// gets its point at `time` plus that output's loop delay, and the sample is counted; the
+    /// measurement bookkeeping, the delay identification, the reference, `W_c`, the fire latch
+    /// and the fault count stay. Returns the output in force, unchanged. See *Timing*.
+    ///
+    /// A failure of the nominal model leaves the state as it was before the call.
+    pub fn coast(&mut self, time: f64) -> Result<ControllerOutput, ControllerError> {
+        let before = self.state.clone();
+        let result = self.coast_unchecked(time);
+        if result.is_err() {
+            self.state = before;
+        }
+        result
+    }
+
+    /// [`Controller::coast`] without restoring the state on failure.
+    fn coast_unchecked(&mut self, time: f64) -> Result<ControllerOutput, ControllerError> {
+        self.state.samples += 1;
+        let out = self.state.last;
+        let t_apply = time + out.delay;
+        if t_apply.is_finite() {
+            let model_rate = self.model_body_rate()?;
+            self.state.track.push(t_apply, model_rate);
+        }
+        self.propagate_joint(&out.omega_cmd)?;
         Ok(out)
     }
 

@@ -782,3 +782,129 @@ fn a_plant_stepped_every_other_sample_still_flies() {
     assert!(t_fire.is_some_and(|t| t <= 0.35), "{t_fire:?}");
     assert!(err_fire <= 5.0 * DEG && o.gear_hit && settle <= 5.0 * DEG);
 }
+
+/// What a closed loop with lost frames measured.
+#[derive(Debug)]
+struct LossRun {
+    t_fire: Option<f64>,
+    err_at_fire: f64,
+    /// Largest `|theta_motion - theta_plant|` at the sample instants up to 0.15 s, the swing
+    /// before the joint spins up past 60 rad/s (rad).
+    joint_err_swing: f64,
+    /// The same up to the fire (rad).
+    joint_err: f64,
+    lost: usize,
+}
+
+/// The paced HIL loop's feedthrough master on the library plant (nominal model, no noise):
+/// at every received frame the attitude is set and the command read at once (loop delay 0)
+/// and applied; a lost frame is no communication point, so the plant keeps the last command for
+/// one more sample while the controller either coasts (`coast`) or, as before
+/// [`Controller::coast`], takes a sample from the held attitude told "0 or 1 step" whose command
+/// nobody applies. Frames are lost with probability `loss`, never the release frame.
+fn fly_with_lost_frames(loss: f64, coast: bool, seed: u64) -> LossRun {
+    let cp = flip(180.0);
+    let h = cp.h;
+    let mut plant = Plant::new(PlantParams::harpoon_v2()).unwrap();
+    let mut ctl = Controller::new(cp.clone()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut held = *plant.r_body().matrix();
+    let mut run = LossRun {
+        t_fire: None,
+        err_at_fire: 0.0,
+        joint_err_swing: 0.0,
+        joint_err: 0.0,
+        lost: 0,
+    };
+    for k in 0..120 {
+        let t = k as f64 * h;
+        // The motion estimate before a sample is the controller's model of the joint at `t`.
+        let err = (ctl.state().motion.theta - plant.theta()).abs();
+        run.joint_err = run.joint_err.max(err);
+        if t <= 0.15 + 1e-9 {
+            run.joint_err_swing = run.joint_err_swing.max(err);
+        }
+        let lost = k > 0 && rng.gen::<f64>() < loss;
+        if lost {
+            run.lost += 1;
+            let before = *ctl.output();
+            if coast {
+                let samples = ctl.state().samples;
+                assert_eq!(
+                    ctl.coast(t).unwrap(),
+                    before,
+                    "t = {t}: the output in force"
+                );
+                assert_eq!(ctl.output(), &before);
+                assert_eq!(ctl.state().samples, samples + 1);
+            } else {
+                ctl.step(&Measurement {
+                    delay: h,
+                    delay_min: 0.0,
+                    ..Measurement::attitude(held, t)
+                })
+                .unwrap();
+            }
+        } else {
+            held = *plant.r_body().matrix();
+            let out = ctl.step(&Measurement::attitude(held, t)).unwrap();
+            assert_governor_choice_admissible(&ctl, &held, &out, t);
+            if out.fire {
+                run.t_fire = Some(t);
+                run.err_at_fire = ctl.desired().angle_to(plant.r_body());
+                return run;
+            }
+            plant.set_command(out.omega_cmd);
+        }
+        plant.do_step(h).unwrap();
+    }
+    run
+}
+
+#[test]
+fn lost_frames_coast_and_the_joint_estimate_stays_with_the_plant() {
+    // Without loss the motion estimate dead-reckons exactly the commands the plant applied; its
+    // distance from the plant's joint is the nominal model's own error (the controller's
+    // zero-momentum motion model against the LGVI plant): measured 0.036 rad through the swing,
+    // 0.20 rad by the fire after two turns at up to 130 rad/s. A coasting controller also
+    // dead-reckons exactly the commands applied (the held one over a lost frame), so its error
+    // is that same model error along a slightly different trajectory (fires 20 ms apart): bounded
+    // by the lossless figures times 1.25 through the swing and 1.5 up to the fire, where the
+    // drift of the spin-up depends on the trajectory (measured at most 1.05 and 1.31 times).
+    // Taking the held sample instead dead-reckons a command the plant never got at every lost
+    // frame (measured up to 0.58 rad through the swing). No noise: the trigger's 3 deg is on
+    // the true attitude.
+    let clean = fly_with_lost_frames(0.0, true, 0);
+    println!("no loss: {clean:?}");
+    assert_eq!(clean.lost, 0);
+    let (swing_bound, bound) = (1.25 * clean.joint_err_swing, 1.5 * clean.joint_err);
+    let mut deciding_worst: f64 = 0.0;
+    for loss in [0.1, 0.3] {
+        for seed in 1..=6 {
+            let coasting = fly_with_lost_frames(loss, true, seed);
+            let deciding = fly_with_lost_frames(loss, false, seed);
+            println!(
+                "{loss} loss, seed {seed}: coasting {coasting:?}; taking the held sample \
+                 {deciding:?}"
+            );
+            assert!(coasting.lost > 0, "{loss}, seed {seed}: no frame lost");
+            assert!(
+                coasting.joint_err_swing <= swing_bound && coasting.joint_err <= bound,
+                "{loss}, seed {seed}: joint estimate {} / {} rad off (bounds {swing_bound} / \
+                 {bound} rad)",
+                coasting.joint_err_swing,
+                coasting.joint_err
+            );
+            assert!(
+                coasting.t_fire.is_some() && coasting.err_at_fire <= 3.0 * DEG,
+                "{loss}, seed {seed}: {coasting:?}"
+            );
+            deciding_worst = deciding_worst.max(deciding.joint_err_swing);
+        }
+    }
+    // The measure sees the problem coasting solves.
+    assert!(
+        deciding_worst > 4.0 * swing_bound,
+        "taking the held sample: {deciding_worst} rad"
+    );
+}

@@ -22,7 +22,14 @@
 //! - An attitude set again unchanged is no new measurement (the rate is held, never 0; the
 //!   next distinct attitude's rate divides by the true time since the last one).
 //!
-//! `fmi2DoStep` commits every sample in `[t, t + step)`, later ones with the inputs held.
+//! `fmi2DoStep` commits every sample in `[t, t + step)`, later ones with the inputs held. A
+//! step spanning several samples from a feedthrough point (the paced HIL loop's step after a
+//! lost motion-capture frame) shows the first sample's command for the whole step, and the
+//! master sets the next attitude before it reads again: no later sample's command is ever
+//! read, so those samples coast ([`Controller::coast`]: the joint estimates advance under the
+//! command shown, no new command, the reference held). From a point read first (or with
+//! `loop_delay >= 1`) the last sample's command is the one read after the step: every sample
+//! there is taken with [`Controller::step`].
 
 use harpoon_control::{
     Controller, ControllerError, ControllerOutput, ControllerParams, Measurement,
@@ -284,6 +291,19 @@ impl Model for ControllerFmu {
         let end = time + step;
         let mut first = true;
         while self.next_sample_time() < end - self.tolerance() {
+            if !first && self.point == PointTiming::Feedthrough {
+                // The master set the inputs before it read the command here, and will again at
+                // the next point, so no command computed inside this step is ever read: the
+                // controller coasts under the one shown (module docs).
+                let time = self.next_sample_time();
+                self.controller
+                    .as_mut()
+                    .ok_or_else(|| StepError::Error("the controller is not initialized".into()))?
+                    .coast(time)
+                    .map_err(|e| StepError::Error(e.to_string()))?;
+                self.samples += 1;
+                continue;
+            }
             let was_fired = self.controller.as_ref().is_some_and(Controller::fired);
             let timing = if first && self.point == PointTiming::Feedthrough {
                 (0.0, 0.0)
@@ -291,11 +311,15 @@ impl Model for ControllerFmu {
                 self.step_timing()
             };
             first = false;
-            let sample = self
+            // The sample is computed (or still cached) for these inputs and this timing, then
+            // taken over whole: it becomes the committed state without another copy.
+            let computed = self
                 .pending(timing)
                 .map_err(|e| StepError::Error(e.to_string()))?
-                .cloned()
-                .ok_or_else(|| StepError::Error("the controller is not initialized".into()))?;
+                .is_some();
+            let Some(sample) = self.pending.take().filter(|_| computed) else {
+                return Err(StepError::Error("the controller is not initialized".into()));
+            };
             if sample.output.fire && !was_fired {
                 events.push(format!(
                     "fire latched at t = {} s, error {:.3} deg",
@@ -321,7 +345,6 @@ impl Model for ControllerFmu {
                 ));
             }
             self.controller = Some(sample.after);
-            self.pending = None;
             self.samples += 1;
         }
         self.shown = self.committed();
@@ -588,7 +611,13 @@ taken.</li>
 measurement. The rate estimate is held (never 0), the attitude is dead-reckoned over its age, and
 the next distinct attitude's rate divides by the true time since the last one.</li>
 <li>A step longer than <code>h</code> commits every sample in <i>[t, t + step)</i> with the inputs
-held; a shorter one commits the sample at its start when there is one.</li>
+held; a shorter one commits the sample at its start when there is one. From a set-then-read point
+(the paced HIL loop's step after a lost motion-capture frame) only the first sample's command is
+ever read: the master sets the next attitude before it reads again. The later samples then make
+no new command: the controller coasts over them under the command shown, so its joint estimates
+follow what the robot got. From a read-then-set point, or with <code>loop_delay</code> &ge; 1, the
+last sample's command is the one read after the step, and every sample is taken as a
+decision.</li>
 </ul>
 <p>ModelStructure declares the dependencies exactly: the command and its diagnostics on
 <code>R_*</code> and <code>omega_b_*</code>, <code>fire</code> also on <code>arm</code>,

@@ -274,6 +274,79 @@ fn a_master_that_reads_after_the_step_gets_the_library_loop_with_one_step_of_del
     assert!(plant.outputs().gear_hit);
 }
 
+#[test]
+fn a_feedthrough_step_over_a_lost_frame_coasts_and_a_read_first_one_decides() {
+    // The paced HIL loop: set the attitude, read the command, step; a lost frame makes the step
+    // 10 ms (two lost frames 15 ms). The FMU shows the first sample's command for the whole step
+    // and coasts over the others: bit for bit the library controller that steps at every
+    // received frame and coasts at every lost one, on a plant that holds each command read.
+    let s = armed();
+    let mut lib = Controller::new(ControllerParams::default()).unwrap();
+    let mut plant = Plant::new(PlantParams::harpoon_v2()).unwrap();
+    let h = 0.005;
+    let lost = |k: usize| k % 7 == 3 || k == 40 || k == 41;
+    let (mut k, mut coasted, mut fired_at) = (0, 0, None);
+    while k < 100 {
+        let t = k as f64 * h;
+        let n = (1..).find(|&n| !lost(k + n)).unwrap();
+        let want = lib
+            .step(&Measurement::attitude(*plant.r_body().matrix(), t))
+            .unwrap();
+        let (got, fire) = fmu_sample(&s, &plant, t, n as f64 * h);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let want_cmd = [want.omega_cmd.x, want.omega_cmd.y, want.omega_cmd.z];
+        assert_eq!(bits(&got[..3]), bits(&want_cmd), "sample {k}");
+        assert_eq!(fire, want.fire, "sample {k}");
+        for j in 1..n {
+            assert_eq!(lib.coast((k + j) as f64 * h).unwrap(), want);
+            coasted += 1;
+        }
+        if n > 1 {
+            // After the step the FMU shows the command applied at its start (read in a saved
+            // state: a read here would latch the next point as read-first).
+            let mut saved = s.get_state().unwrap();
+            let after = s.get_real(&vrs(&OUT)).unwrap();
+            assert_eq!(
+                bits(&after),
+                bits(&got),
+                "sample {k}: after the {n}-sample step"
+            );
+            assert_eq!(s.set_state(saved), Fmi2Status::Ok);
+            assert_eq!(s.free_state(&mut saved), Fmi2Status::Ok);
+        }
+        if fire && fired_at.is_none() {
+            fired_at = Some(t);
+            plant.fire();
+        }
+        plant.set_command(want.omega_cmd);
+        plant.do_step(n as f64 * h).unwrap();
+        k += n;
+    }
+    assert!(coasted >= 15, "{coasted} samples coasted");
+    let t = fired_at.expect("the flip fires");
+    assert!(t <= 0.30, "fired at {t}");
+    assert!(plant.outputs().gear_hit);
+
+    // Read first, then set, then a 10 ms step: the command read after the step is the last
+    // sample's, so both samples are decisions (the library's, told "0 or 1 step").
+    let s = armed();
+    let mut lib = Controller::new(ControllerParams::default()).unwrap();
+    let m = nalgebra::Matrix3::from_row_slice(&tilted(0.3));
+    assert_eq!(s.get_real(&[vr("omega_cmd_y")]).unwrap(), [0.0]);
+    assert_eq!(s.set_real(&vrs(&R), &tilted(0.3)), Fmi2Status::Ok);
+    assert_eq!(s.do_step(0.0, 2.0 * h), Fmi2Status::Ok);
+    let told = |t: f64| Measurement {
+        delay: h,
+        delay_min: 0.0,
+        ..Measurement::attitude(m, t)
+    };
+    let first = lib.step(&told(0.0)).unwrap();
+    let second = lib.step(&told(h)).unwrap();
+    assert_ne!(first.omega_cmd, second.omega_cmd);
+    let got = s.get_real(&[vr("omega_cmd_y")]).unwrap()[0];
+    assert_eq!(got.to_bits(), second.omega_cmd.y.to_bits());
+}
+
 /// Runs the closed loop with the library plant, returning the FMU outputs' bits.
 fn run(s: &Slave, plant: &mut Plant, k0: usize, n: usize) -> Vec<Vec<u64>> {
     let h = 0.005;

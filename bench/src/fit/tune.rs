@@ -1,0 +1,964 @@
+//! Controller tuning for a fitted robot (issue 13): the controller's parameters for flying the
+//! robot a fit described, chosen by flying it in simulation under the conditions of a HIL flight.
+//!
+//! [`tune`] sets the controller's nominal model (`model_*`) to the fitted plant and picks the
+//! gains (`rho`, `K_R_*`, `K_omega`, `gov_theta_max`, `gov_rate_margin`, `servo_lead`) and the
+//! controller FMU's `loop_delay` on a small grid ([`Grid`]). Every candidate flies the closed
+//! loop ([`fly`]) on the library plant over several noise seeds and over a spread of the robot
+//! around the fit ([`Deviation`]: the fitted parameters and the delay a few standard errors, or
+//! a few percent, either way), and is scored by its worst case: the latest fire over all those
+//! flights, where a flight that does not fire, fires with a true attitude error above
+//! [`TuneConditions::error_max`], or breaks one of the governor's constraints disqualifies the
+//! candidate. The earliest worst case wins; among equal ones the default gains, then the lower
+//! median. The defaults are flown in the same conditions for comparison ([`Tuning`]).
+//!
+//! The flights mirror the controller FMU in the bench's HIL loop (`algorithm = "feedthrough"`,
+//! paced by the motion capture, `bench/src/hil.rs` and `bench/src/master.rs`):
+//!
+//! - a pose every `h` with per-axis attitude noise; a lost frame is no communication point: the
+//!   master's step spans two samples, the controller FMU takes the second from the held (bit for
+//!   bit repeated) attitude, and nothing new is sent;
+//! - with `loop_delay <= 0` the command of a frame's sample is read at once (feedthrough) and
+//!   sent; it moves the robot `delay` later, and the controller is told a delay of 0; the held
+//!   sample of a lost frame is no decision: the FMU coasts over it
+//!   ([`harpoon_control::Controller::coast`]), its models advancing under the command sent;
+//! - with `loop_delay = L >= 1` the FMU takes the sample at `fmi2DoStep` and shows its command
+//!   after the step: the master sends it at the next communication point, so it moves the
+//!   robot one step plus `delay` after its sample, and the controller is told `L h`; over a
+//!   lost frame both samples are decisions, and the command sent at the next frame is the held
+//!   sample's (the first one's is never read). A robot
+//!   whose commands arrive `delay` after they are sent is therefore told its whole delay by
+//!   `loop_delay = 1 + delay / h` (2 for a 5 ms delay at 200 Hz), never by 1.
+//!
+//! The gear fires when the command carrying `fire` reaches the robot; a flight's time of fire
+//! and its error are the plant's then. The governor's constraints are checked at every sample,
+//! recomputed from the outputs as `harpoon-control`'s closed-loop tests do: the reference within
+//! `gov_theta_max` of the measured attitude and of the attitude acted on, the command within
+//! `omega_max`, eq. 4 at the step `h` for the predicted momentum `J_b (W + h u)`. Samples where
+//! the governor finds no admissible reference at all ([`harpoon_control::GovernorReport`]'s
+//! `feasible` false, when even full braking breaks a constraint) are counted as well and, by
+//! default ([`TuneConditions::require_feasible`]), disqualify a candidate too.
+
+use super::{fittable_names, DELAY};
+use harpoon_control::{Controller, ControllerOutput, ControllerParams, Measurement};
+use harpoon_dynamics::{MoserVeselov, ParamError, Plant, PlantError, PlantParams, So3};
+use nalgebra::{Matrix3, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::Serialize;
+use std::collections::VecDeque;
+use std::fmt::Write as _;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+const DEG: f64 = std::f64::consts::PI / 180.0;
+
+/// Two event times closer than this are the same instant (s).
+const SAME_INSTANT: f64 = 1e-9;
+
+/// Why a tuning could not be made.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TuneError {
+    /// The plant (or the controller built on it) refuses a parameter.
+    #[error("invalid parameter: {0}")]
+    Param(#[from] ParamError),
+    /// The conditions make no sense (named).
+    #[error("invalid tuning conditions: {0}")]
+    Conditions(String),
+    /// A flight failed in the plant or the controller (a solver failure, a non-physical
+    /// inertia).
+    #[error("simulated flight failed: {0}")]
+    Flight(String),
+    /// No candidate of the grid fired within the limits in every flight: the robot cannot be
+    /// flown as asked with these gains. The defaults' figures in the same conditions.
+    #[error(
+        "no candidate of the grid fires in every flight with a true error at fire <= {:.2} deg \
+         ({} candidates); defaults: {}, default gains with the fitted model: {}",
+        error_max / DEG, candidates, defaults, default_gains
+    )]
+    NothingAdmissible {
+        /// [`TuneConditions::error_max`] (rad).
+        error_max: f64,
+        /// Candidates tried.
+        candidates: usize,
+        /// `ControllerParams::default()` (nominal model) in the same flights.
+        defaults: Box<Stats>,
+        /// The default gains with the fitted model.
+        default_gains: Box<Stats>,
+    },
+}
+
+impl From<PlantError> for TuneError {
+    fn from(e: PlantError) -> Self {
+        TuneError::Flight(e.to_string())
+    }
+}
+
+/// The controller parameters the tuner chooses, by the controller FMU's names.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Gains {
+    /// `rho`: fixed body rate per joint rate.
+    pub rho: f64,
+    /// `K_R_x`, `K_R_y`, `K_R_z` (1/s^2).
+    pub k_r: [f64; 3],
+    /// `K_omega` (1/s).
+    pub k_omega: f64,
+    /// `gov_theta_max` (rad).
+    pub gov_theta_max: f64,
+    /// `gov_rate_margin`.
+    pub gov_rate_margin: f64,
+    /// `servo_lead`.
+    pub servo_lead: bool,
+    /// `fire_angle`: largest estimated error at which the gear may fire (rad).
+    pub fire_angle: f64,
+    /// `fire_rate_max`: largest estimated body rate at which the gear may fire (rad/s).
+    pub fire_rate_max: f64,
+    /// The controller FMU's `loop_delay` (samples; -1 its default, see the module docs).
+    pub loop_delay: i32,
+}
+
+impl Gains {
+    /// The gains of `params` with the FMU's `loop_delay`.
+    pub fn of(params: &ControllerParams, loop_delay: i32) -> Self {
+        Gains {
+            rho: params.rho,
+            k_r: params.k_r,
+            k_omega: params.k_omega,
+            gov_theta_max: params.gov_theta_max,
+            gov_rate_margin: params.gov_rate_margin,
+            servo_lead: params.servo_lead,
+            fire_angle: params.fire_angle,
+            fire_rate_max: params.fire_rate_max,
+            loop_delay,
+        }
+    }
+
+    /// The controller's defaults (`ControllerParams::default()`, `loop_delay = -1`).
+    pub fn defaults() -> Self {
+        Gains::of(&ControllerParams::default(), -1)
+    }
+
+    /// `base` with these gains and `model` as the controller's nominal model.
+    pub fn apply(&self, base: &ControllerParams, model: &PlantParams) -> ControllerParams {
+        ControllerParams {
+            rho: self.rho,
+            k_r: self.k_r,
+            k_omega: self.k_omega,
+            gov_theta_max: self.gov_theta_max,
+            gov_rate_margin: self.gov_rate_margin,
+            servo_lead: self.servo_lead,
+            fire_angle: self.fire_angle,
+            fire_rate_max: self.fire_rate_max,
+            model: model.clone(),
+            ..base.clone()
+        }
+    }
+
+    /// Whether these are the default gains (`loop_delay` aside).
+    fn same_gains_as(&self, other: &Gains) -> bool {
+        Gains {
+            loop_delay: other.loop_delay,
+            ..*self
+        } == *other
+    }
+}
+
+/// The candidates: every combination of the lists (the same `K_R` on all axes, `K_omega` as
+/// `ratio * sqrt(K_R)`, the critically damped scaling of a double integrator), plus the
+/// default gains.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Grid {
+    /// `rho` values.
+    pub rho: Vec<f64>,
+    /// `K_R` values (all axes, 1/s^2).
+    pub k_r: Vec<f64>,
+    /// `K_omega / sqrt(K_R)` values (the default gains' is 60 / sqrt(600) = 2.45).
+    pub k_omega_ratio: Vec<f64>,
+    /// `gov_theta_max` values (rad).
+    pub gov_theta_max: Vec<f64>,
+    /// `gov_rate_margin` values.
+    pub gov_rate_margin: Vec<f64>,
+    /// `servo_lead` values.
+    pub servo_lead: Vec<bool>,
+    /// `fire_angle` values (rad).
+    pub fire_angle: Vec<f64>,
+    /// `fire_rate_max` values (rad/s).
+    pub fire_rate_max: Vec<f64>,
+    /// Also try the `loop_delay` that tells the controller the whole delay (`1 + delay / h`,
+    /// rounded) besides the FMU's default -1.
+    pub told_delay: bool,
+}
+
+impl Default for Grid {
+    /// 4 x 3 x 2 x 2 x 2 gains (`rho` 0.25 to 0.4, `K_R` 400 to 800, two dampings, lead on
+    /// and off, `fire_angle` 3 and 2 deg) at the default `gov_theta_max` (70 deg: 90 deg steps
+    /// from the 180 deg start stalled the flip on noise draws the tuner's seeds had not shown,
+    /// measured on a held-out seed of `tests/tune.rs`), the
+    /// default rate margin and rate limit at fire, each with the FMU's default loop delay and
+    /// with the delay told.
+    fn default() -> Self {
+        Grid {
+            rho: vec![0.25, 0.3, 0.35, 0.4],
+            k_r: vec![400.0, 600.0, 800.0],
+            k_omega_ratio: vec![1.96, 2.45],
+            gov_theta_max: vec![70.0 * DEG],
+            gov_rate_margin: vec![ControllerParams::default().gov_rate_margin],
+            servo_lead: vec![true, false],
+            fire_angle: vec![3.0 * DEG, 2.0 * DEG],
+            fire_rate_max: vec![ControllerParams::default().fire_rate_max],
+            told_delay: true,
+        }
+    }
+}
+
+impl Grid {
+    /// The candidates for a robot with command delay `delay` (s) at sampling interval `h`:
+    /// the default gains first, then the grid's combinations (without repeats).
+    pub fn candidates(&self, delay: f64, h: f64) -> Vec<Gains> {
+        let mut loop_delays = vec![-1];
+        if self.told_delay {
+            loop_delays.push(1 + (delay / h).round() as i32);
+        }
+        let mut out = vec![Gains::defaults()];
+        for &loop_delay in &loop_delays {
+            for &rho in &self.rho {
+                for &k_r in &self.k_r {
+                    for &ratio in &self.k_omega_ratio {
+                        for &gov_theta_max in &self.gov_theta_max {
+                            for &gov_rate_margin in &self.gov_rate_margin {
+                                for &servo_lead in &self.servo_lead {
+                                    for &fire_angle in &self.fire_angle {
+                                        for &fire_rate_max in &self.fire_rate_max {
+                                            let g = Gains {
+                                                rho,
+                                                k_r: [k_r; 3],
+                                                k_omega: ratio * k_r.sqrt(),
+                                                gov_theta_max,
+                                                gov_rate_margin,
+                                                servo_lead,
+                                                fire_angle,
+                                                fire_rate_max,
+                                                loop_delay,
+                                            };
+                                            if !out.contains(&g) {
+                                                out.push(g);
+                                            }
+                                        }
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+}
+
+/// One way the robot may differ from the fit: a plant parameter (the plant FMU's name)
+/// scaled by `1 +- amount`, or the command delay ([`DELAY`], `delay_ms`) shifted by
+/// `+- amount` ms. `J_body_yy` scales all three body inertias (the planar flip sees only
+/// `J_body_yy`; alone, `J_body_yy` x1.05 breaks the triangle inequality of a robot whose body
+/// is as flat as harpoon-v2's).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Deviation {
+    /// The parameter: a plant FMU name, or `delay_ms`.
+    pub name: String,
+    /// Relative for a plant parameter, ms for the delay (>= 0).
+    pub amount: f64,
+}
+
+impl Deviation {
+    /// A deviation of `name` by `amount` (see the type's docs).
+    pub fn new(name: &str, amount: f64) -> Self {
+        Deviation {
+            name: name.into(),
+            amount,
+        }
+    }
+
+    /// The free parameters of a fit at `sigmas` standard errors each (the delay's in ms,
+    /// the others relative to their estimate).
+    pub fn from_fit(result: &super::FitResult, sigmas: f64) -> Vec<Deviation> {
+        result
+            .parameters
+            .iter()
+            .filter(|e| !e.fixed && e.stderr > 0.0)
+            .map(|e| {
+                let amount = if e.name == DELAY {
+                    sigmas * e.stderr
+                } else {
+                    sigmas * e.stderr / e.estimate.abs()
+                };
+                Deviation::new(&e.name, amount)
+            })
+            .collect()
+    }
+
+    /// The robot and delay (s) with this deviation applied `sign` (+1 or -1) times.
+    fn apply(&self, plant: &PlantParams, delay: f64, sign: f64) -> (PlantParams, f64) {
+        let mut p = plant.clone();
+        if self.name == DELAY {
+            return (p, (delay + sign * 1e-3 * self.amount).max(0.0));
+        }
+        let factor = 1.0 + sign * self.amount;
+        if self.name == "J_body_yy" {
+            p.j_body = p.j_body.map(|j| j * factor);
+        } else if let Some(v) = p.named_mut(&self.name) {
+            *v *= factor;
+        }
+        (p, delay)
+    }
+}
+
+/// The conditions of a HIL flight, as [`fly`] simulates them.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FlightConditions {
+    /// Command-to-motion delay (s): from the instant a command is sent until the robot moves
+    /// by it (the fit's `delay_ms`).
+    pub delay: f64,
+    /// Attitude noise of the motion capture, standard deviation per body axis (rad).
+    pub noise: f64,
+    /// Probability of losing a motion-capture frame (the first one, the release, never is).
+    pub frame_loss: f64,
+    /// The flight's end (s): a flight that has not fired by then did not fire.
+    pub t_end: f64,
+    /// How a lost frame reaches the controller: `true` as in the bench's paced HIL loop (the
+    /// controller FMU's sample from the held attitude: a coast at feedthrough timing, a decision
+    /// with `loop_delay >= 1`, module docs), `false` not at all
+    /// (no sample, the command holds: a controller that steps on poses only).
+    pub held_sample: bool,
+}
+
+/// What [`tune`] flies each candidate in, and how it scores them.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TuneConditions {
+    /// Everything the tuner does not choose: the goal (`roll_d`, `pitch_d`, `yaw_d`), `h`,
+    /// `omega_max`, the trigger. Its gains and model are replaced.
+    #[serde(skip)]
+    pub base: ControllerParams,
+    /// Motion-capture noise per body axis, 1 sigma (rad).
+    pub noise: f64,
+    /// Probability of losing a motion-capture frame.
+    pub frame_loss: f64,
+    /// The flights' end (s).
+    pub t_end: f64,
+    /// Noise and frame-loss seeds: every candidate flies each (common random numbers).
+    pub seeds: Vec<u64>,
+    /// The robot around the fit: every deviation at `+` and `-`, one at a time, besides the
+    /// fit itself.
+    pub spread: Vec<Deviation>,
+    /// Largest accepted true attitude error at fire (rad): by default the acceptance's 3 deg.
+    pub error_max: f64,
+    /// Lost frames as [`FlightConditions::held_sample`].
+    pub held_sample: bool,
+    /// Disqualify a candidate at a sample where its governor finds no admissible reference.
+    pub require_feasible: bool,
+    /// The candidates.
+    pub grid: Grid,
+    /// Worker threads (1 or 2).
+    pub threads: usize,
+}
+
+impl Default for TuneConditions {
+    /// A HIL flight of issue 13: the 180 deg flip, 0.1 deg noise, 10 % of the frames lost,
+    /// 0.6 s, seeds 0 to 7, the robot +-5 % in `J_body_yy` (all body inertias), `m_app` and
+    /// `servo_kv` and +-0.5 ms in the delay, an error at fire of at most 3 deg (the acceptance's;
+    /// a tighter margin disqualified the controller's own defaults on the nominal robot, whose
+    /// trigger holds them under 3 deg, for a less robust choice), the default
+    /// [`Grid`], two threads.
+    fn default() -> Self {
+        TuneConditions {
+            base: ControllerParams::default(),
+            noise: 0.1 * DEG,
+            frame_loss: 0.1,
+            t_end: 0.6,
+            held_sample: true,
+            seeds: (0..8).collect(),
+            spread: vec![
+                Deviation::new("J_body_yy", 0.05),
+                Deviation::new("m_app", 0.05),
+                Deviation::new("servo_kv", 0.05),
+                Deviation::new(DELAY, 0.5),
+            ],
+            error_max: 3.0 * DEG,
+            require_feasible: true,
+            grid: Grid::default(),
+            threads: 2,
+        }
+    }
+}
+
+impl TuneConditions {
+    /// The flight conditions for a robot with command delay `delay` (s).
+    pub fn flight(&self, delay: f64) -> FlightConditions {
+        FlightConditions {
+            delay,
+            noise: self.noise,
+            frame_loss: self.frame_loss,
+            t_end: self.t_end,
+            held_sample: self.held_sample,
+        }
+    }
+
+    /// The robots flown: the fit, then each deviation at `+` and `-`, with their delays (s).
+    pub fn robots(&self, plant: &PlantParams, delay: f64) -> Vec<(PlantParams, f64)> {
+        let mut out = vec![(plant.clone(), delay)];
+        for d in &self.spread {
+            for sign in [1.0, -1.0] {
+                out.push(d.apply(plant, delay, sign));
+            }
+        }
+        out
+    }
+
+    fn check(&self, plant: &PlantParams, delay: f64) -> Result<(), TuneError> {
+        let bad = |what: &str| Err(TuneError::Conditions(what.into()));
+        self.base.validate()?;
+        plant.validate()?;
+        if !(delay.is_finite() && delay >= 0.0) {
+            return bad("the delay must be finite and >= 0 s");
+        }
+        if !(self.noise.is_finite() && self.noise >= 0.0) {
+            return bad("noise must be finite and >= 0 rad");
+        }
+        if !(0.0..1.0).contains(&self.frame_loss) {
+            return bad("frame_loss must be in [0, 1)");
+        }
+        if !(self.t_end.is_finite() && self.t_end > 0.0) {
+            return bad("t_end must be > 0 s");
+        }
+        if self.seeds.is_empty() {
+            return bad("no seed");
+        }
+        if !(self.error_max.is_finite() && self.error_max > 0.0) {
+            return bad("error_max must be > 0 rad");
+        }
+        if !(1..=2).contains(&self.threads) {
+            return bad("threads must be 1 or 2");
+        }
+        for d in &self.spread {
+            let known = d.name == DELAY || fittable_names().contains(&d.name.as_str());
+            let relative_ok = d.name == DELAY || d.amount < 1.0;
+            if !(known && d.amount.is_finite() && d.amount >= 0.0 && relative_ok) {
+                return Err(TuneError::Conditions(format!(
+                    "spread `{}` by {}: a fittable parameter by a fraction in [0, 1), or {DELAY} \
+                     by >= 0 ms",
+                    d.name, d.amount
+                )));
+            }
+        }
+        for (p, _) in self.robots(plant, delay) {
+            p.validate()?;
+        }
+        Ok(())
+    }
+}
+
+/// One simulated flight.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FlightOutcome {
+    /// When the gear fired (s), if it did by the flight's end.
+    pub t_fire: Option<f64>,
+    /// The true attitude's error to the goal then (rad; NaN if it did not fire).
+    pub error_at_fire: f64,
+    /// Controller samples taken.
+    pub samples: usize,
+    /// Samples where the governor found no admissible reference.
+    pub infeasible: usize,
+    /// Samples where a governor constraint, recomputed from the outputs, did not hold.
+    pub violations: usize,
+}
+
+impl FlightOutcome {
+    /// Fired, within `error_max`, every constraint kept (and, with `require_feasible`, the
+    /// governor always feasible).
+    pub fn accepted(&self, error_max: f64, require_feasible: bool) -> bool {
+        self.t_fire.is_some()
+            && self.error_at_fire <= error_max
+            && self.violations == 0
+            && (!require_feasible || self.infeasible == 0)
+    }
+}
+
+/// Box-Muller.
+fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
+    let u1: f64 = rng.gen_range(f64::MIN_POSITIVE..1.0);
+    let u2: f64 = rng.gen();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+/// Whether a governor constraint fails at a sample, recomputed from the output: the
+/// reference within `gov_theta_max` of the (re-normalised) measurement and of the attitude
+/// acted on, the command within `omega_max`, eq. 4 at the step `h` for `J_b (W + h u)` (the
+/// Moser-Veselov module's margin, with `J_b` the controller's model).
+fn violates_constraints(
+    params: &ControllerParams,
+    mv: &MoserVeselov,
+    r_meas: &Matrix3<f64>,
+    out: &ControllerOutput,
+) -> bool {
+    let (Ok(gamma), Ok(r_m)) = (So3::from_quaternion(out.ref_q), So3::nearest(r_meas)) else {
+        return true;
+    };
+    let limit = params.gov_theta_max + 1e-9;
+    if gamma.angle_to(&r_m) > limit || gamma.angle_to(&out.attitude) > limit {
+        return true;
+    }
+    if out.omega_cmd.norm() > params.omega_max + 1e-9 {
+        return true;
+    }
+    let pi = mv.inertia() * (out.omega_m + params.h * out.u);
+    let scale = 4.0 * mv.j_d().norm_squared();
+    mv.existence_margin(params.h, &pi) < -1e-12 * scale
+}
+
+/// Flies `params` with the FMU's `loop_delay` on the robot `truth` in `conditions` (module
+/// docs), the noise and frame losses drawn from `seed`; stops at the fire.
+pub fn fly(
+    truth: &PlantParams,
+    params: &ControllerParams,
+    loop_delay: i32,
+    conditions: &FlightConditions,
+    seed: u64,
+) -> Result<FlightOutcome, TuneError> {
+    fly_until(
+        truth,
+        params,
+        loop_delay,
+        conditions,
+        seed,
+        conditions.t_end,
+    )
+}
+
+/// [`fly`] to `t_stop` (<= the conditions' end; a fire later than that is not seen).
+fn fly_until(
+    truth: &PlantParams,
+    params: &ControllerParams,
+    loop_delay: i32,
+    conditions: &FlightConditions,
+    seed: u64,
+    t_stop: f64,
+) -> Result<FlightOutcome, TuneError> {
+    let h = params.h;
+    let mut plant = Plant::new(truth.clone())?;
+    let mut ctl = Controller::new(params.clone())?;
+    let r_d = *ctl.desired();
+    let mv = MoserVeselov::new(ctl.joint_model().geometry().j_b)
+        .map_err(|e| TuneError::Flight(e.to_string()))?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut outcome = FlightOutcome {
+        t_fire: None,
+        error_at_fire: f64::NAN,
+        samples: 0,
+        infeasible: 0,
+        violations: 0,
+    };
+    // Commands on their way to the robot: (arrival, command, fire).
+    let mut pending: VecDeque<(f64, Vector3<f64>, bool)> = VecDeque::new();
+    // Applies the commands that arrive by `t`; Some(outcome) once the gear has fired.
+    let arrive = |plant: &mut Plant,
+                  pending: &mut VecDeque<(f64, Vector3<f64>, bool)>,
+                  t: f64|
+     -> Result<Option<(f64, f64)>, TuneError> {
+        while let Some(&(ta, cmd, fire)) = pending.front() {
+            if ta > t + SAME_INSTANT {
+                break;
+            }
+            if ta - plant.time() > SAME_INSTANT {
+                plant.do_step(ta - plant.time())?;
+            }
+            plant.set_command(cmd);
+            pending.pop_front();
+            if fire {
+                return Ok(Some((ta, r_d.angle_to(plant.r_body()))));
+            }
+        }
+        Ok(None)
+    };
+    // Only samples at a frame (feedthrough, `loop_delay <= 0`) or taken at `fmi2DoStep`
+    // (`loop_delay >= 1`) come here: a held sample at feedthrough timing coasts.
+    let (delay, delay_min) = match loop_delay {
+        d if d >= 1 => (d as f64 * h, d as f64 * h),
+        _ => (0.0, 0.0),
+    };
+    let mut held_pose: Option<Matrix3<f64>> = None;
+    let mut k = 0usize;
+    loop {
+        let t = k as f64 * h;
+        if t > t_stop + SAME_INSTANT {
+            break;
+        }
+        if let Some((t_fire, err)) = arrive(&mut plant, &mut pending, t)? {
+            outcome.t_fire = Some(t_fire);
+            outcome.error_at_fire = err;
+            return Ok(outcome);
+        }
+        if t - plant.time() > SAME_INSTANT {
+            plant.do_step(t - plant.time())?;
+        }
+        let xi = Vector3::from_fn(|_, _| conditions.noise * gaussian(&mut rng));
+        let lost = k > 0 && rng.gen::<f64>() < conditions.frame_loss;
+        let (pose, held) = match (lost, held_pose) {
+            (true, Some(p)) => (p, true),
+            _ => (plant.r_body().matrix() * So3::exp(&xi).matrix(), false),
+        };
+        if held && !conditions.held_sample {
+            k += 1;
+            continue;
+        }
+        if !held && loop_delay >= 1 {
+            // Held timing: the command shown now is the last step's.
+            let last = *ctl.output();
+            pending.push_back((t + conditions.delay, last.omega_cmd, last.fire));
+        }
+        if held && loop_delay <= 0 {
+            // Feedthrough timing: the held sample's command is never read; the FMU coasts.
+            ctl.coast(t).map_err(|e| TuneError::Flight(e.to_string()))?;
+            outcome.samples += 1;
+            k += 1;
+            continue;
+        }
+        let out = ctl
+            .step(&Measurement {
+                delay,
+                delay_min,
+                ..Measurement::attitude(pose, t)
+            })
+            .map_err(|e| TuneError::Flight(e.to_string()))?;
+        outcome.samples += 1;
+        outcome.infeasible += usize::from(!out.governor.feasible);
+        outcome.violations += usize::from(violates_constraints(params, &mv, &pose, &out));
+        if !held && loop_delay <= 0 {
+            pending.push_back((t + conditions.delay, out.omega_cmd, out.fire));
+        }
+        held_pose = Some(pose);
+        k += 1;
+    }
+    if let Some((t_fire, err)) = arrive(&mut plant, &mut pending, t_stop)? {
+        outcome.t_fire = Some(t_fire);
+        outcome.error_at_fire = err;
+    }
+    Ok(outcome)
+}
+
+/// A candidate's flights, summarised.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Stats {
+    /// Flights flown (fewer than planned when the candidate was dropped early).
+    pub flights: usize,
+    /// Flights that did not fire by the end, fired beyond the error limit or broke a
+    /// constraint.
+    pub failures: usize,
+    /// Latest fire over the flights (s); infinite if any failed.
+    pub worst_t_fire: f64,
+    /// Median fire over the flights that fired (s; NaN if none).
+    pub median_t_fire: f64,
+    /// Largest true error at fire over the flights that fired (rad; NaN if none).
+    pub worst_error: f64,
+    /// Flights that did not fire at all.
+    pub not_fired: usize,
+    /// Samples without an admissible reference, over all flights.
+    pub infeasible_samples: usize,
+    /// Samples breaking a governor constraint, over all flights.
+    pub violations: usize,
+}
+
+impl Stats {
+    fn of(outcomes: &[FlightOutcome], error_max: f64, require_feasible: bool) -> Stats {
+        let mut fired: Vec<f64> = outcomes.iter().filter_map(|o| o.t_fire).collect();
+        fired.sort_by(f64::total_cmp);
+        let failures = outcomes
+            .iter()
+            .filter(|o| !o.accepted(error_max, require_feasible))
+            .count();
+        let median_t_fire = match fired.len() {
+            0 => f64::NAN,
+            n if n % 2 == 1 => fired[n / 2],
+            n => 0.5 * (fired[n / 2 - 1] + fired[n / 2]),
+        };
+        Stats {
+            flights: outcomes.len(),
+            failures,
+            worst_t_fire: if failures > 0 || outcomes.is_empty() {
+                f64::INFINITY
+            } else {
+                fired.last().copied().unwrap_or(f64::INFINITY)
+            },
+            median_t_fire,
+            worst_error: outcomes
+                .iter()
+                .filter(|o| o.t_fire.is_some())
+                .map(|o| o.error_at_fire)
+                .fold(f64::NAN, f64::max),
+            not_fired: outcomes.iter().filter(|o| o.t_fire.is_none()).count(),
+            infeasible_samples: outcomes.iter().map(|o| o.infeasible).sum(),
+            violations: outcomes.iter().map(|o| o.violations).sum(),
+        }
+    }
+}
+
+impl std::fmt::Display for Stats {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} flights, {} failed ({} not fired), t_fire worst {:.3} s median {:.3} s, worst \
+             error {:.2} deg, {} infeasible samples, {} constraint violations",
+            self.flights,
+            self.failures,
+            self.not_fired,
+            self.worst_t_fire,
+            self.median_t_fire,
+            self.worst_error / DEG,
+            self.infeasible_samples,
+            self.violations
+        )
+    }
+}
+
+/// The tuner's choice and what it measured.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Tuning {
+    /// The chosen gains and `loop_delay`.
+    pub gains: Gains,
+    /// The controller's parameters for flying the robot: `conditions.base` with the gains and
+    /// the fitted plant as its model.
+    #[serde(skip)]
+    pub params: ControllerParams,
+    /// The chosen candidate over every flight.
+    pub tuned: Stats,
+    /// `ControllerParams::default()` (nominal model, `loop_delay = -1`) in the same flights.
+    pub defaults: Stats,
+    /// The default gains with the fitted model (`loop_delay = -1`) in the same flights.
+    pub default_gains: Stats,
+    /// Candidates on the grid.
+    pub candidates: usize,
+    /// Flights flown by the search (candidates are dropped at their first flight worse than
+    /// the best worst case so far).
+    pub flights: usize,
+    /// Flights per candidate: seeds x robots.
+    pub flights_per_candidate: usize,
+    /// Wall time of the whole tuning.
+    #[serde(skip)]
+    pub elapsed: Duration,
+}
+
+/// Flies one candidate on every robot and seed; with `bound`, stops at the first flight that
+/// fails or fires later than the bound (a worse worst case than a candidate already found)
+/// and returns `None`; else lowers the bound to its own worst case.
+fn evaluate(
+    params: &ControllerParams,
+    loop_delay: i32,
+    robots: &[(PlantParams, f64)],
+    conditions: &TuneConditions,
+    bound: Option<&AtomicU64>,
+    flown: &AtomicU64,
+) -> Result<Option<Vec<FlightOutcome>>, TuneError> {
+    let mut outcomes = Vec::with_capacity(robots.len() * conditions.seeds.len());
+    for (truth, delay) in robots {
+        let flight = conditions.flight(*delay);
+        for &seed in &conditions.seeds {
+            let cap = bound.map_or(f64::INFINITY, |b| f64::from_bits(b.load(Ordering::Relaxed)));
+            let t_stop = conditions.t_end.min(cap + 0.5 * params.h);
+            let o = fly_until(truth, params, loop_delay, &flight, seed, t_stop)?;
+            flown.fetch_add(1, Ordering::Relaxed);
+            if bound.is_some()
+                && (!o.accepted(conditions.error_max, conditions.require_feasible)
+                    || o.t_fire.is_some_and(|t| t > cap + SAME_INSTANT))
+            {
+                return Ok(None);
+            }
+            outcomes.push(o);
+        }
+    }
+    if let Some(b) = bound {
+        let s = Stats::of(&outcomes, conditions.error_max, conditions.require_feasible);
+        // Non-negative floats order as their bits.
+        b.fetch_min(s.worst_t_fire.to_bits(), Ordering::Relaxed);
+    }
+    Ok(Some(outcomes))
+}
+
+/// Chooses the controller's parameters for flying `plant` (the fitted robot, which becomes the
+/// controller's model) whose commands move it `delay` (s) after they are sent (module docs).
+pub fn tune(
+    plant: &PlantParams,
+    delay: f64,
+    conditions: &TuneConditions,
+) -> Result<Tuning, TuneError> {
+    let start = Instant::now();
+    conditions.check(plant, delay)?;
+    let base = &conditions.base;
+    let robots = conditions.robots(plant, delay);
+    let candidates = conditions.grid.candidates(delay, base.h);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(conditions.threads)
+        .build()
+        .map_err(|e| TuneError::Conditions(format!("thread pool: {e}")))?;
+    let bound = AtomicU64::new(f64::INFINITY.to_bits());
+    let flown = AtomicU64::new(0);
+    let (em, rf) = (conditions.error_max, conditions.require_feasible);
+    let defaults = Gains::defaults().apply(base, &PlantParams::harpoon_v2());
+    let reference = [(defaults, -1), (Gains::defaults().apply(base, plant), -1)];
+    let (found, compared) = pool.install(|| {
+        let found: Result<Vec<_>, TuneError> = candidates
+            .par_iter()
+            .with_max_len(1)
+            .map(|g| {
+                let params = g.apply(base, plant);
+                evaluate(
+                    &params,
+                    g.loop_delay,
+                    &robots,
+                    conditions,
+                    Some(&bound),
+                    &flown,
+                )
+            })
+            .collect();
+        let compared: Result<Vec<_>, TuneError> = reference
+            .par_iter()
+            .map(|(p, l)| evaluate(p, *l, &robots, conditions, None, &flown))
+            .collect();
+        (found, compared)
+    });
+    let compared = compared?;
+    let stats = |o: &Option<Vec<FlightOutcome>>| Stats::of(o.as_deref().unwrap_or(&[]), em, rf);
+    let (defaults, default_gains) = (stats(&compared[0]), stats(&compared[1]));
+    let default = Gains::defaults();
+    let best = found?
+        .iter()
+        .zip(&candidates)
+        .filter_map(|(o, g)| o.as_ref().map(|o| (Stats::of(o, em, rf), g)))
+        .filter(|(s, _)| s.worst_t_fire.is_finite())
+        .min_by(|(a, ga), (b, gb)| {
+            let tie = (a.worst_t_fire - b.worst_t_fire).abs() <= SAME_INSTANT;
+            if !tie {
+                return a.worst_t_fire.total_cmp(&b.worst_t_fire);
+            }
+            // Ties: the default gains (default loop delay first), then the lower median,
+            // then the smaller error.
+            let rank = |g: &Gains| match (g.same_gains_as(&default), g.loop_delay == -1) {
+                (true, true) => 0,
+                (true, false) => 1,
+                _ => 2,
+            };
+            rank(ga)
+                .cmp(&rank(gb))
+                .then(a.median_t_fire.total_cmp(&b.median_t_fire))
+                .then(a.worst_error.total_cmp(&b.worst_error))
+        });
+    let Some((tuned, gains)) = best else {
+        return Err(TuneError::NothingAdmissible {
+            error_max: em,
+            candidates: candidates.len(),
+            defaults: Box::new(defaults),
+            default_gains: Box::new(default_gains),
+        });
+    };
+    Ok(Tuning {
+        gains: *gains,
+        params: gains.apply(base, plant),
+        tuned,
+        defaults,
+        default_gains,
+        candidates: candidates.len(),
+        flights: flown.load(Ordering::Relaxed) as usize,
+        flights_per_candidate: robots.len() * conditions.seeds.len(),
+        elapsed: start.elapsed(),
+    })
+}
+
+/// The `[unit.start]` lines that give the controller FMU the tuned parameters (its names):
+/// the gains, `loop_delay`, and the `model_*` of the fitted plant where it differs from the
+/// FMU's default model (harpoon-v2). It is the whole controller block for the fitted robot:
+/// use it instead of the `[unit.start]` of `model.toml`, whose `model_*` it repeats (a key
+/// given twice is a TOML error).
+pub fn start_toml(tuning: &Tuning) -> String {
+    let g = &tuning.gains;
+    let mut t = String::new();
+    let _ = writeln!(
+        t,
+        "# Controller tuned by `harpoon-bench fit` for the fitted robot: worst fire {:.3} s \
+         (median {:.3} s, worst error {:.2} deg) over {} simulated flights; the controller's \
+         defaults (nominal model): {}.",
+        tuning.tuned.worst_t_fire,
+        tuning.tuned.median_t_fire,
+        tuning.tuned.worst_error / DEG,
+        tuning.tuned.flights,
+        if tuning.defaults.worst_t_fire.is_finite() {
+            format!("worst fire {:.3} s", tuning.defaults.worst_t_fire)
+        } else {
+            format!(
+                "{} of {} flights failed",
+                tuning.defaults.failures, tuning.defaults.flights
+            )
+        }
+    );
+    let _ = writeln!(t, "[unit.start]");
+    let _ = writeln!(t, "rho = {:?}", g.rho);
+    for (axis, k) in ["x", "y", "z"].iter().zip(g.k_r) {
+        let _ = writeln!(t, "K_R_{axis} = {k:?}");
+    }
+    let _ = writeln!(t, "K_omega = {:?}", g.k_omega);
+    let _ = writeln!(
+        t,
+        "gov_theta_max = {:?} # {:.1} deg",
+        g.gov_theta_max,
+        g.gov_theta_max / DEG
+    );
+    let _ = writeln!(t, "gov_rate_margin = {:?}", g.gov_rate_margin);
+    let _ = writeln!(t, "servo_lead = {}", g.servo_lead);
+    let _ = writeln!(
+        t,
+        "fire_angle = {:?} # {:.2} deg",
+        g.fire_angle,
+        g.fire_angle / DEG
+    );
+    let _ = writeln!(t, "fire_rate_max = {:?}", g.fire_rate_max);
+    let _ = writeln!(t, "loop_delay = {}", g.loop_delay);
+    let nominal = PlantParams::harpoon_v2();
+    let mut model = tuning.params.model.clone();
+    let mut reference = nominal.clone();
+    for name in fittable_names().into_iter().filter(|n| *n != DELAY) {
+        let (Some(v), Some(n)) = (model.named_mut(name), reference.named_mut(name)) else {
+            continue;
+        };
+        if *v != *n {
+            let _ = writeln!(t, "model_{name} = {:e}", *v);
+        }
+    }
+    t
+}
+
+impl TuneConditions {
+    /// The default conditions with the noise and frame loss the fitted flights showed: the
+    /// noise the fit's attitude residual RMS per axis (what the fitted model leaves is the
+    /// motion capture's noise), the frame loss the share of `h`-spaced poses missing from the
+    /// logs (at most 0.5).
+    pub fn measured(result: &super::FitResult, flights: &[super::Flight]) -> Self {
+        let base = TuneConditions::default();
+        let h = base.base.h;
+        let (mut expected, mut seen) = (0.0, 0.0);
+        for f in flights {
+            if let (Some(first), Some(last)) = (f.poses.first(), f.poses.last()) {
+                expected += ((last.0 - first.0) / h).round() + 1.0;
+                seen += f.poses.len() as f64;
+            }
+        }
+        let frame_loss = if expected > 0.0 {
+            (1.0 - seen / expected).clamp(0.0, 0.5)
+        } else {
+            base.frame_loss
+        };
+        let noise = result.residual_rms_deg * DEG;
+        TuneConditions {
+            noise: if noise.is_finite() { noise } else { base.noise },
+            frame_loss,
+            ..base
+        }
+    }
+}
