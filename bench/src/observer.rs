@@ -108,9 +108,9 @@ struct CsvSink {
 
 impl CsvSink {
     /// Rows per batch handed to the writer thread.
-    const ROWS_PER_BATCH: usize = 128;
+    const ROWS_PER_BATCH: usize = 16;
     /// Full batches that may wait for the writer thread.
-    const BATCHES_IN_FLIGHT: usize = 4;
+    const BATCHES_IN_FLIGHT: usize = 32;
 
     /// Starts the writer thread on `out` (the header already written).
     fn start(
