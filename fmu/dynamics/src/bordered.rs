@@ -2,6 +2,7 @@
 //! mass matrix `B^T M6 B`): a 3x3 block for the body rotation bordered by one row and column for
 //! the joint angle.
 
+use crate::sym3::adjugate_sym3;
 use nalgebra::{Matrix3, Vector3};
 #[cfg(test)]
 use nalgebra::{Matrix4, Vector4};
@@ -41,26 +42,13 @@ impl Bordered3 {
     /// criterion on `A`, then `s > 0`).
     pub(crate) fn new_spd(a: &Matrix3<f64>, b: &Vector3<f64>, d: f64) -> Option<Self> {
         // The symmetric inverse by cofactors (A is read as symmetric: its upper triangle).
-        let (a00, a01, a02, a11, a12, a22) = (
-            a[(0, 0)],
-            a[(0, 1)],
-            a[(0, 2)],
-            a[(1, 1)],
-            a[(1, 2)],
-            a[(2, 2)],
-        );
-        let c00 = a11 * a22 - a12 * a12;
-        let c01 = a02 * a12 - a01 * a22;
-        let c02 = a01 * a12 - a02 * a11;
-        let c11 = a00 * a22 - a02 * a02;
-        let c12 = a01 * a02 - a00 * a12;
-        let c22 = a00 * a11 - a01 * a01;
-        let det = a00 * c00 + a01 * c01 + a02 * c02;
-        // Sylvester's criterion: leading minors a00, c22 (the 2x2 one) and det positive.
-        if !(a00 > 0.0 && c22 > 0.0 && det > 0.0 && det.is_finite()) {
+        let adj = adjugate_sym3(a);
+        let det = a[(0, 0)] * adj[(0, 0)] + a[(0, 1)] * adj[(0, 1)] + a[(0, 2)] * adj[(0, 2)];
+        // Sylvester's criterion: leading minors a00, the 2x2 one (adj[(2, 2)]) and det positive.
+        if !(a[(0, 0)] > 0.0 && adj[(2, 2)] > 0.0 && det > 0.0 && det.is_finite()) {
             return None;
         }
-        let a_inv = Matrix3::new(c00, c01, c02, c01, c11, c12, c02, c12, c22) / det;
+        let a_inv = adj / det;
         let a_inv_b = a_inv * b;
         let s = d - b.dot(&a_inv_b);
         (s > 0.0 && s.is_finite()).then_some(Bordered3 {

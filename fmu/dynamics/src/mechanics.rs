@@ -7,6 +7,7 @@
 
 use crate::params::{JointKind, ParamError, PlantParams};
 use crate::so3::{hat, So3};
+use crate::sym3::adjugate_sym3;
 use nalgebra::{Matrix3, Matrix4, Matrix6, SMatrix, Vector3, Vector4, Vector6};
 
 /// Mass properties and joint geometry derived from [`PlantParams`].
@@ -272,26 +273,6 @@ impl<const K: usize> TrigPolys<K> {
         }
         sum
     }
-}
-
-/// The adjugate (transposed cofactor matrix) of a symmetric 3x3 matrix, read from its upper
-/// triangle.
-fn adjugate_sym3(a: &Matrix3<f64>) -> Matrix3<f64> {
-    let (a00, a01, a02, a11, a12, a22) = (
-        a[(0, 0)],
-        a[(0, 1)],
-        a[(0, 2)],
-        a[(1, 1)],
-        a[(1, 2)],
-        a[(2, 2)],
-    );
-    let c00 = a11 * a22 - a12 * a12;
-    let c01 = a02 * a12 - a01 * a22;
-    let c02 = a01 * a12 - a02 * a11;
-    let c11 = a00 * a22 - a02 * a02;
-    let c12 = a01 * a02 - a00 * a12;
-    let c22 = a00 * a11 - a01 * a01;
-    Matrix3::new(c00, c01, c02, c01, c11, c12, c02, c12, c22)
 }
 
 /// `J_d = tr(J)/2 I - J`.

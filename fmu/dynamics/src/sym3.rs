@@ -1,5 +1,6 @@
 //! Symmetric 3x3 eigenproblems in closed form (no iteration): the smallest eigenvalue and an
-//! eigenvector, used by the Moser-Veselov existence condition and the controller's allocation.
+//! eigenvector, used by the Moser-Veselov existence condition and the controller's allocation;
+//! and the adjugate, for the closed-form inverses of the revolute joint's solves.
 
 use nalgebra::{Matrix3, Vector3};
 
@@ -32,4 +33,25 @@ pub fn eigenvector_sym3(m: &Matrix3<f64>, lambda: f64) -> Vector3<f64> {
         .max_by(|x, y| x.norm_squared().total_cmp(&y.norm_squared()))
         .and_then(|v| v.try_normalize(1e-300))
         .unwrap_or_else(Vector3::zeros)
+}
+
+/// The adjugate (transposed cofactor matrix) of a symmetric 3x3 matrix, read from its upper
+/// triangle.
+#[inline]
+pub fn adjugate_sym3(a: &Matrix3<f64>) -> Matrix3<f64> {
+    let (a00, a01, a02, a11, a12, a22) = (
+        a[(0, 0)],
+        a[(0, 1)],
+        a[(0, 2)],
+        a[(1, 1)],
+        a[(1, 2)],
+        a[(2, 2)],
+    );
+    let c00 = a11 * a22 - a12 * a12;
+    let c01 = a02 * a12 - a01 * a22;
+    let c02 = a01 * a12 - a02 * a11;
+    let c11 = a00 * a22 - a02 * a02;
+    let c12 = a01 * a02 - a00 * a12;
+    let c22 = a00 * a11 - a01 * a01;
+    Matrix3::new(c00, c01, c02, c01, c11, c12, c02, c12, c22)
 }
