@@ -227,19 +227,19 @@ impl Report {
         for t in &self.tables {
             self.table_html(&mut h, t);
         }
-        for (heading, name, text) in &self.listings {
+        let system_file = self
+            .system_file
+            .iter()
+            .map(|(name, text)| ("System file", name.as_str(), text.as_str()));
+        let listings = self
+            .listings
+            .iter()
+            .map(|(heading, name, text)| (heading.as_str(), name.as_str(), text.as_str()));
+        for (heading, name, text) in listings.chain(system_file) {
             let _ = writeln!(
                 h,
                 "<h2>{}</h2>\n<p><code>{}</code></p>\n<pre>{}</pre>",
                 escape(heading),
-                escape(name),
-                escape(text)
-            );
-        }
-        if let Some((name, text)) = &self.system_file {
-            let _ = writeln!(
-                h,
-                "<h2>System file</h2>\n<p><code>{}</code></p>\n<pre>{}</pre>",
                 escape(name),
                 escape(text)
             );

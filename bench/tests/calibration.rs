@@ -76,13 +76,7 @@ fn a_fitted_and_tuned_model_flies_the_robot_again() {
     let first = dir.join("flight1");
     let before = with_plant(&first, &[]);
     let fit = dir.join("fit");
-    bench_ok(&[
-        "fit",
-        first.to_str().unwrap(),
-        "--tune",
-        "--out",
-        fit.to_str().unwrap(),
-    ]);
+    let fit_json = common::fit_ok(&[&first], &fit, &["--tune"], "fit --tune");
     for f in [
         "fit.json",
         "model.toml",
@@ -114,8 +108,6 @@ fn a_fitted_and_tuned_model_flies_the_robot_again() {
         );
     }
     assert!(start["loop_delay"].as_integer().is_some(), "{model}");
-    let fit_json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(fit.join("fit.json")).unwrap()).unwrap();
     assert!(
         fit_json["tuning"]["tuned"]["failures"] == 0,
         "{}",

@@ -100,23 +100,7 @@ fn two_emulated_flights_identify_the_perturbed_robot() {
         );
         let fit_dir = dir.join("fit");
         let _ = std::fs::remove_dir_all(&fit_dir);
-        let o = Command::new(common::bench_bin())
-            .arg("fit")
-            .arg(&pi)
-            .arg(&two)
-            .arg("--out")
-            .arg(&fit_dir)
-            .output()
-            .unwrap();
-        assert_eq!(
-            o.status.code(),
-            Some(0),
-            "seed {seed}: {}",
-            String::from_utf8_lossy(&o.stderr)
-        );
-        let fit: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(fit_dir.join("fit.json")).unwrap())
-                .unwrap();
+        let fit = common::fit_ok(&[&pi, &two], &fit_dir, &[], &format!("seed {seed}"));
         println!(
             "seed {seed}: attitude rms {:.3} deg (nominal {:.3}), joint rms {} deg",
             fit["residual_rms_deg"], fit["nominal_rms_deg"], fit["theta_rms_deg"]

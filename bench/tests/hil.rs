@@ -872,21 +872,7 @@ fn a_perturbed_emulated_robot_is_flown_and_fitted() {
     println!("perturbed robot: t_fire {t_fire} s");
     assert!(t_fire > 0.3, "{s}");
     let fit_dir = system.parent().unwrap().join("fit");
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_harpoon-bench"))
-        .arg("fit")
-        .arg(&out)
-        .arg("--out")
-        .arg(&fit_dir)
-        .output()
-        .unwrap();
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let fit: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(fit_dir.join("fit.json")).unwrap()).unwrap();
+    let fit = common::fit_ok(&[&out], &fit_dir, &[], "the perturbed robot's fit");
     for (name, want) in truth {
         let e = fit["parameters"]
             .as_array()

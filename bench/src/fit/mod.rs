@@ -78,6 +78,18 @@ fn value_of(p: &PlantParams, name: &str) -> f64 {
     p.clone().named_mut(name).map_or(f64::NAN, |v| *v)
 }
 
+/// The fittable parameters whose value in `plant` differs from `nominal`, in [`FITTABLE`]'s
+/// order: what a fitted model changes (`model.toml`, the tuned controller's block).
+pub fn changed_parameters(plant: &PlantParams, nominal: &PlantParams) -> Vec<(&'static str, f64)> {
+    FITTABLE
+        .iter()
+        .filter_map(|name| {
+            let v = value_of(plant, name);
+            (v != value_of(nominal, name)).then_some((*name, v))
+        })
+        .collect()
+}
+
 /// The names `--free` accepts.
 pub fn fittable_names() -> Vec<&'static str> {
     FITTABLE.iter().copied().chain([DELAY]).collect()

@@ -4,7 +4,7 @@
 //! `report.html` (the page of all three).
 
 use super::tune::{start_toml, Tuning};
-use super::{replay, value_of, FitResult, Flight, DELAY, FITTABLE};
+use super::{changed_parameters, replay, FitResult, Flight, DELAY};
 use crate::error::{Error, Result};
 use crate::figures::{Colour, Figure, Series, Style};
 use harpoon_dynamics::{PlantParams, So3};
@@ -32,13 +32,7 @@ pub fn fit_json(result: &FitResult, tuning: Option<&Tuning>) -> serde_json::Valu
 /// fitted robot (with a tuning, the tuned controller's whole block) and (commented) the same
 /// values for a simulated plant.
 pub fn model_toml(result: &FitResult, tuning: Option<&Tuning>, nominal: &PlantParams) -> String {
-    let changed: Vec<(&str, f64)> = FITTABLE
-        .iter()
-        .filter_map(|name| {
-            let v = value_of(&result.plant, name);
-            (v != value_of(nominal, name)).then_some((*name, v))
-        })
-        .collect();
+    let changed = changed_parameters(&result.plant, nominal);
     let mut t = String::new();
     let _ = writeln!(
         t,
@@ -152,16 +146,16 @@ pub fn figures(result: &FitResult, flights: &[Flight], nominal: &PlantParams) ->
     out
 }
 
-/// `report.html`: the fit's page, its numbers from `fit.json` (`data-key`), the parameters and
-/// their correlations as tables, the figures, and `model.toml`.
+/// `report.html`: the fit's page, its numbers from `json` (`fit.json`, as [`fit_json`] gives it:
+/// `data-key`), the parameters and their correlations as tables, the figures, and `model.toml`.
 pub fn report(
     result: &FitResult,
+    json: &serde_json::Value,
     tuning: Option<&Tuning>,
     figures: &[Figure],
     model: &str,
 ) -> crate::report::Report {
     use crate::report::{number, PageFigure, Provenance, Report, SummaryRow, Table};
-    let json = fit_json(result, tuning);
     let free: Vec<&super::Estimate> = result.parameters.iter().filter(|e| !e.fixed).collect();
     let count = |v: &serde_json::Value| v.as_u64().map(|n| n.to_string());
     let headline = format!(
@@ -177,26 +171,26 @@ pub fn report(
     );
     let summary = [
         SummaryRow::of(
-            &json,
+            json,
             "attitude residual RMS, fitted",
             "residual_rms_deg",
             number(1.0, 3, "deg"),
         ),
         SummaryRow::of(
-            &json,
+            json,
             "attitude residual RMS, nominal",
             "nominal_rms_deg",
             number(1.0, 3, "deg"),
         ),
         SummaryRow::of(
-            &json,
+            json,
             "joint-angle residual RMS, fitted",
             "theta_rms_deg",
             number(1.0, 3, "deg"),
         ),
-        SummaryRow::of(&json, "poses", "samples.poses", count),
-        SummaryRow::of(&json, "joint angles", "samples.joint_angles", count),
-        SummaryRow::of(&json, "optimiser iterations", "iterations", count),
+        SummaryRow::of(json, "poses", "samples.poses", count),
+        SummaryRow::of(json, "joint angles", "samples.joint_angles", count),
+        SummaryRow::of(json, "optimiser iterations", "iterations", count),
     ];
     let value = |name: &str, v: f64| {
         if name == DELAY {
@@ -389,12 +383,12 @@ pub fn write(
         std::fs::write(&tmp, text).map_err(|e| Error::output(&tmp, e))?;
         std::fs::rename(&tmp, &path).map_err(|e| Error::output(&path, e))
     };
-    let json =
-        serde_json::to_string_pretty(&fit_json(result, tuning)).map_err(|e| Error::Output {
-            path: out.join("fit.json"),
-            detail: e.to_string(),
-        })?;
-    put("fit.json", &json)?;
+    let json = fit_json(result, tuning);
+    let text = serde_json::to_string_pretty(&json).map_err(|e| Error::Output {
+        path: out.join("fit.json"),
+        detail: e.to_string(),
+    })?;
+    put("fit.json", &text)?;
     let model = model_toml(result, tuning, nominal);
     put("model.toml", &model)?;
     let figures = figures(result, flights, nominal);
@@ -403,7 +397,7 @@ pub fn write(
     }
     put(
         "report.html",
-        &report(result, tuning, &figures, &model).html(),
+        &report(result, &json, tuning, &figures, &model).html(),
     )
 }
 

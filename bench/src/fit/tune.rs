@@ -39,7 +39,7 @@
 //! `feasible` false, when even full braking breaks a constraint) are counted as well and, by
 //! default ([`TuneConditions::require_feasible`]), disqualify a candidate too.
 
-use super::{fittable_names, DELAY};
+use super::{changed_parameters, fittable_names, DELAY};
 use harpoon_control::{Controller, ControllerOutput, ControllerParams, Measurement};
 use harpoon_dynamics::{MoserVeselov, ParamError, Plant, PlantError, PlantParams, So3};
 use nalgebra::{Matrix3, Vector3};
@@ -392,6 +392,33 @@ impl Default for TuneConditions {
 }
 
 impl TuneConditions {
+    /// The default conditions with the noise and frame loss the fitted flights showed: the
+    /// noise the fit's attitude residual RMS per axis (what the fitted model leaves is the
+    /// motion capture's noise), the frame loss the share of `h`-spaced poses missing from the
+    /// logs (at most 0.5).
+    pub fn measured(result: &super::FitResult, flights: &[super::Flight]) -> Self {
+        let base = TuneConditions::default();
+        let h = base.base.h;
+        let (mut expected, mut seen) = (0.0, 0.0);
+        for f in flights {
+            if let (Some(first), Some(last)) = (f.poses.first(), f.poses.last()) {
+                expected += ((last.0 - first.0) / h).round() + 1.0;
+                seen += f.poses.len() as f64;
+            }
+        }
+        let frame_loss = if expected > 0.0 {
+            (1.0 - seen / expected).clamp(0.0, 0.5)
+        } else {
+            base.frame_loss
+        };
+        let noise = result.residual_rms_deg * DEG;
+        TuneConditions {
+            noise: if noise.is_finite() { noise } else { base.noise },
+            frame_loss,
+            ..base
+        }
+    }
+
     /// The flight conditions for a robot with command delay `delay` (s).
     pub fn flight(&self, delay: f64) -> FlightConditions {
         FlightConditions {
@@ -920,45 +947,8 @@ pub fn start_toml(tuning: &Tuning) -> String {
     );
     let _ = writeln!(t, "fire_rate_max = {:?}", g.fire_rate_max);
     let _ = writeln!(t, "loop_delay = {}", g.loop_delay);
-    let nominal = PlantParams::harpoon_v2();
-    let mut model = tuning.params.model.clone();
-    let mut reference = nominal.clone();
-    for name in fittable_names().into_iter().filter(|n| *n != DELAY) {
-        let (Some(v), Some(n)) = (model.named_mut(name), reference.named_mut(name)) else {
-            continue;
-        };
-        if *v != *n {
-            let _ = writeln!(t, "model_{name} = {:e}", *v);
-        }
+    for (name, v) in changed_parameters(&tuning.params.model, &PlantParams::harpoon_v2()) {
+        let _ = writeln!(t, "model_{name} = {v:e}");
     }
     t
-}
-
-impl TuneConditions {
-    /// The default conditions with the noise and frame loss the fitted flights showed: the
-    /// noise the fit's attitude residual RMS per axis (what the fitted model leaves is the
-    /// motion capture's noise), the frame loss the share of `h`-spaced poses missing from the
-    /// logs (at most 0.5).
-    pub fn measured(result: &super::FitResult, flights: &[super::Flight]) -> Self {
-        let base = TuneConditions::default();
-        let h = base.base.h;
-        let (mut expected, mut seen) = (0.0, 0.0);
-        for f in flights {
-            if let (Some(first), Some(last)) = (f.poses.first(), f.poses.last()) {
-                expected += ((last.0 - first.0) / h).round() + 1.0;
-                seen += f.poses.len() as f64;
-            }
-        }
-        let frame_loss = if expected > 0.0 {
-            (1.0 - seen / expected).clamp(0.0, 0.5)
-        } else {
-            base.frame_loss
-        };
-        let noise = result.residual_rms_deg * DEG;
-        TuneConditions {
-            noise: if noise.is_finite() { noise } else { base.noise },
-            frame_loss,
-            ..base
-        }
-    }
 }

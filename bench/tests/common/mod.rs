@@ -216,6 +216,26 @@ pub fn bench_bin() -> PathBuf {
     PathBuf::from(env!("CARGO_BIN_EXE_harpoon-bench"))
 }
 
+/// `harpoon-bench fit RUNS... --out OUT` (more arguments after); must exit 0. Returns
+/// `OUT/fit.json`. `what` names the case in a failure.
+pub fn fit_ok(runs: &[&Path], out: &Path, extra: &[&str], what: &str) -> serde_json::Value {
+    let o = Command::new(bench_bin())
+        .arg("fit")
+        .args(runs)
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .output()
+        .expect("run harpoon-bench fit");
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{what}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    serde_json::from_str(&std::fs::read_to_string(out.join("fit.json")).unwrap()).unwrap()
+}
+
 /// Runs the CLI with a private TMPDIR; returns (exit code, stdout, stderr, leftover temp entries).
 pub fn run_cli(args: &[&str]) -> (i32, String, String, Vec<String>) {
     let tmp = tempfile::tempdir_in(scratch()).unwrap();
