@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="harpoon_controller" guid="{95b1ab91-5722-5e2b-180c-4a0dc70b797a}" description="Harpoon discrete geometric attitude controller: reference governor, momentum-exchange allocation to the appendage and landing-gear trigger, sampled at h (default 5 ms)." version="0.1.0" generationTool="harpoon-fmi2 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="harpoon_controller" guid="{c517372e-0c4b-5c51-19ee-9ecb7bc7ddef}" description="Harpoon discrete geometric attitude controller: reference governor, momentum-exchange allocation to the appendage and landing-gear trigger, sampled at h (default 5 ms)." version="0.1.0" generationTool="harpoon-fmi2 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="harpoon_controller" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="rad"><BaseUnit rad="1"/></Unit>
@@ -356,6 +356,14 @@
     <!-- index 83 -->
     <ScalarVariable name="loop_delay" valueReference="248" description="Samples from an attitude sample until the plant applies its command; -1 (default): 0 when the master sets the attitude before it reads the command, else found from the measurements (0 Gauss-Seidel, 1 Jacobi)" causality="parameter" variability="fixed" initial="exact">
       <Integer min="-1" max="4" start="-1"/>
+    </ScalarVariable>
+    <!-- index 84 -->
+    <ScalarVariable name="command_delay" valueReference="249" description="Robot latency after the master reads a command (link, firmware), 0 to 4 h: predicted over on top of the loop delay; the fit&apos;s delay_ms" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="s" min="0" start="0"/>
+    </ScalarVariable>
+    <!-- index 85 -->
+    <ScalarVariable name="rate_gain" valueReference="250" description="Body-rate observer gain in (0, 1]: the differenced rate corrects the model-advanced estimate by this share; 1 takes the differenced rate as it is" causality="parameter" variability="fixed" initial="exact">
+      <Real min="0" start="1"/>
     </ScalarVariable>
   </ModelVariables>
   <ModelStructure>

@@ -6,9 +6,15 @@
 //! The loop is paced by the motion capture: `do_step` sends the command and waits for the next
 //! pose (the step size should be the mocap period). The unit's time is the motion capture's:
 //! the NatNet frame timestamp of the pose it holds minus the release frame's, plus the start
-//! time ([`SimulationUnit::paced_time`]); the master ends every other unit's step there, so a
-//! lost frame makes a longer step for the controller, and the times of `results.csv` and
-//! `summary.json` are those of the session log's `t_hil_s` column.
+//! time ([`SimulationUnit::paced_time`]); the master ends every other unit's step there, and the
+//! times of `results.csv` and `summary.json` are those of the session log's `t_hil_s` column.
+//! A lost frame (`[unit.hil] lost_frames`): with `"hold"` (the default) the step ends at the lost
+//! frame's instant on the mocap grid, 7.5 ms after the last pose arrived at 200 Hz, with that
+//! pose held (its values repeated bit for bit, `mocap_age` growing, `frame_number` the held
+//! pose's), so the controller decides at every mocap period; a frame later than its held slot
+//! is dropped. With `"wait"` the step waits for the next frame: a lost frame makes a step of two
+//! periods for the controller. `summary.json` counts the held slots and the late frames
+//! (`counts.held_slots`, `counts.mocap_late`).
 //!
 //! Before the release the pose must be the expected release attitude (`release_attitude_deg`,
 //! within `release_tolerance_deg`), else the robot is neither armed nor released. A stale or
@@ -33,7 +39,7 @@ use harpoon_hil::natnet::UpAxis;
 use harpoon_hil::plant_unit::{HilPlant, INPUTS, OUTPUTS};
 use harpoon_hil::preflight::{CheckKind, PreflightLimits, PreflightReport};
 use harpoon_hil::session::{
-    AbortReason, ReleaseCheck, SessionConfig, SessionError, SessionReport, SessionState,
+    AbortReason, LostFrames, ReleaseCheck, SessionConfig, SessionError, SessionReport, SessionState,
 };
 use harpoon_interface::plant;
 use serde::Deserialize;
@@ -108,6 +114,25 @@ pub struct HilSpec {
     /// The pre-flight check (`[unit.hil.preflight]`), which `run` does before it arms.
     #[serde(default)]
     pub preflight: PreflightSpec,
+    /// What the loop does at a lost motion-capture frame: `"hold"` (default: it steps at the
+    /// lost frame's instant with the last pose held, on the mocap's schedule) or `"wait"` (it
+    /// waits for the next frame: a step of two periods).
+    #[serde(default = "default_lost_frames")]
+    pub lost_frames: String,
+}
+
+impl HilSpec {
+    /// The `lost_frames` setting; an unknown value is an error naming the field, the value and
+    /// the values allowed.
+    pub fn lost_frames(&self) -> std::result::Result<LostFrames, String> {
+        self.lost_frames
+            .parse()
+            .map_err(|e| format!("[unit.hil] lost_frames = \"{}\": {e}", self.lost_frames))
+    }
+}
+
+fn default_lost_frames() -> String {
+    LostFrames::default().name().into()
 }
 
 /// The pre-flight check's settings (`[unit.hil.preflight]`; [`harpoon_hil::preflight`]).
@@ -438,6 +463,7 @@ impl HilUnit {
             }
         }
         spec.preflight.limits(name)?;
+        spec.lost_frames().map_err(|e| bad(name, e))?;
         if !(spec.mocap_rate_hz.is_finite() && spec.mocap_rate_hz > 0.0) {
             return Err(bad(
                 name,
@@ -640,6 +666,7 @@ impl HilUnit {
         }
         cfg.up_axis = self.up_axis();
         cfg.mocap_rate_hz = self.spec.mocap_rate_hz;
+        cfg.lost_frames = self.spec.lost_frames().map_err(|e| bad(&self.name, e))?;
         cfg.release_check = Some(ReleaseCheck {
             attitude: release,
             tolerance: self.spec.release_tolerance_deg.to_radians(),

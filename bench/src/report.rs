@@ -448,6 +448,18 @@ pub fn run_rows(summary: &serde_json::Value) -> Vec<SummaryRow> {
                 ),
                 SummaryRow::of(
                     summary,
+                    &format!("{unit}: held slots (lost mocap frames bridged)"),
+                    &k("counts.held_slots"),
+                    number(1.0, 0, ""),
+                ),
+                SummaryRow::of(
+                    summary,
+                    &format!("{unit}: late mocap frames dropped"),
+                    &k("counts.mocap_late"),
+                    number(1.0, 0, ""),
+                ),
+                SummaryRow::of(
+                    summary,
                     &format!("{unit}: abort time"),
                     &k("abort_time_s"),
                     number(1.0, 3, "s"),

@@ -367,6 +367,10 @@ impl SystemFile {
                     u.name
                 )));
             }
+            if let Some(hil) = &u.hil {
+                hil.lost_frames()
+                    .map_err(|e| err(format!("unit '{}': {e}", u.name)))?;
+            }
             match (u.kind.as_deref(), &u.fmu) {
                 (None | Some("fmu"), Some(_)) => {}
                 (Some("hil"), _) if u.hil.is_some() => {}

@@ -1,9 +1,11 @@
 //! The flip flown in the loop: `systems/hil-emulated.toml` (the controller FMU against the
 //! Harpoon emulator on loopback through NatNet and the robot link) against the simulated
 //! `systems/flip180.toml`, all through `harpoon-bench run`: HIL time under 10 % loss and a 40 ms
-//! dropout (summary times = session log times), each kind of abort with its exit code and
-//! headline (connect 8, mocap lost 9, robot link 10, pose refused 11, SIGINT/SIGTERM 130/143),
-//! an external robot's unmeasured outputs as null, and `[unit.hil.emulator]` validation. Each run
+//! dropout (summary times = session log times), lost frames held on the mocap's schedule
+//! (`lost_frames = "hold"`, the default) or waited for (`"wait"`), each kind of abort with its
+//! exit code and headline (connect 8, mocap lost 9, robot link 10, pose refused 11,
+//! SIGINT/SIGTERM 130/143), an external robot's unmeasured outputs as null, and
+//! `[unit.hil.emulator]` and `lost_frames` validation. Each run
 //! takes about a second of real time. (The other session faults are tested on the session
 //! itself, `hil/tests/loopback.rs`.)
 
@@ -92,6 +94,7 @@ struct LogLine {
     dir: String,
     channel: String,
     kind: String,
+    number: i64,
     result: String,
     t_hil: Option<f64>,
 }
@@ -112,6 +115,7 @@ fn read_log(path: &Path) -> Vec<LogLine> {
                 dir: f[1].into(),
                 channel: f[2].into(),
                 kind: f[3].into(),
+                number: f[4].parse().unwrap(),
                 result: f[6].into(),
                 t_hil: f[14].parse().ok(),
             }
@@ -308,12 +312,13 @@ fn the_emulated_flip_through_the_c_robot_side_fires_like_the_rust_side() {
     assert_eq!(count(&out_c, "stop"), count(&out_rust, "stop"));
 }
 
-/// HIL time is the motion capture's (NatNet frame timestamps since the release frame): under
-/// 10 % loss (every channel) and with a 40 ms mocap dropout before the fire, `results.csv`'s
-/// times are the fresh poses' times, with gaps where frames were lost; the controller's rate
-/// divides by the true interval (it equals the finite difference over mocap time); and the
-/// summary's `t_fire` and `end_time` are the session log's times (`t_hil_s`, and on the receive
-/// clock `t_s` since the release frame) to 1 ms.
+/// HIL time is the motion capture's (NatNet frame timestamps since the release frame): with
+/// `lost_frames = "wait"` (the loop waits for the next frame), under 10 % loss (every channel)
+/// and with a 40 ms mocap dropout before the fire, `results.csv`'s times are the fresh poses'
+/// times, with gaps where frames were lost; the controller's rate divides by the true interval
+/// (it equals the finite difference over mocap time); and the summary's `t_fire` and `end_time`
+/// are the session log's times (`t_hil_s`, and on the receive clock `t_s` since the release
+/// frame) to 1 ms. (`"hold"`, the default: `hold_keeps_the_mocap_schedule_in_the_paced_run`.)
 #[test]
 fn summary_times_are_the_session_log_times_under_loss_and_a_dropout() {
     let _realtime = realtime();
@@ -326,7 +331,11 @@ fn summary_times_are_the_session_log_times_under_loss_and_a_dropout() {
         ("time-dropout", "dropouts = [[0.1, 0.14]]\n", 0.040),
     ] {
         let system = variant(name, |b| {
-            with_hil(b, &format!("[unit.hil.emulator]\n{faults}")).replace(
+            with_hil(
+                b,
+                &format!("lost_frames = \"wait\"\n[unit.hil.emulator]\n{faults}"),
+            )
+            .replace(
                 "\"controller.fire\", ",
                 "\"controller.fire\", \"controller.omega_m_y\", ",
             )
@@ -420,12 +429,196 @@ fn summary_times_are_the_session_log_times_under_loss_and_a_dropout() {
         assert!(longest >= gap - 1e-6, "{name}: longest interval {longest}");
         assert!(after_gaps > 0);
         assert!(rate_err <= 1e-3, "{name}: rate error {rate_err} rad/s");
+        assert_eq!(s["plant"]["counts"]["held_slots"], 0, "{name}");
+        assert_eq!(s["plant"]["lost_frames"], "wait", "{name}");
     }
 }
 
+/// `lost_frames = "hold"` (the default) with 10 % of the mocap frames lost: every step of the
+/// paced run is one mocap period (times on the grid to 1e-9 s), a command goes out at every
+/// slot, each held slot repeats the last fresh pose's outputs bit for bit (attitude, rates,
+/// position, `frame_number`) with `mocap_age` growing, the held slots are the frames the
+/// emulator dropped plus the late ones (from the frame numbers in the session log), and the
+/// flip fires and hits like the simulated one. The same flight with `"wait"` has steps of two
+/// periods instead. Both fire times are printed.
+#[test]
+fn hold_keeps_the_mocap_schedule_in_the_paced_run() {
+    let _realtime = realtime();
+    let Some(fmu_dir) = common::harpoon_fmu_dir() else {
+        common::skip("project FMUs not built (scripts/build-fmus)");
+        return;
+    };
+    let sim = run_ok(
+        &root().join("systems/flip180.toml"),
+        &common::scratch().join("sim-hold"),
+        &fmu_dir,
+    );
+    let faults = "[unit.hil.emulator]\nframe_loss = 0.1\nseed = 4\n";
+    let hold = variant("hold-loss", |b| with_hil(b, faults));
+    let wait = variant("wait-loss", |b| {
+        with_hil(b, &format!("lost_frames = \"wait\"\n{faults}"))
+    });
+    let out = hold.parent().unwrap().join("out");
+    let out_wait = wait.parent().unwrap().join("out");
+    let s = run_ok(&hold, &out, &fmu_dir);
+    let w = run_ok(&wait, &out_wait, &fmu_dir);
+    let period = 0.005;
+    let steps_of =
+        |dir: &Path| -> Vec<f64> { result_times(dir).windows(2).map(|t| t[1] - t[0]).collect() };
+    let times = result_times(&out);
+    let frame = result_column(&out, "plant.frame_number");
+    let age = result_column(&out, "plant.mocap_age");
+    let repeated = [
+        "plant.q_w",
+        "plant.q_x",
+        "plant.q_y",
+        "plant.q_z",
+        "plant.roll",
+        "plant.pitch",
+        "plant.yaw",
+        "plant.pitch_planar",
+        "plant.omega_b_x",
+        "plant.omega_b_y",
+        "plant.omega_b_z",
+        "plant.p_z",
+    ]
+    .map(|n| (n, result_column(&out, n)));
+    let log = read_log(&out.join("session.csv"));
+    let held_lines = log.iter().filter(|l| l.kind == "held").count() as u64;
+    let late = log.iter().filter(|l| l.result == "late").count() as u64;
+    let commands = log.iter().filter(|l| l.kind == "command").count();
+    let counts = &s["plant"]["counts"];
+    let held = counts["held_slots"].as_u64().unwrap();
+    // The frames the emulator dropped in the flight: the numbers in the release frame's to the
+    // last fresh one's that never reached the session log.
+    let release = log
+        .iter()
+        .find(|l| is_fresh(l) && l.t_hil.is_some())
+        .unwrap();
+    let last_fresh = log.iter().rev().find(|l| is_fresh(l)).unwrap();
+    let seen: std::collections::BTreeSet<i64> = log
+        .iter()
+        .filter(|l| l.channel == "mocap" && l.number >= release.number)
+        .map(|l| l.number)
+        .filter(|&n| n <= last_fresh.number)
+        .collect();
+    let dropped = (last_fresh.number - release.number + 1) as u64 - seen.len() as u64;
+    let late_in_flight = log
+        .iter()
+        .filter(|l| l.result == "late" && l.number <= last_fresh.number)
+        .count() as u64;
+    let held_in_flight = log
+        .iter()
+        .filter(|l| l.kind == "held" && l.t_hil.unwrap() < last_fresh.t_hil.unwrap())
+        .count() as u64;
+    let overruns = s["plant"]["emulator_counts"]["mocap_overruns"]
+        .as_u64()
+        .unwrap();
+    let longest_wait = steps_of(&out_wait).into_iter().fold(0.0, f64::max);
+    println!(
+        "hold, 10 % frame loss: {} steps of 5 ms, {held} held slots ({dropped} frames dropped \
+         by the emulator in the flight, {late} late), {commands} commands; fired at {:.4} s, \
+         {:.2} deg, gear hit {} at {:.2} deg; wait: {} steps (longest {:.0} ms), {} held, fired \
+         at {:.4} s, {:.2} deg, gear hit {}; simulated: fired at {:.4} s",
+        num(&s, "steps"),
+        num(&s, "t_fire"),
+        num(&s, "theta_err_at_fire").to_degrees(),
+        s["gear_hit"],
+        num(&s, "gear_hit_angle").to_degrees(),
+        num(&w, "steps"),
+        longest_wait * 1e3,
+        w["plant"]["counts"]["held_slots"],
+        num(&w, "t_fire"),
+        num(&w, "theta_err_at_fire").to_degrees(),
+        w["gear_hit"],
+        num(&sim, "t_fire"),
+    );
+    // Every step one period, on the grid; one command per slot.
+    for (k, h) in steps_of(&out).iter().enumerate() {
+        assert!((h - period).abs() <= 1e-9, "step {k}: {h} s");
+    }
+    for t in &times {
+        assert!(
+            (t - (t / period).round() * period).abs() <= 1e-9,
+            "{t} is off the mocap grid"
+        );
+    }
+    assert_eq!(times.len() as f64, num(&s, "steps") + 1.0);
+    assert_eq!(commands as f64, num(&s, "steps"));
+    assert!(held > 0, "no held slot at 10 % loss: {s}");
+    assert_eq!(held_lines, held);
+    assert_eq!(counts["mocap_late"].as_u64().unwrap(), late);
+    // A held slot is a row whose frame number repeats the row before's: the pose outputs
+    // repeat bit for bit and mocap_age grows.
+    let mut held_rows = 0;
+    for k in 1..times.len() {
+        if frame[k] != frame[k - 1] {
+            assert!(frame[k] > frame[k - 1]);
+            continue;
+        }
+        held_rows += 1;
+        for (n, v) in &repeated {
+            assert_eq!(
+                v[k].to_bits(),
+                v[k - 1].to_bits(),
+                "{n} at t = {}",
+                times[k]
+            );
+        }
+        assert!(age[k] > age[k - 1] + 0.002, "mocap_age at t = {}", times[k]);
+    }
+    assert_eq!(held_rows, held);
+    // The held slots are the frames the emulator dropped and those that came late (one more
+    // per frame an overrun of the emulator skipped without a number).
+    assert!(
+        held_in_flight >= dropped + late_in_flight
+            && held_in_flight <= dropped + late_in_flight + overruns,
+        "{held_in_flight} held vs {dropped} dropped + {late_in_flight} late ({overruns} overruns)"
+    );
+    assert!(dropped > 5, "{dropped} frames dropped");
+    // The flip as before.
+    assert_eq!(s["fired"], true, "{s}");
+    assert_eq!(s["gear_hit"], true, "{s}");
+    assert!((num(&s, "t_fire") - num(&sim, "t_fire")).abs() <= 0.020);
+    assert!(
+        (num(&s, "theta_err_at_fire") - num(&sim, "theta_err_at_fire")).abs() <= 1f64.to_radians()
+    );
+    assert_eq!(s["plant"]["lost_frames"], "hold");
+    // Waiting instead: longer steps, nothing held.
+    assert!(longest_wait >= 2.0 * period - 1e-9, "{longest_wait}");
+    assert_eq!(w["plant"]["counts"]["held_slots"], 0);
+    assert_eq!(w["fired"], true, "{w}");
+}
+
+/// An unknown `[unit.hil] lost_frames` is a system-file error (exit 4) naming the file, the
+/// field, the value and the values allowed, before anything starts.
+#[test]
+fn an_unknown_lost_frames_value_is_a_system_file_error() {
+    let _realtime = realtime();
+    let system = variant("lost-frames-bad", |b| {
+        with_hil(b, "lost_frames = \"drop\"\n")
+    });
+    let out = system.parent().unwrap().join("out");
+    let t = Instant::now();
+    let o = run_cli(&system, &out, &root().join("target/fmu"));
+    println!("bad lost_frames: exit {:?}; {}", o.code, o.first_line());
+    assert_eq!(o.code, Some(4), "{}", o.stderr);
+    let first = o.first_line();
+    assert!(
+        first.starts_with(&format!("harpoon-bench: error: {}: ", system.display()))
+            && first.contains("unit 'plant': [unit.hil] lost_frames = \"drop\": use \"hold\"")
+            && first.contains("or \"wait\""),
+        "{first}"
+    );
+    assert!(
+        t.elapsed() < Duration::from_secs(5),
+        "refused before connecting"
+    );
+}
+
 /// `hil-emulated.toml` with a 100 ms mocap dropout from 0.1 s after the release, before the
-/// flip can fire: the session aborts on stale mocap, never fires, the motor stop goes out 50-60
-/// ms after the last fresh pose; results and summary are written, the run exits 9 and its
+/// flip can fire: the session (holding the lost frames' slots, the default) aborts on stale
+/// mocap, never fires, the motor stop goes out 50-60 ms after the last fresh pose; results and summary are written, the run exits 9 and its
 /// first stderr line (and `ended_early`) give the reason and its time, the log's.
 #[test]
 fn a_mocap_dropout_mid_flip_aborts_with_exit_9_and_the_reason() {
@@ -483,6 +676,9 @@ fn a_mocap_dropout_mid_flip_aborts_with_exit_9_and_the_reason() {
     assert_eq!(s["fired"], false, "{s}");
     assert!((50.0..=60.0).contains(&stop_ms), "{stop_ms} ms");
     assert!(result_times(&out).len() > 10, "results.csv written");
+    // The loop stepped on through the slots due before the timeout (9 at 200 Hz), then aborted.
+    let held = s["plant"]["counts"]["held_slots"].as_u64().unwrap_or(0);
+    assert!(held >= 9, "{held} held slots");
 }
 
 /// A robot-link dropout (the host's frames lost, no status): 100 ms, the robot's watchdog

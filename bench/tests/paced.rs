@@ -126,7 +126,9 @@ impl Observer for Times {
     }
 }
 
-/// Mocap times with lost frames (0.010, 0.025-0.035 missing) and a last pose past the stop.
+/// Mocap times with lost frames (0.010, 0.025-0.035 missing) and a last pose past the stop: the
+/// pacing of a HIL unit with `lost_frames = "wait"` (with `"hold"`, the default, it reports every
+/// slot of the mocap grid instead, a lost one with the last pose held; the master is the same).
 const POSES: [f64; 7] = [0.005, 0.015, 0.020, 0.040, 0.045, 0.050, 0.060];
 
 fn experiment(algorithm: Algorithm, order: Vec<usize>) -> Experiment {

@@ -2,7 +2,8 @@
 //! nominal one: the tuned parameters against the controller's defaults and against the
 //! defaults with the exact model, each flown on 20 seeds the tuner never saw, in the conditions
 //! of a HIL flight (5 ms command delay, 0.1 deg attitude noise per axis, 10 % of the
-//! motion-capture frames lost, 200 Hz, the controller FMU's timing in the bench's paced loop).
+//! motion-capture frames lost and their slots held, 200 Hz, the controller FMU's timing in the
+//! bench's paced loop).
 //!
 //! `cargo test --release -p harpoon-bench --test tune -- --nocapture` prints the numbers.
 
@@ -99,6 +100,12 @@ fn summarise(label: &str, flights: &[FlightOutcome]) -> Summary {
     s
 }
 
+/// The tuning of the perturbed robot, made once for the tests that share it.
+fn perturbed_tuning() -> &'static Tuning {
+    static TUNING: std::sync::OnceLock<Tuning> = std::sync::OnceLock::new();
+    TUNING.get_or_init(|| tuned(&perturbed()))
+}
+
 fn tuned(plant: &PlantParams) -> Tuning {
     let t = tune::tune(plant, DELAY, &TuneConditions::default()).unwrap();
     println!(
@@ -131,9 +138,9 @@ fn compare(truth: &PlantParams, t: &Tuning) -> [Summary; 3] {
 
 #[test]
 fn the_tuned_controller_flies_the_perturbed_robot_faster_and_within_3_deg() {
-    let t = tuned(&perturbed());
+    let t = perturbed_tuning();
     assert!(t.tuned.worst_t_fire.is_finite() && t.tuned.failures == 0);
-    let [tuned, defaults, model_only] = compare(&perturbed(), &t);
+    let [tuned, defaults, model_only] = compare(&perturbed(), t);
     // Every held-out flight fires, within 3 deg; the worst case is earlier than either
     // default's (which miss the error limit or do not fire at all in some flights).
     assert_eq!(tuned.not_fired, 0);
@@ -158,15 +165,28 @@ fn the_tuned_controller_flies_the_perturbed_robot_faster_and_within_3_deg() {
 }
 
 /// Issue 13's acceptance in the library simulation: "the controller with the fitted model_*
-/// flies the perturbed robot with t_fire <= 0.25 s and error at fire <= 3 deg", here on each of
-/// 20 held-out flights with a 5 ms delay, 0.1 deg noise and 10 % frame loss. Not met by any
-/// candidate of the tuner's grid: ignored until the controller meets it (the numbers:
-/// `cargo test --release -p harpoon-bench --test tune -- --ignored --nocapture`).
+/// flies the perturbed robot with t_fire <= 0.25 s and error at fire <= 3 deg", on 20 held-out
+/// flights with a 5 ms delay, 0.1 deg noise and 10 % of the frames lost (their slots held, each
+/// held command sent half a period late as the HIL session does). Measured: 16 of 20 by 0.25 s
+/// within 3 deg, median 0.240 s, worst 0.285 s (the late flights miss the first pass through the
+/// target); the defaults: none, median 0.470 s.
 #[test]
-#[ignore = "issue 13's 0.25 s is not met under 10 % frame loss (worst held-out fire 0.395 s)"]
+fn the_tuned_controller_fires_most_flights_by_a_quarter_second_within_3_deg() {
+    let t = perturbed_tuning();
+    let [tuned, defaults, _] = compare(&perturbed(), t);
+    assert!(tuned.accepted >= 16, "{} of 20", tuned.accepted);
+    assert!(tuned.median <= T_FIRE_MAX + 1e-9, "median {}", tuned.median);
+    assert!(tuned.worst_error <= ERROR_MAX);
+    assert!(tuned.worst <= 0.3, "worst {}", tuned.worst);
+    assert_eq!(defaults.accepted, 0);
+}
+
+/// The same in every held-out flight: not met (see above).
+#[test]
+#[ignore = "issue 13's 0.25 s is met in 16 of 20 held-out flights (worst 0.285 s)"]
 fn acceptance_the_tuned_controller_fires_by_a_quarter_second_within_3_deg() {
-    let t = tuned(&perturbed());
-    let [tuned, _, _] = compare(&perturbed(), &t);
+    let t = perturbed_tuning();
+    let [tuned, _, _] = compare(&perturbed(), t);
     assert_eq!(tuned.accepted, HELD_OUT.count());
 }
 
@@ -195,8 +215,8 @@ fn on_the_nominal_robot_the_tuner_is_no_worse_than_the_defaults() {
 
 #[test]
 fn the_start_lines_are_toml_with_the_controller_fmu_names() {
-    let t = tune::tune(&perturbed(), DELAY, &TuneConditions::default()).unwrap();
-    let text = tune::start_toml(&t);
+    let t = perturbed_tuning();
+    let text = tune::start_toml(t);
     let doc: toml::Table = toml::from_str(&text).unwrap();
     let start = doc["unit"]["start"].as_table().unwrap();
     let real = |k: &str| start[k].as_float().unwrap();
@@ -206,6 +226,8 @@ fn the_start_lines_are_toml_with_the_controller_fmu_names() {
     assert_eq!(real("gov_theta_max"), t.gains.gov_theta_max);
     assert_eq!(real("fire_angle"), t.gains.fire_angle);
     assert_eq!(start["servo_lead"].as_bool(), Some(t.gains.servo_lead));
+    assert_eq!(real("rate_gain"), t.gains.rate_gain);
+    assert_eq!(real("command_delay"), t.gains.command_delay);
     assert_eq!(
         start["loop_delay"].as_integer(),
         Some(i64::from(t.gains.loop_delay))

@@ -3,13 +3,18 @@
 //!
 //! Inputs: `omega_cmd_x/y/z` (rad/s), `fire` (Boolean as 0/1). Outputs from the motion capture:
 //! `q_w q_x q_y q_z`, `R_11 ... R_33` (row-major), `roll pitch yaw pitch_planar` (ZYX), body rates
-//! `omega_b_x/y/z` (finite difference of successive attitudes over their HIL times, the mocap
-//! clock: `vee(log(R[k-1]^T R[k])) / dt`, as the controller's default estimator), `p_x/y/z`;
+//! `omega_b_x/y/z` (finite difference of successive fresh attitudes over their HIL times, the
+//! mocap clock: `vee(log(R[k-1]^T R[k])) / dt`, as the controller's default estimator), `p_x/y/z`;
 //! from the robot's status: `theta theta_dot tau_y gear_fired`; and `mocap_age` (s since the
-//! pose arrived, at the end of the step) and `frame_number`.
+//! fresh pose arrived, at the end of the step) and `frame_number`.
 //!
 //! [`HilPlant::time`] is the HIL time of the pose held (the session's, on the mocap clock): a
-//! master paces its run by it, so lost frames make a longer step.
+//! master paces its run by it. At a held slot ([`crate::session::LostFrames::Hold`], the
+//! default: a lost frame) it is the slot's instant on the mocap grid, the pose outputs (attitude,
+//! rates, position) repeat the last fresh pose's bit for bit (a controller sees a repeated
+//! attitude), `frame_number` is that pose's, `mocap_age` keeps growing, and the status outputs
+//! are the robot's latest; the next fresh pose's rate divides by the time since the last fresh
+//! one. With [`crate::session::LostFrames::Wait`] a lost frame makes a longer step instead.
 
 use crate::link::status_flags;
 use crate::preflight::{self, PreflightLimits, PreflightReport};
@@ -27,7 +32,7 @@ pub const INPUTS: [&str; 4] = [
     plant::FIRE,
 ];
 
-/// Output: seconds since the pose held arrived, at the end of the step (HIL only).
+/// Output: seconds since the (last fresh) pose held arrived, at the end of the step (HIL only).
 pub const MOCAP_AGE: &str = "mocap_age";
 /// Output: the motion capture's frame number of the pose held (HIL only).
 pub const FRAME_NUMBER: &str = "frame_number";
@@ -73,8 +78,11 @@ pub struct HilPlant {
     fire: bool,
     fire_sent: bool,
     values: [f64; OUTPUTS.len()],
+    /// The pose held now (fresh, or a held slot).
     last: MocapPose,
+    /// The last fresh pose's attitude and HIL time (the rate's finite difference).
     last_r: Matrix3<f64>,
+    fresh_time: f64,
     nominal_dt: f64,
 }
 
@@ -125,9 +133,11 @@ impl HilPlant {
             values: [0.0; OUTPUTS.len()],
             last: pose,
             last_r: r,
+            fresh_time: pose.time.unwrap_or(0.0),
             nominal_dt,
         };
-        p.update(pose, Vector3::zeros());
+        p.update_pose(&pose, Vector3::zeros());
+        p.update_status();
         Ok(p)
     }
 
@@ -153,38 +163,49 @@ impl HilPlant {
             .map(|i| self.values[i])
     }
 
-    /// The HIL time (s since the release frame, mocap clock) of the pose held now.
+    /// The HIL time (s since the release frame, mocap clock) of the pose held now (of the slot,
+    /// for a held one).
     pub fn time(&self) -> f64 {
         self.last.time.unwrap_or(0.0)
     }
 
+    /// Whether the pose held now is a held slot ([`MocapPose::held`]), not a fresh pose.
+    pub fn is_held(&self) -> bool {
+        self.last.is_held()
+    }
+
     /// One communication step: fires if `fire` became true (on fresh data only), sends the
-    /// command and waits for the next pose. `dt` is the bench's step; the pace is the mocap's
-    /// ([`HilPlant::time`] then says how far the step went).
+    /// command and waits for the next pose (or slot). `dt` is the bench's step; the pace is the
+    /// mocap's ([`HilPlant::time`] then says how far the step went).
     pub fn do_step(&mut self, _dt: f64) -> Result<(), SessionError> {
         if self.fire && !self.fire_sent {
             self.session.fire()?;
             self.fire_sent = true;
         }
         let pose = self.session.step(self.omega_cmd)?;
-        let r = attitude(pose.q);
-        let dt = pose.time.unwrap_or(f64::NAN) - self.time();
-        let dt = if dt.is_finite() && dt > 0.0 {
-            dt
-        } else {
-            self.nominal_dt
-        };
-        let w = So3::from_matrix(&(self.last_r.transpose() * r), 1e-6)
-            .map(|d| d.log() / dt)
-            .unwrap_or_else(|_| Vector3::zeros());
-        self.last_r = r;
-        self.update(pose, w);
+        if !pose.is_held() {
+            let r = attitude(pose.q);
+            let dt = pose.time.unwrap_or(f64::NAN) - self.fresh_time;
+            let dt = if dt.is_finite() && dt > 0.0 {
+                dt
+            } else {
+                self.nominal_dt
+            };
+            let w = So3::from_matrix(&(self.last_r.transpose() * r), 1e-6)
+                .map(|d| d.log() / dt)
+                .unwrap_or_else(|_| Vector3::zeros());
+            self.last_r = r;
+            self.fresh_time = pose.time.unwrap_or(self.fresh_time + dt);
+            self.update_pose(&pose, w);
+        }
+        self.update_status();
+        self.last = pose;
         Ok(())
     }
 
-    fn update(&mut self, pose: MocapPose, w: Vector3<f64>) {
+    /// The outputs from a fresh pose (body rate `w`).
+    fn update_pose(&mut self, pose: &MocapPose, w: Vector3<f64>) {
         let r = attitude(pose.q);
-        let status = self.session.robot_status().unwrap_or_default();
         let v = &mut self.values;
         v[..4].copy_from_slice(&pose.q);
         for i in 0..3 {
@@ -198,13 +219,18 @@ impl HilPlant {
         v[16] = r[(0, 2)].atan2(r[(2, 2)]);
         v[17..20].copy_from_slice(w.as_slice());
         v[20..23].copy_from_slice(&pose.position);
+        v[27] = 0.0;
+        v[28] = pose.frame_number as f64;
+    }
+
+    /// The outputs from the robot's last status.
+    fn update_status(&mut self) {
+        let status = self.session.robot_status().unwrap_or_default();
+        let v = &mut self.values;
         v[23] = status.theta as f64;
         v[24] = status.theta_dot as f64;
         v[25] = status.tau as f64;
         v[26] = f64::from(u8::from(status.flags & status_flags::GEAR_FIRED != 0));
-        v[27] = 0.0;
-        v[28] = pose.frame_number as f64;
-        self.last = pose;
     }
 
     /// The session (timing, counters, abort).

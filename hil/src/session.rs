@@ -3,25 +3,42 @@
 //!
 //! States: `Connected` (after the NatNet handshake) -> `Armed` -> `Control` (after the release)
 //! -> `Fired` -> `Done`; any state -> `Aborted`. The loop is paced by mocap frames: each
-//! [`HilSession::step`] sends the command computed from the previous pose, then waits for the
-//! next fresh pose with a wall-clock deadline of `last fresh pose + mocap_timeout` (50 ms).
+//! [`HilSession::step`] sends the command computed from the previous pose, then returns the next
+//! pose. What it does when the next frame does not come is [`SessionConfig::lost_frames`]:
+//!
+//! - [`LostFrames::Hold`] (default) keeps the motion capture's schedule: with no fresh pose by
+//!   `last fresh pose's arrival + (k + hold_margin) / mocap_rate_hz` (k = 1, 2, ...; the margin
+//!   half a period by default, 7.5 ms after the arrival at 200 Hz for the first), `step` returns
+//!   the last fresh pose held at the k-th instant of the mocap grid after it: the same values,
+//!   [`MocapPose::time`] = its time + k / `mocap_rate_hz`, [`MocapPose::held`] = k. A lost frame
+//!   thus makes two steps of one period, the second with a repeated pose, instead of one long step.
+//!   A frame that comes after its slot was held (late, not lost) is dropped (counted as
+//!   `mocap_late`): a pose is fresh only if its time is more than half a period after the
+//!   loop's current time, so HIL time never stands still or goes back.
+//! - [`LostFrames::Wait`] waits for the next fresh pose: a lost frame makes a step of two periods.
+//!
+//! Either way the next fresh pose is awaited no longer than `last fresh pose + mocap_timeout`
+//! (50 ms).
 //!
 //! Safety: a stale or missing pose (no fresh, tracked frame of the rigid body within the
-//! timeout), a lost robot link, a robot that reports its motor stopped, or an operator stop
-//! abort the session: motor stop is commanded at once (sent several times with new sequence
-//! numbers), and the gear is never fired on stale data ([`HilSession::fire`] checks the age of
-//! the pose first).
+//! timeout, measured from the last *fresh* pose: held slots do not feed the watchdog), a lost
+//! robot link, a robot that reports its motor stopped, or an operator stop abort the session:
+//! motor stop is commanded at once (sent several times with new sequence numbers), and the gear
+//! is never fired on stale data ([`HilSession::fire`] checks the age of the last fresh pose
+//! first).
 //!
 //! Time: a session's time (HIL time) is the motion capture's. Each fresh pose carries the
 //! NatNet frame `timestamp` (Motive's clock, the time the frame was taken) minus that of the
 //! release frame, the first fresh pose after the robot acknowledged the release
-//! ([`MocapPose::time`]); lost frames make longer intervals, never a wrong time. Events between
+//! ([`MocapPose::time`]); a held slot is a whole number of nominal periods after the last fresh
+//! pose. Lost frames make held slots (or longer intervals), never a wrong time. Events between
 //! poses (commands, fire, stop, abort) are timed on the same axis: the last fresh pose's time
 //! plus the receive clock's time since it arrived. HIL time 0 is a frame time (the release frame
 //! is taken a few ms after the release command), so sample instants stay on the mocap's grid.
 //!
-//! The session log is CSV, one line per datagram in or out, written as it goes and flushed every
-//! step: `t_s,dir,channel,kind,number,bytes,result,v0,...,v6,t_hil_s` (see `hil/PROTOCOL.md`).
+//! The session log is CSV, one line per datagram in or out (plus `event` lines: aborts, held
+//! slots), written as it goes and flushed every step:
+//! `t_s,dir,channel,kind,number,bytes,result,v0,...,v6,t_hil_s` (see `hil/PROTOCOL.md`).
 
 use crate::link::{
     status_flags, FilterCounts, LinkFrame, Message, ReceiveFilter, RobotState, RobotStatus,
@@ -35,6 +52,7 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::net::{Ipv4Addr, SocketAddr, SocketAddrV4, UdpSocket};
 use std::path::PathBuf;
+use std::str::FromStr;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -59,7 +77,8 @@ pub struct SessionConfig {
     pub up_axis: UpAxis,
     /// Stream version asked for in `NAT_CONNECT` (the server's answer decides).
     pub requested_version: NatNetVersion,
-    /// Nominal mocap rate (for the jitter statistics).
+    /// Nominal mocap rate (Hz): the jitter statistics' period and, with
+    /// [`LostFrames::Hold`], the grid of held slots.
     pub mocap_rate_hz: f64,
     /// A pose older than this aborts the session (stale or missing mocap).
     pub mocap_timeout: Duration,
@@ -78,6 +97,56 @@ pub struct SessionConfig {
     pub multicast: Option<SocketAddrV4>,
     /// The attitude the robot must show before [`HilSession::arm`] (none: not checked).
     pub release_check: Option<ReleaseCheck>,
+    /// What [`HilSession::step`] does when the next frame is lost (module docs).
+    pub lost_frames: LostFrames,
+    /// With [`LostFrames::Hold`]: how long after a frame was due (in mocap periods, in (0, 1))
+    /// a step waits for it before holding the last pose; default 0.5 (the first held slot 7.5
+    /// ms after the last fresh pose arrived, at 200 Hz).
+    pub hold_margin: f64,
+}
+
+/// What [`HilSession::step`] does when the next motion-capture frame does not come (lost).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LostFrames {
+    /// Keep the mocap's schedule: step at the lost frame's instant with the last pose held
+    /// ([`MocapPose::held`]); late frames are dropped.
+    #[default]
+    Hold,
+    /// Wait for the next fresh pose: a lost frame makes a step of two periods.
+    Wait,
+}
+
+impl LostFrames {
+    /// The name in a system file (`lost_frames = "hold"`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Hold => "hold",
+            Self::Wait => "wait",
+        }
+    }
+}
+
+impl fmt::Display for LostFrames {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for LostFrames {
+    type Err = String;
+
+    /// `"hold"` or `"wait"`; the error names both.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "hold" => Ok(Self::Hold),
+            "wait" => Ok(Self::Wait),
+            _ => Err(
+                "use \"hold\" (the default: at a lost frame's instant the loop steps with the \
+                 last pose held) or \"wait\" (the loop waits for the next frame: a longer step)"
+                    .into(),
+            ),
+        }
+    }
 }
 
 /// The expected release attitude: [`HilSession::arm`] refuses (abort, motor never enabled)
@@ -120,6 +189,8 @@ impl ReleaseCheck {
 impl SessionConfig {
     /// The default [`SessionConfig::rigid_body_id`] (Motive numbers rigid bodies from 1).
     pub const DEFAULT_RIGID_BODY_ID: i32 = 1;
+    /// The default [`SessionConfig::hold_margin`] (mocap periods).
+    pub const DEFAULT_HOLD_MARGIN: f64 = 0.5;
 
     /// Defaults for a server and robot at these addresses.
     pub fn new(natnet_server: SocketAddr, robot: SocketAddr) -> Self {
@@ -140,7 +211,36 @@ impl SessionConfig {
             log_path: None,
             multicast: None,
             release_check: None,
+            lost_frames: LostFrames::Hold,
+            hold_margin: Self::DEFAULT_HOLD_MARGIN,
         }
+    }
+
+    /// Checks the values the session computes with: a positive, finite mocap rate and
+    /// timeout, and a hold margin in (0, 1) of a period.
+    pub fn validate(&self) -> Result<(), SessionError> {
+        let bad =
+            |field: &'static str, detail: String| Err(SessionError::BadConfig { field, detail });
+        if !(self.mocap_rate_hz.is_finite() && self.mocap_rate_hz > 0.0) {
+            return bad(
+                "mocap_rate_hz",
+                format!("{} must be a positive rate (Hz)", self.mocap_rate_hz),
+            );
+        }
+        if self.mocap_timeout.is_zero() {
+            return bad("mocap_timeout", "must be longer than 0".into());
+        }
+        if !(self.hold_margin > 0.0 && self.hold_margin < 1.0) {
+            return bad(
+                "hold_margin",
+                format!(
+                    "{} must be a fraction of a mocap period in (0, 1): a lost frame is held \
+                     after it was due and before the next one is",
+                    self.hold_margin
+                ),
+            );
+        }
+        Ok(())
     }
 }
 
@@ -327,6 +427,14 @@ pub enum SessionError {
     /// armed or released.
     #[error("HIL session: pre-flight check failed, the robot was neither armed nor released: {0}")]
     PreflightRefused(String),
+    /// A [`SessionConfig`] value the session cannot work with.
+    #[error("HIL session: bad setting {field}: {detail}")]
+    BadConfig {
+        /// The [`SessionConfig`] field.
+        field: &'static str,
+        /// What is wrong with its value.
+        detail: String,
+    },
     /// The log could not be written.
     #[error("HIL session log {path}: {source}")]
     Log {
@@ -377,6 +485,7 @@ impl SessionReport {
             "release_timestamp_s": self.release_timestamp,
             "stop_after_last_pose_ms": stop_after_last_pose_ms,
             "natnet_version": self.natnet_version.to_string(),
+            "lost_frames": self.lost_frames.name(),
             "timing": self.timing,
             "counts": self.counts,
             "status_filter": self.status_filter,
@@ -399,11 +508,22 @@ pub struct MocapPose {
     pub mean_error: f32,
     /// Motive's frame timestamp (s).
     pub mocap_timestamp: f64,
-    /// HIL time (s): the timestamp minus the release frame's (module docs); `None` before the
-    /// release.
+    /// HIL time (s): the timestamp minus the release frame's (module docs), and for a held
+    /// slot that plus `held` nominal periods (the slot's instant on the mocap grid); `None`
+    /// before the release.
     pub time: Option<f64>,
-    /// When the frame arrived here.
+    /// When the frame arrived here (a held slot: when its fresh pose arrived).
     pub received_at: Instant,
+    /// 0 for a fresh pose; `k` for the k-th held slot after it ([`LostFrames::Hold`]): the
+    /// frame due then was lost (or late), and every field but `time` is the fresh pose's.
+    pub held: u32,
+}
+
+impl MocapPose {
+    /// Whether this is a held slot, not a fresh pose ([`MocapPose::held`]).
+    pub fn is_held(&self) -> bool {
+        self.held > 0
+    }
 }
 
 /// Datagram counters of a session (they equal the session log's line counts).
@@ -423,6 +543,12 @@ pub struct SessionCounts {
     pub mocap_superseded: u64,
     /// Fresh poses delivered to the caller.
     pub poses: u64,
+    /// Held slots delivered to the caller ([`LostFrames::Hold`]): frames lost or late, each
+    /// bridged by the last fresh pose at its instant.
+    pub held_slots: u64,
+    /// Fresh frames dropped because their time was not more than half a period after the
+    /// loop's ([`LostFrames::Hold`]): frames that came after their slot was held.
+    pub mocap_late: u64,
     /// Fresh poses whose timestamp was not after the previous one's (or not finite): timed one
     /// nominal period after it instead.
     pub mocap_clock_fallbacks: u64,
@@ -492,7 +618,7 @@ pub struct TimingReport {
     pub period: Summary,
     /// `|period - nominal|` (µs).
     pub jitter: Summary,
-    /// Frame arrival to command sent (µs).
+    /// Frame arrival (a held slot: the instant it was held) to command sent (µs).
     pub latency: Summary,
     /// Steps whose latency exceeded the budget.
     pub overruns: u64,
@@ -523,6 +649,8 @@ pub struct SessionReport {
     pub robot: Option<RobotStatus>,
     /// The stream version in use.
     pub natnet_version: NatNetVersion,
+    /// What the loop did at lost frames.
+    pub lost_frames: LostFrames,
     /// Lines written to the log.
     pub log_lines: u64,
 }
@@ -629,6 +757,11 @@ pub struct HilSession {
     last_status_at: Option<Instant>,
     last_frame_number: Option<i32>,
     last_pose: Option<MocapPose>,
+    /// Held slots returned since the last fresh pose ([`LostFrames::Hold`]).
+    held: u32,
+    /// When the pose the caller holds was handed over: a fresh pose's arrival, or the instant a
+    /// slot was held (the start of the frame-to-command latency).
+    slot_at: Option<Instant>,
     last_command_at: Option<Instant>,
     fire_pending: bool,
     abort_reason: Option<AbortReason>,
@@ -670,6 +803,12 @@ fn not_local(local: Ipv4Addr, e: std::io::Error) -> std::io::Error {
     )
 }
 
+/// `t` (s) to whole nanoseconds: the difference of two timestamps, or a time plus whole
+/// periods, without its rounding noise (0.005, not 0.005000000000000001).
+fn whole_ns(t: f64) -> f64 {
+    (t * 1e9).round() / 1e9
+}
+
 fn remaining(deadline: Instant) -> Option<Duration> {
     let now = Instant::now();
     (deadline > now).then(|| (deadline - now).max(Duration::from_micros(50)))
@@ -679,6 +818,7 @@ impl HilSession {
     /// Binds the sockets, opens the log, and does the NatNet handshake (`NAT_CONNECT`, then
     /// `NAT_SERVERINFO` within the connect timeout; retried every 100 ms).
     pub fn connect(cfg: SessionConfig) -> Result<Self, SessionError> {
+        cfg.validate()?;
         let local = SocketAddr::V4(SocketAddrV4::new(cfg.local, 0));
         let data = match cfg.multicast {
             None => UdpSocket::bind(local).map_err(|e| not_local(cfg.local, e))?,
@@ -750,6 +890,8 @@ impl HilSession {
             last_status_at: None,
             last_frame_number: None,
             last_pose: None,
+            held: 0,
+            slot_at: None,
             last_command_at: None,
             fire_pending: false,
             abort_reason: None,
@@ -981,6 +1123,49 @@ impl HilSession {
             Some(b) if b.tracking_valid() && newer => {
                 let (p, q) = self.cfg.up_axis.to_world(b.position, b.orientation_xyzw);
                 let in_loop = matches!(self.state, SessionState::Control | SessionState::Fired);
+                let ts = frame.suffix.timestamp;
+                let period = 1.0 / self.cfg.mocap_rate_hz;
+                let time = if !in_loop {
+                    None
+                } else if let Some(t0) = self.release_timestamp {
+                    let last = self.last_pose.and_then(|lp| lp.time).unwrap_or(0.0);
+                    // The loop's time now: the last fresh pose's, or the last held slot's.
+                    let current = self.slot_time(self.held);
+                    let t = whole_ns(ts - t0);
+                    if t.is_finite() && t > last {
+                        if self.cfg.lost_frames == LostFrames::Hold && t <= current + 0.5 * period {
+                            // Its slot was held already (or it is no new slot): dropped, so
+                            // HIL time neither stands still nor goes back.
+                            self.last_frame_number = Some(frame.frame_number);
+                            self.counts.mocap_late += 1;
+                            let at = Instant::now();
+                            self.log.line_at(
+                                at,
+                                Some(t),
+                                "in",
+                                "mocap",
+                                "frame",
+                                frame.frame_number as i64,
+                                n,
+                                "late",
+                                &[p[0], p[1], p[2], q[0], q[1], q[2], q[3]],
+                            );
+                            return Ok(None);
+                        }
+                        Some(t)
+                    } else {
+                        self.counts.mocap_clock_fallbacks += 1;
+                        Some(if self.held == 0 {
+                            last + period
+                        } else {
+                            self.slot_time(self.held + 1)
+                        })
+                    }
+                } else {
+                    // The release frame: the first fresh pose after the release.
+                    self.release_timestamp = Some(ts);
+                    Some(0.0)
+                };
                 if in_loop
                     && self
                         .last_command_at
@@ -989,25 +1174,6 @@ impl HilSession {
                     // A fresh pose the caller has not consumed yet is replaced by this one.
                     self.counts.mocap_superseded += 1;
                 }
-                let ts = frame.suffix.timestamp;
-                let time = if !in_loop {
-                    None
-                } else if let Some(t0) = self.release_timestamp {
-                    let last = self.last_pose.and_then(|lp| lp.time).unwrap_or(0.0);
-                    // Whole nanoseconds: the difference of two timestamps without its rounding
-                    // noise (0.005, not 0.005000000000000001).
-                    let t = ((ts - t0) * 1e9).round() / 1e9;
-                    if t.is_finite() && t > last {
-                        Some(t)
-                    } else {
-                        self.counts.mocap_clock_fallbacks += 1;
-                        Some(last + 1.0 / self.cfg.mocap_rate_hz)
-                    }
-                } else {
-                    // The release frame: the first fresh pose after the release.
-                    self.release_timestamp = Some(ts);
-                    Some(0.0)
-                };
                 self.last_frame_number = Some(frame.frame_number);
                 self.last_pose = Some(MocapPose {
                     frame_number: frame.frame_number,
@@ -1017,7 +1183,9 @@ impl HilSession {
                     mocap_timestamp: ts,
                     time,
                     received_at: now,
+                    held: 0,
                 });
+                self.held = 0;
                 if let Some(t) = time {
                     self.log.anchor = Some((t, now));
                 }
@@ -1222,7 +1390,8 @@ impl HilSession {
                 return Ok(false);
             };
             // Socket timeouts are rounded up to the kernel tick (several ms): block only while
-            // the deadline is far, then poll so the deadline is kept to a fraction of a ms.
+            // the deadline is far, then wait by poll(2) so the deadline is kept to a fraction
+            // of a ms.
             let r = if left > Duration::from_millis(12) {
                 self.set_data_blocking(true)?;
                 self.data.set_read_timeout(Some(
@@ -1239,12 +1408,32 @@ impl HilSession {
                 }
                 Err(e) if is_timeout(&e) => {
                     if !self.data_blocking {
-                        std::thread::sleep(left.min(Duration::from_micros(200)));
+                        wait_readable(&self.data, &self.robot, left);
                     }
                 }
                 Err(e) => return Err(e.into()),
             }
         }
+    }
+
+    /// Receives the datagrams already queued on the data socket (without waiting, at most
+    /// 64) until `until` holds; drains status.
+    fn take_queued(&mut self, until: impl Fn(&Self) -> bool) -> Result<bool, SessionError> {
+        self.set_data_blocking(false)?;
+        for _ in 0..64 {
+            self.drain_status();
+            if until(self) {
+                return Ok(true);
+            }
+            match self.data.recv_from(&mut self.buf) {
+                Ok((n, _)) => {
+                    self.take_datagram(n)?;
+                }
+                Err(e) if is_timeout(&e) => break,
+                Err(e) => return Err(e.into()),
+            }
+        }
+        Ok(until(self))
     }
 
     fn set_data_blocking(&mut self, blocking: bool) -> Result<(), SessionError> {
@@ -1527,8 +1716,27 @@ impl HilSession {
             return Err(self.abort(AbortReason::MocapStale { age }));
         }
         self.last_command_at = None;
+        self.held = 0;
+        self.slot_at = self.last_pose.map(|p| p.received_at);
         self.counts.poses += 1;
         Ok(self.last_pose.expect("checked above"))
+    }
+
+    /// The HIL time of the `k`-th slot after the last fresh pose (k = 0: its own time): that
+    /// plus `k` nominal periods, in whole ns; 0 before any pose has a time.
+    fn slot_time(&self, k: u32) -> f64 {
+        let last = self.last_pose.and_then(|p| p.time).unwrap_or(0.0);
+        if k == 0 {
+            last
+        } else {
+            whole_ns(last + f64::from(k) / self.cfg.mocap_rate_hz)
+        }
+    }
+
+    /// How long after the last fresh pose's arrival the `k`-th held slot is due:
+    /// `(k + hold_margin) / mocap_rate_hz`.
+    fn hold_wait(&self, k: u32) -> Duration {
+        Duration::from_secs_f64((f64::from(k) + self.cfg.hold_margin) / self.cfg.mocap_rate_hz)
     }
 
     fn pose_age(&self, now: Instant) -> Duration {
@@ -1537,9 +1745,12 @@ impl HilSession {
             .unwrap_or_else(|| now - self.start)
     }
 
-    /// One control step: sends `omega_cmd` (computed from the last pose), then waits for the
-    /// next fresh pose until `last fresh pose + mocap_timeout`. Aborts (motor stop sent) on stale
-    /// mocap, a lost link, a stopped robot or an operator stop.
+    /// One control step: sends `omega_cmd` (computed from the last pose), then returns the next
+    /// pose: the next fresh one, or with [`LostFrames::Hold`], when none came by the k-th held
+    /// slot's instant (`last fresh pose's arrival + (k + hold_margin) / mocap_rate_hz`), the
+    /// last fresh pose held at the k-th instant of the mocap grid after it
+    /// ([`MocapPose::held`]). A fresh pose is awaited until `last fresh pose + mocap_timeout`;
+    /// aborts (motor stop sent) on stale mocap, a lost link, a stopped robot or an operator stop.
     pub fn step(&mut self, omega_cmd: [f64; 3]) -> Result<MocapPose, SessionError> {
         if !matches!(self.state, SessionState::Control | SessionState::Fired) {
             return Err(SessionError::WrongState {
@@ -1559,8 +1770,8 @@ impl HilSession {
             Err(e) => return Err(self.abort(AbortReason::Io(e.to_string()))),
         };
         self.counts.commands_sent += 1;
-        if let Some(p) = self.last_pose {
-            let lat = sent.saturating_duration_since(p.received_at);
+        if let Some(at) = self.slot_at {
+            let lat = sent.saturating_duration_since(at);
             self.latency.push(lat);
             if lat > self.cfg.overrun_budget {
                 self.overruns += 1;
@@ -1586,20 +1797,30 @@ impl HilSession {
         }
         self.log.flush();
 
-        let deadline =
-            self.last_pose.map(|p| p.received_at).unwrap_or(now) + self.cfg.mocap_timeout;
-        let got = self.pump(deadline, |s| {
-            s.last_pose.is_some_and(|p| p.received_at > sent)
-        });
+        let fresh_at = self.last_pose.map(|p| p.received_at).unwrap_or(now);
+        let stale_at = fresh_at + self.cfg.mocap_timeout;
+        // The instant the next slot is held, if it comes before the staleness limit.
+        let hold_at = (self.cfg.lost_frames == LostFrames::Hold)
+            .then(|| fresh_at + self.hold_wait(self.held + 1))
+            .filter(|&h| h < stale_at);
+        let fresh = |s: &Self| s.last_pose.is_some_and(|p| p.received_at > sent);
+        let mut got = self.pump(hold_at.unwrap_or(stale_at), fresh);
+        if matches!(got, Ok(false)) && hold_at.is_some() {
+            // What is already queued still counts (the wait may have overslept its deadline).
+            got = self.take_queued(fresh);
+        }
         let got = match got {
             Ok(g) => g,
             Err(e) => return Err(self.abort(AbortReason::Io(e.to_string()))),
         };
-        if !got {
-            let age = self.pose_age(Instant::now());
-            return Err(self.abort(AbortReason::MocapStale { age }));
-        }
         let now = Instant::now();
+        let fresh = match self.last_pose {
+            Some(p) if got || hold_at.is_some() => p,
+            _ => {
+                let age = self.pose_age(now);
+                return Err(self.abort(AbortReason::MocapStale { age }));
+            }
+        };
         if let Some(s) = self.robot_status {
             if s.state == RobotState::Stopped {
                 return Err(self.abort(AbortReason::RobotStopped { flags: s.flags }));
@@ -1612,13 +1833,36 @@ impl HilSession {
         if status_age > self.cfg.status_timeout {
             return Err(self.abort(AbortReason::LinkLost { age: status_age }));
         }
-        self.counts.poses += 1;
-        Ok(self.last_pose.expect("checked above"))
+        if got {
+            self.counts.poses += 1;
+            self.slot_at = Some(fresh.received_at);
+            return Ok(fresh);
+        }
+        self.held += 1;
+        self.counts.held_slots += 1;
+        self.slot_at = Some(now);
+        let time = self.slot_time(self.held);
+        self.log.line_at(
+            now,
+            Some(time),
+            "event",
+            "session",
+            "held",
+            fresh.frame_number as i64,
+            0,
+            "held",
+            &[f64::from(self.held)],
+        );
+        Ok(MocapPose {
+            time: Some(time),
+            held: self.held,
+            ..fresh
+        })
     }
 
-    /// Fires the landing gear, only on a fresh pose (age within the mocap timeout; otherwise the
-    /// session aborts and nothing is fired). The fire frame is repeated with each step until the
-    /// robot reports the gear fired.
+    /// Fires the landing gear, only on a fresh pose (the last fresh pose's age within the mocap
+    /// timeout, at a held slot too; otherwise the session aborts and nothing is fired). The fire
+    /// frame is repeated with each step until the robot reports the gear fired.
     pub fn fire(&mut self) -> Result<(), SessionError> {
         if self.state != SessionState::Control {
             return Err(SessionError::WrongState {
@@ -1727,6 +1971,7 @@ impl HilSession {
             status_filter: self.filter.counts(),
             robot: self.robot_status,
             natnet_version: self.version,
+            lost_frames: self.cfg.lost_frames,
             log_lines: self.log.lines,
         })
     }
@@ -1740,6 +1985,23 @@ impl HilSession {
             overruns: self.overruns,
         }
     }
+}
+
+/// Waits until a datagram is queued on either socket, or for `timeout`: poll(2), whose timeout
+/// is kept to tens of µs (a socket's receive timeout is rounded up to the kernel tick, 10 ms and
+/// more on some hosts), so a near deadline (a held slot's, a few ms away) is met without
+/// sleeping in slices. A failed or interrupted poll returns early: the caller loops.
+fn wait_readable(data: &UdpSocket, robot: &UdpSocket, timeout: Duration) {
+    use rustix::event::{poll, PollFd, PollFlags, Timespec};
+    let timeout = Timespec::try_from(timeout).unwrap_or(Timespec {
+        tv_sec: 0,
+        tv_nsec: 200_000,
+    });
+    let mut fds = [
+        PollFd::new(data, PollFlags::IN),
+        PollFd::new(robot, PollFlags::IN),
+    ];
+    let _ = poll(&mut fds, Some(&timeout));
 }
 
 /// Nothing arrived yet: a timeout, or a signal (Ctrl-C) interrupting the wait. Either way the

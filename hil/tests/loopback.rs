@@ -6,7 +6,8 @@ use harpoon_hil::emu::{self, EmulatorConfig, EmulatorHandle, EmulatorSnapshot};
 use harpoon_hil::faults::Faults;
 use harpoon_hil::link::{RobotState, StopReason};
 use harpoon_hil::session::{
-    AbortReason, HilSession, SessionConfig, SessionError, SessionReport, SessionState,
+    AbortReason, HilSession, LostFrames, MocapPose, SessionConfig, SessionError, SessionReport,
+    SessionState,
 };
 use std::collections::HashMap;
 use std::path::Path;
@@ -22,8 +23,14 @@ fn start(cfg: EmulatorConfig) -> EmulatorHandle {
 }
 
 fn session_for(emu: &EmulatorHandle, log: Option<&Path>) -> HilSession {
+    session_with(emu, log, LostFrames::default())
+}
+
+/// A session doing `lost_frames` at a lost mocap frame.
+fn session_with(emu: &EmulatorHandle, log: Option<&Path>, lost_frames: LostFrames) -> HilSession {
     let mut cfg = SessionConfig::new(emu.natnet_command_addr(), emu.robot_addr());
     cfg.log_path = log.map(Path::to_path_buf);
+    cfg.lost_frames = lost_frames;
     HilSession::connect(cfg).expect("handshake with the emulator")
 }
 
@@ -211,6 +218,10 @@ fn duplicated_and_reordered_frames_are_rejected() {
     assert_eq!(r.state, SessionState::Done);
 }
 
+/// 5 ms of mocap jitter with `LostFrames::Hold` (the default): a frame more than half a period
+/// later than the one before it is held first, then arrives late and is dropped; HIL time stays
+/// on the mocap's grid and always moves forward (no step stands still or goes back), and every
+/// late frame had its slot held.
 #[test]
 fn five_ms_mocap_jitter_is_survived() {
     let emu = start(EmulatorConfig {
@@ -223,51 +234,102 @@ fn five_ms_mocap_jitter_is_survived() {
     });
     let mut s = session_for(&emu, None);
     s.arm().unwrap();
-    s.release().unwrap();
-    open_loop(&mut s, 60, 30.0).unwrap();
+    let p0 = s.release().unwrap();
+    let mut times = vec![0.0];
+    for _ in 0..120 {
+        let p = s.step([0.0, 30.0, 0.0]).unwrap();
+        let t = p.time.unwrap();
+        assert!(t > times.last().unwrap() + 0.0025, "{t} after {times:?}");
+        assert!(on_grid(t, 0.005), "{t} is not on the mocap grid");
+        if !p.is_held() {
+            assert!((t - (p.mocap_timestamp - p0.mocap_timestamp)).abs() <= 1e-9);
+        }
+        times.push(t);
+    }
     let (r, _) = finish(s, emu);
-    println!("timing with jitter: {:?}", r.timing);
+    println!(
+        "timing with jitter: {:?}; {} held slots, {} late frames dropped",
+        r.timing, r.counts.held_slots, r.counts.mocap_late
+    );
     assert_eq!(r.state, SessionState::Done);
+    assert!(
+        r.counts.mocap_late > 0,
+        "no late frame under 5 ms of jitter"
+    );
+    assert!(r.counts.mocap_late <= r.counts.held_slots);
 }
 
+/// Whether `t` (s) is a whole number of `period`s, to 1e-9 s.
+fn on_grid(t: f64, period: f64) -> bool {
+    (t - (t / period).round() * period).abs() <= 1e-9
+}
+
+/// A 100 ms mocap dropout aborts 50 ms after the last fresh pose in either mode: with
+/// `LostFrames::Hold` the loop first steps through the 9 slots due before the timeout
+/// ((k + 0.5) x 5 ms < 50 ms), each the last fresh pose at the next grid instant; with `Wait` it
+/// waits. The motor stop goes out within 50-60 ms and the gear never fires.
 #[test]
 fn mocap_dropout_aborts_with_motor_stop_within_50_ms_and_never_fires() {
-    let emu = start(EmulatorConfig {
-        dropouts: vec![(0.15, 0.25)],
-        ..EmulatorConfig::default()
-    });
-    let mut s = session_for(&emu, None);
-    s.arm().unwrap();
-    s.release().unwrap();
-    let err = open_loop(&mut s, 100, 30.0).unwrap_err();
-    assert!(
-        matches!(err, SessionError::Aborted(AbortReason::MocapStale { .. })),
-        "{err}"
-    );
-    // Never fires after an abort.
-    assert!(matches!(s.fire(), Err(SessionError::WrongState { .. })));
-    std::thread::sleep(Duration::from_millis(20));
-    let snap = emu.snapshot();
-    let r = s.close(Duration::from_millis(10)).unwrap();
-    let e = emu.stop();
-    assert_eq!(r.state, SessionState::Aborted);
-    let stop_after_last_pose = r.stop_sent_at.unwrap() - r.last_fresh_pose_at.unwrap();
-    let stop_after_dropout =
-        snap.events.stop_received_at.unwrap() - snap.events.dropout_started_at.unwrap();
-    println!(
-        "dropout: stop sent {:.1} ms after the last fresh pose, received {:.1} ms after the dropout began",
-        stop_after_last_pose.as_secs_f64() * 1e3,
-        stop_after_dropout.as_secs_f64() * 1e3
-    );
-    assert!(stop_after_last_pose >= Duration::from_millis(50));
-    // 50 ms is the requirement; the slack absorbs scheduling on a loaded machine (a quiet
-    // run measures 50.1 ms).
-    assert!(stop_after_last_pose <= Duration::from_millis(60));
-    assert!(stop_after_dropout <= Duration::from_millis(60));
-    assert_eq!(e.events.stop_reason, Some(StopReason::MocapStale));
-    assert_eq!(e.events.fired_sim_time, None);
-    assert!(!e.outputs.gear_fired);
-    assert_eq!(e.state, RobotState::Stopped);
+    for mode in [LostFrames::Hold, LostFrames::Wait] {
+        let emu = start(EmulatorConfig {
+            dropouts: vec![(0.15, 0.25)],
+            ..EmulatorConfig::default()
+        });
+        let mut s = session_with(&emu, None, mode);
+        s.arm().unwrap();
+        s.release().unwrap();
+        let mut poses: Vec<MocapPose> = Vec::new();
+        let err = loop {
+            match s.step([0.0, 30.0, 0.0]) {
+                Ok(p) => poses.push(p),
+                Err(e) => break e,
+            }
+            assert!(poses.len() < 200, "{mode}: no abort");
+        };
+        assert!(
+            matches!(err, SessionError::Aborted(AbortReason::MocapStale { .. })),
+            "{mode}: {err}"
+        );
+        // Never fires after an abort.
+        assert!(matches!(s.fire(), Err(SessionError::WrongState { .. })));
+        std::thread::sleep(Duration::from_millis(20));
+        let snap = emu.snapshot();
+        let r = s.close(Duration::from_millis(10)).unwrap();
+        let e = emu.stop();
+        assert_eq!(r.state, SessionState::Aborted);
+        let stop_after_last_pose = r.stop_sent_at.unwrap() - r.last_fresh_pose_at.unwrap();
+        let stop_after_dropout =
+            snap.events.stop_received_at.unwrap() - snap.events.dropout_started_at.unwrap();
+        let tail: Vec<&MocapPose> = poses.iter().rev().take_while(|p| p.is_held()).collect();
+        println!(
+            "dropout, {mode}: {} slots held, stop sent {:.1} ms after the last fresh pose, \
+             received {:.1} ms after the dropout began",
+            tail.len(),
+            stop_after_last_pose.as_secs_f64() * 1e3,
+            stop_after_dropout.as_secs_f64() * 1e3
+        );
+        match mode {
+            LostFrames::Hold => {
+                let fresh = poses.iter().rev().find(|p| !p.is_held()).unwrap();
+                assert_eq!(tail.len(), 9, "{mode}");
+                for p in tail.iter().rev() {
+                    let want = fresh.time.unwrap() + f64::from(p.held) * 0.005;
+                    assert!((p.time.unwrap() - want).abs() <= 1e-9, "{mode}: {p:?}");
+                    assert_eq!((p.q, p.frame_number), (fresh.q, fresh.frame_number));
+                }
+            }
+            LostFrames::Wait => assert_eq!(r.counts.held_slots, 0),
+        }
+        assert!(stop_after_last_pose >= Duration::from_millis(50), "{mode}");
+        // 50 ms is the requirement; the slack absorbs scheduling on a loaded machine (a quiet
+        // run measures 50.1 ms).
+        assert!(stop_after_last_pose <= Duration::from_millis(60), "{mode}");
+        assert!(stop_after_dropout <= Duration::from_millis(60), "{mode}");
+        assert_eq!(e.events.stop_reason, Some(StopReason::MocapStale));
+        assert_eq!(e.events.fired_sim_time, None);
+        assert!(!e.outputs.gear_fired);
+        assert_eq!(e.state, RobotState::Stopped);
+    }
 }
 
 #[test]
@@ -599,9 +661,10 @@ fn fresh_frame_times(path: &Path) -> Vec<f64> {
         .collect()
 }
 
-/// HIL time is the NatNet timestamp since the release frame: under 10 % mocap loss the poses'
-/// times jump by whole frames (never steps x h), and the session log's `t_hil_s` of each fresh
-/// frame is its pose's time.
+/// HIL time is the NatNet timestamp since the release frame: under 10 % mocap loss, with
+/// `LostFrames::Wait` (the loop waits for the next frame), the poses' times jump by whole frames
+/// (never steps x h), and the session log's `t_hil_s` of each fresh frame is its pose's time.
+/// (`LostFrames::Hold`, the default, is `hold_keeps_the_mocap_schedule_through_lost_frames`.)
 #[test]
 fn hil_time_is_the_mocap_timestamp_since_the_release_frame_under_loss() {
     let dir = tempfile::tempdir().unwrap();
@@ -614,7 +677,7 @@ fn hil_time_is_the_mocap_timestamp_since_the_release_frame_under_loss() {
         seed: 21,
         ..EmulatorConfig::default()
     });
-    let mut s = session_for(&emu, Some(&log));
+    let mut s = session_with(&emu, Some(&log), LostFrames::Wait);
     s.arm().unwrap();
     let p0 = s.release().unwrap();
     assert_eq!(p0.time, Some(0.0));
@@ -648,6 +711,7 @@ fn hil_time_is_the_mocap_timestamp_since_the_release_frame_under_loss() {
     assert!(longest >= 0.010 - 1e-9, "no lost frame in 80 steps");
     assert!(*times.last().unwrap() > 80.0 * 0.005 + 1e-9);
     assert_eq!(r.counts.mocap_clock_fallbacks, 0);
+    assert_eq!((r.counts.held_slots, r.counts.mocap_late), (0, 0));
     let logged = fresh_frame_times(&log);
     assert_eq!(logged.len(), times.len(), "{logged:?}");
     for (a, b) in logged.iter().zip(&times) {
@@ -782,4 +846,228 @@ fn the_emulator_refuses_out_of_range_faults() {
         let err = emu::start(cfg).err().expect("refused");
         assert!(err.to_string().contains(want), "{err}");
     }
+}
+
+/// The session log's lines counted by `dir,channel,kind,result`.
+fn log_kinds(path: &Path) -> HashMap<String, u64> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut m = HashMap::new();
+    for line in text.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        *m.entry(format!("{},{},{},{}", f[1], f[2], f[3], f[6]))
+            .or_insert(0) += 1;
+    }
+    m
+}
+
+/// `LostFrames::Hold` (the default) under 20 % mocap loss: every step is one mocap period (HIL
+/// times on the grid to 1e-9 s), a command goes out at every slot, a held slot is the last
+/// fresh pose (values, frame number, arrival) at the next grid instant, and the held slots are
+/// the frames missing between fresh poses (their frame numbers), which are the frames the
+/// emulator dropped plus the late ones.
+#[test]
+fn hold_keeps_the_mocap_schedule_through_lost_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("session.csv");
+    let emu = start(EmulatorConfig {
+        mocap_faults: Faults {
+            loss: 0.2,
+            ..Faults::NONE
+        },
+        seed: 21,
+        ..EmulatorConfig::default()
+    });
+    let mut s = session_for(&emu, Some(&log));
+    s.arm().unwrap();
+    let p0 = s.release().unwrap();
+    let before = emu.snapshot();
+    let steps = 120;
+    let mut poses = vec![p0];
+    for _ in 0..steps {
+        poses.push(s.step([0.0, 20.0, 0.0]).unwrap());
+    }
+    let after = emu.snapshot();
+    let (r, e) = finish(s, emu);
+    let period = 0.005;
+    let mut fresh = p0;
+    // Frame numbers missing between successive fresh poses (and after the last one).
+    let mut missing = 0;
+    let mut held = 0;
+    for (k, w) in poses.windows(2).enumerate() {
+        let (a, b) = (w[0], w[1]);
+        let (ta, tb) = (a.time.unwrap(), b.time.unwrap());
+        assert!((tb - ta - period).abs() <= 1e-9, "step {k}: {ta} -> {tb}");
+        assert!(on_grid(tb, period), "step {k}: {tb}");
+        if b.is_held() {
+            held += 1;
+            assert_eq!(b.held, a.held + 1, "step {k}");
+            assert_eq!(
+                (
+                    b.q,
+                    b.position,
+                    b.frame_number,
+                    b.mocap_timestamp,
+                    b.received_at
+                ),
+                (
+                    fresh.q,
+                    fresh.position,
+                    fresh.frame_number,
+                    fresh.mocap_timestamp,
+                    fresh.received_at
+                ),
+                "step {k}: a held slot is the last fresh pose"
+            );
+        } else {
+            assert!((tb - (b.mocap_timestamp - p0.mocap_timestamp)).abs() <= 1e-9);
+            let gap = b.frame_number.wrapping_sub(fresh.frame_number) as u64;
+            missing += gap - 1;
+            fresh = b;
+        }
+    }
+    // The slots held after the last fresh pose: frames missing too.
+    missing += u64::from(poses.last().unwrap().held);
+    let lost = after.fault_counts[0].lost - before.fault_counts[0].lost;
+    let overruns = after.counts.mocap_overruns - before.counts.mocap_overruns;
+    let m = log_kinds(&log);
+    println!(
+        "hold, 20 % loss: {steps} steps of 5 ms to {:.3} s; {held} held slots, {missing} frame \
+         numbers missing, {lost} frames lost by the emulator, {} late, {overruns} emulator \
+         overruns; latency {}",
+        poses.last().unwrap().time.unwrap(),
+        r.counts.mocap_late,
+        r.timing.latency
+    );
+    assert!(lost >= 10, "20 % of 120 frames lost: {lost}");
+    assert_eq!(r.counts.held_slots, held);
+    // A frame skipped by a late emulator (an overrun) has no number: one slot more each.
+    assert!(
+        held >= missing && held <= missing + overruns,
+        "{held} vs {missing}"
+    );
+    // The frames missing are the ones lost, and those that came after their slot was held.
+    assert!(
+        (missing as i64 - (lost + r.counts.mocap_late) as i64).abs() <= 1,
+        "{missing} missing vs {lost} lost + {} late",
+        r.counts.mocap_late
+    );
+    // One command per slot, all applied (only the mocap is lossy).
+    assert_eq!(r.counts.commands_sent, steps as u64);
+    assert_eq!(e.counts.commands_applied, steps as u64);
+    assert_eq!(r.counts.poses, 1 + steps as u64 - held);
+    assert_eq!(m.get("out,link,command,sent").copied(), Some(steps as u64));
+    assert_eq!(m.get("event,session,held,held").copied().unwrap_or(0), held);
+    assert_eq!(
+        m.get("in,mocap,frame,late").copied().unwrap_or(0),
+        r.counts.mocap_late
+    );
+    assert_eq!(r.to_json()["counts"]["held_slots"], held);
+    assert_eq!(r.to_json()["lost_frames"], "hold");
+}
+
+/// The plant unit at a held slot: its time is the slot's, the pose outputs repeat the last
+/// fresh pose's bit for bit (attitude, rates, position), `frame_number` is that pose's and
+/// `mocap_age` keeps growing from its arrival; the next fresh pose's rate is the finite
+/// difference over the time since the last fresh one.
+#[test]
+fn hil_plant_repeats_the_pose_outputs_at_a_held_slot() {
+    use harpoon_hil::plant_unit::{HilPlant, OUTPUTS};
+    let emu = start(EmulatorConfig {
+        mocap_faults: Faults {
+            loss: 0.2,
+            ..Faults::NONE
+        },
+        seed: 5,
+        ..EmulatorConfig::default()
+    });
+    let mut plant = HilPlant::start(SessionConfig::new(
+        emu.natnet_command_addr(),
+        emu.robot_addr(),
+    ))
+    .unwrap();
+    let pose_outputs = &OUTPUTS[..23];
+    let read = |p: &HilPlant| -> Vec<f64> {
+        pose_outputs
+            .iter()
+            .map(|n| p.output(n).expect("an output"))
+            .collect()
+    };
+    let mut prev = read(&plant);
+    let mut prev_frame = plant.output("frame_number").unwrap();
+    let mut t_prev = plant.time();
+    let mut held = 0;
+    let mut k = 0;
+    for step in 0..80 {
+        assert!(plant.set_input("omega_cmd_y", 20.0));
+        plant.do_step(0.005).unwrap();
+        let now = read(&plant);
+        let frame = plant.output("frame_number").unwrap();
+        let age = plant.output("mocap_age").unwrap();
+        let t = plant.time();
+        assert!(
+            (t - t_prev - 0.005).abs() <= 1e-9,
+            "step {step}: {t_prev} -> {t}"
+        );
+        if plant.is_held() {
+            held += 1;
+            k += 1;
+            for ((n, a), b) in pose_outputs.iter().zip(&now).zip(&prev) {
+                assert_eq!(a.to_bits(), b.to_bits(), "step {step}: {n} {a} vs {b}");
+            }
+            assert_eq!(frame, prev_frame, "step {step}");
+            assert!(
+                age >= (k as f64 + 0.5) * 0.005 - 1e-6,
+                "step {step}: mocap_age {age} at the {k}-th held slot"
+            );
+        } else {
+            k = 0;
+            assert!(frame > prev_frame);
+            assert!(age < 0.005, "step {step}: mocap_age {age}");
+        }
+        prev = now;
+        prev_frame = frame;
+        t_prev = t;
+    }
+    let r = plant.finish().unwrap();
+    drop(emu);
+    println!("plant unit, 20 % loss: {held} held slots in 80 steps");
+    assert!(held > 0, "no held slot in 80 steps at 20 % loss");
+    assert_eq!(r.counts.held_slots, held);
+}
+
+/// A hold margin outside (0, 1) of a period is refused before anything is bound, naming the
+/// setting.
+#[test]
+fn a_hold_margin_outside_a_period_is_refused() {
+    let addr = "127.0.0.1:9".parse().unwrap();
+    for margin in [0.0, 1.0, -0.5, f64::NAN] {
+        let mut cfg = SessionConfig::new(addr, addr);
+        cfg.hold_margin = margin;
+        let err = HilSession::connect(cfg).err().expect("refused");
+        println!("{err}");
+        assert!(
+            matches!(
+                err,
+                SessionError::BadConfig {
+                    field: "hold_margin",
+                    ..
+                }
+            ),
+            "{err:?}"
+        );
+        assert!(err.to_string().contains("in (0, 1)"), "{err}");
+    }
+    let mut cfg = SessionConfig::new(addr, addr);
+    cfg.mocap_rate_hz = 0.0;
+    assert!(matches!(
+        cfg.validate(),
+        Err(SessionError::BadConfig {
+            field: "mocap_rate_hz",
+            ..
+        })
+    ));
+    assert!(SessionConfig::new(addr, addr).validate().is_ok());
+    assert_eq!("wait".parse::<LostFrames>(), Ok(LostFrames::Wait));
+    let e = "drop".parse::<LostFrames>().unwrap_err();
+    assert!(e.contains("\"hold\"") && e.contains("\"wait\""), "{e}");
 }

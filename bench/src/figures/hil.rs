@@ -12,6 +12,9 @@ use crate::error::{Error, Result};
 pub struct SessionLog {
     /// (receive clock s, HIL time s) of every fresh pose.
     pub fresh: Vec<(f64, Option<f64>)>,
+    /// (receive clock s, HIL time s) of every held slot (`lost_frames = "hold"`: the last
+    /// fresh pose handed on again at a lost frame's instant).
+    pub held: Vec<(f64, Option<f64>)>,
     /// (receive clock s, HIL time s) of every command sent.
     pub commands: Vec<(f64, Option<f64>)>,
     /// (HIL time s, reason) of an abort.
@@ -56,6 +59,7 @@ impl SessionLog {
             let th = f(t_hil).parse::<f64>().ok();
             match (f(dir), f(channel), f(kind), f(result)) {
                 ("in", "mocap", "frame", "fresh") => log.fresh.push((t, th)),
+                ("event", "session", "held", _) => log.held.push((t, th)),
                 ("out", "link", "command", _) => log.commands.push((t, th)),
                 ("event", _, "abort", reason) if log.abort.is_none() => {
                     log.abort = Some((th, reason.to_string()));
@@ -77,17 +81,22 @@ impl SessionLog {
         t.windows(2).map(|w| w[1] - w[0]).collect()
     }
 
-    /// (HIL time, s from the last fresh pose's arrival to the command) for every command after
-    /// the release.
+    /// (HIL time, s from the last fresh pose's arrival, or from the last held slot when that
+    /// came later, to the command) for every command after the release.
     pub fn latencies(&self) -> Vec<(f64, f64)> {
         let mut out = Vec::new();
-        let mut k = 0;
+        let (mut k, mut j) = (0, 0);
         for &(t, th) in &self.commands {
             while k < self.fresh.len() && self.fresh[k].0 <= t {
                 k += 1;
             }
-            if let (Some(th), true) = (th, k > 0) {
-                out.push((th, t - self.fresh[k - 1].0));
+            while j < self.held.len() && self.held[j].0 <= t {
+                j += 1;
+            }
+            let fresh = k.checked_sub(1).map(|k| self.fresh[k].0);
+            let held = j.checked_sub(1).map(|j| self.held[j].0);
+            if let (Some(th), Some(from)) = (th, fresh) {
+                out.push((th, t - held.map_or(from, |h| h.max(from))));
             }
         }
         out
@@ -167,7 +176,7 @@ pub fn figures(log: &SessionLog, period: f64, mocap_age: Option<Vec<(f64, f64)>>
         "HIL time (s)",
         "latency (us, log scale)",
     );
-    latency.caption = "For every command: the time from the arrival of the pose it was computed from to its sending, on the host's clock.".into();
+    latency.caption = "For every command: the time from the arrival of the pose it was computed from (at a held slot, from the instant the slot was held) to its sending, on the host's clock.".into();
     latency.y_log = true;
     latency.legend = Legend::UpperLeft;
     let lat: Vec<(f64, f64)> = log
@@ -226,6 +235,7 @@ mod tests {
         }
         SessionLog {
             fresh,
+            held: Vec::new(),
             commands,
             abort: Some((Some(0.09), "operator stop".into())),
         }
@@ -246,6 +256,23 @@ mod tests {
             "{d:?}"
         );
         assert_eq!(l.periods().iter().filter(|&&p| p > 0.01).count(), 1);
+    }
+
+    #[test]
+    fn a_command_at_a_held_slot_is_timed_from_the_slot() {
+        // The gap's three frames held 2.5 ms after each was due, a command 0.1 ms later.
+        let mut l = log();
+        for i in 8..11 {
+            let t = 1.0 + i as f64 * 0.005 + 0.0025;
+            l.held.push((t, Some(i as f64 * 0.005)));
+            l.commands.push((t + 1e-4, Some(i as f64 * 0.005 + 0.0025)));
+        }
+        l.commands.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let lat = l.latencies();
+        assert_eq!(lat.len(), 20);
+        assert!(lat.iter().all(|&(_, x)| (x - 1e-4).abs() < 1e-9), "{lat:?}");
+        // The frames were still lost: the gap stays shaded.
+        assert_eq!(l.dropouts(0.005).len(), 1);
     }
 
     #[test]

@@ -317,6 +317,7 @@ fn tuning_table(t: &Tuning) -> crate::report::Table {
                 label.to_string(),
                 s.flights.to_string(),
                 s.failures.to_string(),
+                seconds(s.score_t_fire),
                 seconds(s.worst_t_fire),
                 seconds(s.median_t_fire),
                 if s.worst_error.is_finite() {
@@ -335,21 +336,28 @@ fn tuning_table(t: &Tuning) -> crate::report::Table {
         note: format!(
             "Simulated flights of the fitted robot (and of it a few percent off) with the \
              flights' delay, noise and frame loss. Chosen: rho {}, K_R {:?}, K_omega {:.1}, \
-             gov_theta_max {:.0} deg, servo_lead {}, loop_delay {} ({} candidates, {:.1} s). A \
-             failure did not fire, fired beyond the error limit or broke a governor constraint.",
+             gov_theta_max {:.0} deg, servo_lead {}, fire_angle {:.1} deg, rate_gain {}, \
+             loop_delay {}, command_delay {} ms ({} candidates, {:.1} s; the earliest fire time \
+             that {:.0} % of the flights meet, with none failing, wins). A failure did not fire, \
+             fired beyond the error limit or broke a governor constraint.",
             g.rho,
             g.k_r,
             g.k_omega,
             g.gov_theta_max.to_degrees(),
             g.servo_lead,
+            g.fire_angle.to_degrees(),
+            g.rate_gain,
             g.loop_delay,
+            g.command_delay * 1e3,
             t.candidates,
-            t.elapsed.as_secs_f64()
+            t.elapsed.as_secs_f64(),
+            t.quantile * 1e2
         ),
         headers: [
             "controller",
             "flights",
             "failures",
+            "fire by (score)",
             "latest fire",
             "median fire",
             "worst error at fire",

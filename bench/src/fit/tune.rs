@@ -2,33 +2,38 @@
 //! robot a fit described, chosen by flying it in simulation under the conditions of a HIL flight.
 //!
 //! [`tune`] sets the controller's nominal model (`model_*`) to the fitted plant and picks the
-//! gains (`rho`, `K_R_*`, `K_omega`, `gov_theta_max`, `gov_rate_margin`, `servo_lead`) and the
-//! controller FMU's `loop_delay` on a small grid ([`Grid`]). Every candidate flies the closed
-//! loop ([`fly`]) on the library plant over several noise seeds and over a spread of the robot
-//! around the fit ([`Deviation`]: the fitted parameters and the delay a few standard errors, or
-//! a few percent, either way), and is scored by its worst case: the latest fire over all those
-//! flights, where a flight that does not fire, fires with a true attitude error above
-//! [`TuneConditions::error_max`], or breaks one of the governor's constraints disqualifies the
-//! candidate. The earliest worst case wins; among equal ones the default gains, then the lower
-//! median. The defaults are flown in the same conditions for comparison ([`Tuning`]).
+//! gains (`rho`, `K_R_*`, `K_omega`, `gov_theta_max`, `servo_lead`, `fire_angle`, `rate_gain`)
+//! and how the robot's delay is told (`command_delay` or the controller FMU's `loop_delay`) on a
+//! small grid ([`Grid`]). Every candidate flies the closed loop ([`fly`]) on the library plant
+//! over several noise seeds and over a spread of the robot around the fit ([`Deviation`]: the
+//! fitted parameters a few percent and the delay a fraction of a ms, either way). A flight that
+//! does not fire, fires with a true attitude error above [`TuneConditions::error_max`], or breaks
+//! one of the governor's constraints disqualifies the candidate; the others are scored by the
+//! fire time that [`TuneConditions::quantile`] of their flights meet (90 %: the worst case of
+//! 72 flights chose gains that were late in most flights, to spare the one unlucky draw of
+//! noise and frame loss). The earliest score wins; among equal ones the default gains, then the
+//! earlier worst case, then the lower median. The defaults are flown in the same conditions for
+//! comparison ([`Tuning`]).
 //!
 //! The flights mirror the controller FMU in the bench's HIL loop (`algorithm = "feedthrough"`,
 //! paced by the motion capture, `bench/src/hil.rs` and `bench/src/master.rs`):
 //!
-//! - a pose every `h` with per-axis attitude noise; a lost frame is no communication point: the
-//!   master's step spans two samples, the controller FMU takes the second from the held (bit for
-//!   bit repeated) attitude, and nothing new is sent;
-//! - with `loop_delay <= 0` the command of a frame's sample is read at once (feedthrough) and
-//!   sent; it moves the robot `delay` later, and the controller is told a delay of 0; the held
-//!   sample of a lost frame is no decision: the FMU coasts over it
+//! - a pose every `h` with per-axis attitude noise; a lost frame ([`LostFrames`]) is by default
+//!   a communication point with the held (bit for bit repeated) attitude, as the HIL loop's
+//!   `lost_frames = "hold"` keeps the frame's slot; with `Wait` it is none: the master's step
+//!   spans two samples and the controller FMU takes the second from the held attitude;
+//! - with `loop_delay <= 0` the command of a sample at a communication point is read at once
+//!   (feedthrough) and sent; it moves the robot `delay` later, and the controller predicts over
+//!   its `command_delay` (by default 0; the tuner also tries the robot's `delay`); a sample that
+//!   is no communication point is no decision: the FMU coasts over it
 //!   ([`harpoon_control::Controller::coast`]), its models advancing under the command sent;
 //! - with `loop_delay = L >= 1` the FMU takes the sample at `fmi2DoStep` and shows its command
 //!   after the step: the master sends it at the next communication point, so it moves the
-//!   robot one step plus `delay` after its sample, and the controller is told `L h`; over a
-//!   lost frame both samples are decisions, and the command sent at the next frame is the held
-//!   sample's (the first one's is never read). A robot
-//!   whose commands arrive `delay` after they are sent is therefore told its whole delay by
-//!   `loop_delay = 1 + delay / h` (2 for a 5 ms delay at 200 Hz), never by 1.
+//!   robot one step plus `delay` after its sample, and the controller is told `L h`; inside a
+//!   longer step both samples are decisions, and the command sent at the next frame is the
+//!   second's (the first one's is never read). A robot whose commands arrive `delay` after they
+//!   are sent is therefore told its whole delay by `loop_delay = 1 + delay / h` (2 for a 5 ms
+//!   delay at 200 Hz), never by 1.
 //!
 //! The gear fires when the command carrying `fire` reaches the robot; a flight's time of fire
 //! and its error are the plant's then. The governor's constraints are checked at every sample,
@@ -42,6 +47,7 @@
 use super::{changed_parameters, fittable_names, DELAY};
 use harpoon_control::{Controller, ControllerOutput, ControllerParams, Measurement};
 use harpoon_dynamics::{MoserVeselov, ParamError, Plant, PlantError, PlantParams, So3};
+use harpoon_hil::session::SessionConfig;
 use nalgebra::{Matrix3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -116,6 +122,11 @@ pub struct Gains {
     pub fire_rate_max: f64,
     /// The controller FMU's `loop_delay` (samples; -1 its default, see the module docs).
     pub loop_delay: i32,
+    /// `rate_gain`: the body-rate observer's gain (1: the differenced rate as it is).
+    pub rate_gain: f64,
+    /// `command_delay`: the robot's latency the controller predicts over on top of the loop
+    /// delay (s).
+    pub command_delay: f64,
 }
 
 impl Gains {
@@ -131,6 +142,8 @@ impl Gains {
             fire_angle: params.fire_angle,
             fire_rate_max: params.fire_rate_max,
             loop_delay,
+            rate_gain: params.rate_gain,
+            command_delay: params.command_delay,
         }
     }
 
@@ -150,17 +163,25 @@ impl Gains {
             servo_lead: self.servo_lead,
             fire_angle: self.fire_angle,
             fire_rate_max: self.fire_rate_max,
+            rate_gain: self.rate_gain,
+            command_delay: self.command_delay,
             model: model.clone(),
             ..base.clone()
         }
     }
 
-    /// Whether these are the default gains (`loop_delay` aside).
+    /// Whether these are the default gains (the delays told aside).
     fn same_gains_as(&self, other: &Gains) -> bool {
         Gains {
             loop_delay: other.loop_delay,
+            command_delay: other.command_delay,
             ..*self
         } == *other
+    }
+
+    /// Whether the controller is told none of the robot's delay (the FMU's default timing).
+    fn untold(&self) -> bool {
+        self.loop_delay == -1 && self.command_delay == 0.0
     }
 }
 
@@ -185,28 +206,32 @@ pub struct Grid {
     pub fire_angle: Vec<f64>,
     /// `fire_rate_max` values (rad/s).
     pub fire_rate_max: Vec<f64>,
-    /// Also try the `loop_delay` that tells the controller the whole delay (`1 + delay / h`,
-    /// rounded) besides the FMU's default -1.
+    /// `rate_gain` values.
+    pub rate_gain: Vec<f64>,
+    /// Also tell the controller the robot's delay, in two ways besides the FMU's default
+    /// timing (`loop_delay = -1`, nothing told): as `command_delay` at feedthrough timing, and
+    /// as the `loop_delay` of the whole delay (`1 + delay / h`, rounded: a sample later).
     pub told_delay: bool,
 }
 
 impl Default for Grid {
-    /// 4 x 3 x 2 x 2 x 2 gains (`rho` 0.25 to 0.4, `K_R` 400 to 800, two dampings, lead on
-    /// and off, `fire_angle` 3 and 2 deg) at the default `gov_theta_max` (70 deg: 90 deg steps
-    /// from the 180 deg start stalled the flip on noise draws the tuner's seeds had not shown,
-    /// measured on a held-out seed of `tests/tune.rs`), the
-    /// default rate margin and rate limit at fire, each with the FMU's default loop delay and
-    /// with the delay told.
+    /// 4 x 3 x 2 x 2 x 2 x 2 x 2 gains (`rho` 0.25 to 0.4, `K_R` 400 to 800, two dampings,
+    /// `gov_theta_max` 70 and 80 deg (90 deg steps from the 180 deg start stalled the flip on
+    /// noise draws the tuner's seeds had not shown, measured on a held-out seed of
+    /// `tests/tune.rs`), lead on and off, `fire_angle` 3 and 2 deg, `rate_gain` 1 and 0.6), the
+    /// default rate margin and rate limit at fire, each with nothing told, with the delay as
+    /// `command_delay` and as `loop_delay`.
     fn default() -> Self {
         Grid {
             rho: vec![0.25, 0.3, 0.35, 0.4],
             k_r: vec![400.0, 600.0, 800.0],
             k_omega_ratio: vec![1.96, 2.45],
-            gov_theta_max: vec![70.0 * DEG],
+            gov_theta_max: vec![70.0 * DEG, 80.0 * DEG],
             gov_rate_margin: vec![ControllerParams::default().gov_rate_margin],
             servo_lead: vec![true, false],
             fire_angle: vec![3.0 * DEG, 2.0 * DEG],
             fire_rate_max: vec![ControllerParams::default().fire_rate_max],
+            rate_gain: vec![1.0, 0.6],
             told_delay: true,
         }
     }
@@ -216,41 +241,48 @@ impl Grid {
     /// The candidates for a robot with command delay `delay` (s) at sampling interval `h`:
     /// the default gains first, then the grid's combinations (without repeats).
     pub fn candidates(&self, delay: f64, h: f64) -> Vec<Gains> {
-        let mut loop_delays = vec![-1];
-        if self.told_delay {
-            loop_delays.push(1 + (delay / h).round() as i32);
+        /// Each of `gains` with each of `values` set.
+        fn cross<T: Copy>(
+            gains: Vec<Gains>,
+            values: &[T],
+            set: impl Fn(&mut Gains, T),
+        ) -> Vec<Gains> {
+            gains
+                .iter()
+                .flat_map(|g| {
+                    values.iter().map(|&x| {
+                        let mut g = *g;
+                        set(&mut g, x);
+                        g
+                    })
+                })
+                .collect()
         }
+        let mut timings = vec![(-1, 0.0)];
+        if self.told_delay {
+            timings.push((-1, delay.min(4.0 * h)));
+            timings.push((1 + (delay / h).round() as i32, 0.0));
+        }
+        let mut c = vec![Gains::defaults()];
+        c = cross(c, &timings, |g, (l, d)| {
+            g.loop_delay = l;
+            g.command_delay = d;
+        });
+        c = cross(c, &self.rho, |g, x| g.rho = x);
+        c = cross(c, &self.k_r, |g, x| g.k_r = [x; 3]);
+        c = cross(c, &self.k_omega_ratio, |g, x| {
+            g.k_omega = x * g.k_r[1].sqrt()
+        });
+        c = cross(c, &self.gov_theta_max, |g, x| g.gov_theta_max = x);
+        c = cross(c, &self.gov_rate_margin, |g, x| g.gov_rate_margin = x);
+        c = cross(c, &self.servo_lead, |g, x| g.servo_lead = x);
+        c = cross(c, &self.fire_angle, |g, x| g.fire_angle = x);
+        c = cross(c, &self.fire_rate_max, |g, x| g.fire_rate_max = x);
+        c = cross(c, &self.rate_gain, |g, x| g.rate_gain = x);
         let mut out = vec![Gains::defaults()];
-        for &loop_delay in &loop_delays {
-            for &rho in &self.rho {
-                for &k_r in &self.k_r {
-                    for &ratio in &self.k_omega_ratio {
-                        for &gov_theta_max in &self.gov_theta_max {
-                            for &gov_rate_margin in &self.gov_rate_margin {
-                                for &servo_lead in &self.servo_lead {
-                                    for &fire_angle in &self.fire_angle {
-                                        for &fire_rate_max in &self.fire_rate_max {
-                                            let g = Gains {
-                                                rho,
-                                                k_r: [k_r; 3],
-                                                k_omega: ratio * k_r.sqrt(),
-                                                gov_theta_max,
-                                                gov_rate_margin,
-                                                servo_lead,
-                                                fire_angle,
-                                                fire_rate_max,
-                                                loop_delay,
-                                            };
-                                            if !out.contains(&g) {
-                                                out.push(g);
-                                            }
-                                        }
-                                    }
-                                }
-                            }
-                        }
-                    }
-                }
+        for g in c {
+            if !out.contains(&g) {
+                out.push(g);
             }
         }
         out
@@ -325,11 +357,28 @@ pub struct FlightConditions {
     pub frame_loss: f64,
     /// The flight's end (s): a flight that has not fired by then did not fire.
     pub t_end: f64,
-    /// How a lost frame reaches the controller: `true` as in the bench's paced HIL loop (the
-    /// controller FMU's sample from the held attitude: a coast at feedthrough timing, a decision
-    /// with `loop_delay >= 1`, module docs), `false` not at all
-    /// (no sample, the command holds: a controller that steps on poses only).
-    pub held_sample: bool,
+    /// How a lost frame reaches the controller (module docs).
+    pub lost_frames: LostFrames,
+    /// With [`LostFrames::Hold`], how long after its instant a held slot's command is sent (s):
+    /// the HIL session holds a slot once the frame is `hold_margin` of a period overdue
+    /// ([`SessionConfig::DEFAULT_HOLD_MARGIN`], half a period).
+    pub hold_wait: f64,
+}
+
+/// How the loop meets a lost motion-capture frame: the bench's paced HIL loop with
+/// `lost_frames = "hold"` or `"wait"` (`[unit.hil]`), or a controller that steps on poses only.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LostFrames {
+    /// The loop keeps the frame's slot with the held pose (the HIL default): a communication
+    /// point like any other, a decision from the bit-for-bit repeated attitude, sent at once.
+    Hold,
+    /// The loop waits for the next frame: one step of two samples, the controller FMU's second
+    /// from the held attitude (a coast at feedthrough timing; with `loop_delay >= 1` a decision
+    /// the master reads at the next frame).
+    Wait,
+    /// No sample at all: the command holds.
+    Skip,
 }
 
 /// What [`tune`] flies each candidate in, and how it scores them.
@@ -352,8 +401,11 @@ pub struct TuneConditions {
     pub spread: Vec<Deviation>,
     /// Largest accepted true attitude error at fire (rad): by default the acceptance's 3 deg.
     pub error_max: f64,
-    /// Lost frames as [`FlightConditions::held_sample`].
-    pub held_sample: bool,
+    /// The score's quantile: a candidate is scored by the fire time this share of its flights
+    /// meet (every flight must still fire within the limits); 1 is the worst case.
+    pub quantile: f64,
+    /// Lost frames as [`FlightConditions::lost_frames`].
+    pub lost_frames: LostFrames,
     /// Disqualify a candidate at a sample where its governor finds no admissible reference.
     pub require_feasible: bool,
     /// The candidates.
@@ -363,27 +415,30 @@ pub struct TuneConditions {
 }
 
 impl Default for TuneConditions {
-    /// A HIL flight of issue 13: the 180 deg flip, 0.1 deg noise, 10 % of the frames lost,
-    /// 0.6 s, seeds 0 to 7, the robot +-5 % in `J_body_yy` (all body inertias), `m_app` and
-    /// `servo_kv` and +-0.5 ms in the delay, an error at fire of at most 3 deg (the acceptance's;
-    /// a tighter margin disqualified the controller's own defaults on the nominal robot, whose
-    /// trigger holds them under 3 deg, for a less robust choice), the default
-    /// [`Grid`], two threads.
+    /// A HIL flight of issue 13: the 180 deg flip, 0.1 deg noise, 10 % of the frames lost and
+    /// held, 0.6 s, seeds 0 to 7, the robot +-3 % in `J_body_yy` (all body inertias), `m_app`
+    /// and `servo_kv` and +-0.3 ms in the delay (ten times the fit's error on emulated flights,
+    /// `tests/fit_emulated.rs`; at +-5 % and 0.5 ms no candidate that fires the perturbed robot
+    /// by 0.25 s in most flights kept every flight within 3 deg), an error at fire of at most 3
+    /// deg (the acceptance's; a tighter margin disqualified the controller's own defaults on the
+    /// nominal robot, whose trigger holds them under 3 deg, for a less robust choice), the 90 %
+    /// score, the default [`Grid`], two threads.
     fn default() -> Self {
         TuneConditions {
             base: ControllerParams::default(),
             noise: 0.1 * DEG,
             frame_loss: 0.1,
             t_end: 0.6,
-            held_sample: true,
+            lost_frames: LostFrames::Hold,
             seeds: (0..8).collect(),
             spread: vec![
-                Deviation::new("J_body_yy", 0.05),
-                Deviation::new("m_app", 0.05),
-                Deviation::new("servo_kv", 0.05),
-                Deviation::new(DELAY, 0.5),
+                Deviation::new("J_body_yy", 0.03),
+                Deviation::new("m_app", 0.03),
+                Deviation::new("servo_kv", 0.03),
+                Deviation::new(DELAY, 0.3),
             ],
             error_max: 3.0 * DEG,
+            quantile: 0.9,
             require_feasible: true,
             grid: Grid::default(),
             threads: 2,
@@ -419,6 +474,11 @@ impl TuneConditions {
         }
     }
 
+    /// Of `n` flights, how many may fire later than the score ([`TuneConditions::quantile`]).
+    fn late_allowed(&self, n: usize) -> usize {
+        ((1.0 - self.quantile) * n as f64 + 1e-9).floor() as usize
+    }
+
     /// The flight conditions for a robot with command delay `delay` (s).
     pub fn flight(&self, delay: f64) -> FlightConditions {
         FlightConditions {
@@ -426,7 +486,8 @@ impl TuneConditions {
             noise: self.noise,
             frame_loss: self.frame_loss,
             t_end: self.t_end,
-            held_sample: self.held_sample,
+            lost_frames: self.lost_frames,
+            hold_wait: SessionConfig::DEFAULT_HOLD_MARGIN * self.base.h,
         }
     }
 
@@ -462,6 +523,9 @@ impl TuneConditions {
         }
         if !(self.error_max.is_finite() && self.error_max > 0.0) {
             return bad("error_max must be > 0 rad");
+        }
+        if !(self.quantile > 0.0 && self.quantile <= 1.0) {
+            return bad("quantile must be in (0, 1]");
         }
         if !(1..=2).contains(&self.threads) {
             return bad("threads must be 1 or 2");
@@ -633,16 +697,20 @@ fn fly_until(
             (true, Some(p)) => (p, true),
             _ => (plant.r_body().matrix() * So3::exp(&xi).matrix(), false),
         };
-        if held && !conditions.held_sample {
+        if held && conditions.lost_frames == LostFrames::Skip {
             k += 1;
             continue;
         }
-        if !held && loop_delay >= 1 {
+        // A communication point of the master: every frame, and a held slot with `Hold`, whose
+        // command goes out when the session gives up waiting for the frame.
+        let point = !held || conditions.lost_frames == LostFrames::Hold;
+        let sent = if held { t + conditions.hold_wait } else { t };
+        if point && loop_delay >= 1 {
             // Held timing: the command shown now is the last step's.
             let last = *ctl.output();
-            pending.push_back((t + conditions.delay, last.omega_cmd, last.fire));
+            pending.push_back((sent + conditions.delay, last.omega_cmd, last.fire));
         }
-        if held && loop_delay <= 0 {
+        if !point && loop_delay <= 0 {
             // Feedthrough timing: the held sample's command is never read; the FMU coasts.
             ctl.coast(t).map_err(|e| TuneError::Flight(e.to_string()))?;
             outcome.samples += 1;
@@ -659,8 +727,8 @@ fn fly_until(
         outcome.samples += 1;
         outcome.infeasible += usize::from(!out.governor.feasible);
         outcome.violations += usize::from(violates_constraints(params, &mv, &pose, &out));
-        if !held && loop_delay <= 0 {
-            pending.push_back((t + conditions.delay, out.omega_cmd, out.fire));
+        if point && loop_delay <= 0 {
+            pending.push_back((sent + conditions.delay, out.omega_cmd, out.fire));
         }
         held_pose = Some(pose);
         k += 1;
@@ -682,6 +750,9 @@ pub struct Stats {
     pub failures: usize,
     /// Latest fire over the flights (s); infinite if any failed.
     pub worst_t_fire: f64,
+    /// The tuner's score: the fire time that [`TuneConditions::quantile`] of the flights meet
+    /// (s); infinite if any failed.
+    pub score_t_fire: f64,
     /// Median fire over the flights that fired (s; NaN if none).
     pub median_t_fire: f64,
     /// Largest true error at fire over the flights that fired (rad; NaN if none).
@@ -695,7 +766,8 @@ pub struct Stats {
 }
 
 impl Stats {
-    fn of(outcomes: &[FlightOutcome], error_max: f64, require_feasible: bool) -> Stats {
+    fn of(outcomes: &[FlightOutcome], conditions: &TuneConditions) -> Stats {
+        let (error_max, require_feasible) = (conditions.error_max, conditions.require_feasible);
         let mut fired: Vec<f64> = outcomes.iter().filter_map(|o| o.t_fire).collect();
         fired.sort_by(f64::total_cmp);
         let failures = outcomes
@@ -715,6 +787,15 @@ impl Stats {
             } else {
                 fired.last().copied().unwrap_or(f64::INFINITY)
             },
+            score_t_fire: if failures > 0 || outcomes.is_empty() {
+                f64::INFINITY
+            } else {
+                let late = conditions.late_allowed(outcomes.len());
+                fired
+                    .get(fired.len().saturating_sub(1 + late))
+                    .copied()
+                    .unwrap_or(f64::INFINITY)
+            },
             median_t_fire,
             worst_error: outcomes
                 .iter()
@@ -732,11 +813,12 @@ impl std::fmt::Display for Stats {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "{} flights, {} failed ({} not fired), t_fire worst {:.3} s median {:.3} s, worst \
-             error {:.2} deg, {} infeasible samples, {} constraint violations",
+            "{} flights, {} failed ({} not fired), t_fire score {:.3} s worst {:.3} s median {:.3} \
+             s, worst error {:.2} deg, {} infeasible samples, {} constraint violations",
             self.flights,
             self.failures,
             self.not_fired,
+            self.score_t_fire,
             self.worst_t_fire,
             self.median_t_fire,
             self.worst_error / DEG,
@@ -768,14 +850,18 @@ pub struct Tuning {
     pub flights: usize,
     /// Flights per candidate: seeds x robots.
     pub flights_per_candidate: usize,
+    /// The score's quantile ([`TuneConditions::quantile`]).
+    pub quantile: f64,
     /// Wall time of the whole tuning.
     #[serde(skip)]
     pub elapsed: Duration,
 }
 
 /// Flies one candidate on every robot and seed; with `bound`, stops at the first flight that
-/// fails or fires later than the bound (a worse worst case than a candidate already found)
-/// and returns `None`; else lowers the bound to its own worst case.
+/// fails, or at the first flight later than the bound beyond the late ones the score allows
+/// ([`TuneConditions::quantile`]: a worse score than a candidate already found), and returns
+/// `None`; else lowers the bound to its own score. A flight not fired by the bound is flown on
+/// to the end: a late flight must still fire within the limits.
 fn evaluate(
     params: &ControllerParams,
     loop_delay: i32,
@@ -784,27 +870,42 @@ fn evaluate(
     bound: Option<&AtomicU64>,
     flown: &AtomicU64,
 ) -> Result<Option<Vec<FlightOutcome>>, TuneError> {
-    let mut outcomes = Vec::with_capacity(robots.len() * conditions.seeds.len());
+    let n = robots.len() * conditions.seeds.len();
+    let late_allowed = conditions.late_allowed(n);
+    let mut late = 0;
+    let mut outcomes = Vec::with_capacity(n);
+    let accepted =
+        |o: &FlightOutcome| o.accepted(conditions.error_max, conditions.require_feasible);
     for (truth, delay) in robots {
         let flight = conditions.flight(*delay);
         for &seed in &conditions.seeds {
             let cap = bound.map_or(f64::INFINITY, |b| f64::from_bits(b.load(Ordering::Relaxed)));
             let t_stop = conditions.t_end.min(cap + 0.5 * params.h);
-            let o = fly_until(truth, params, loop_delay, &flight, seed, t_stop)?;
+            let mut o = fly_until(truth, params, loop_delay, &flight, seed, t_stop)?;
             flown.fetch_add(1, Ordering::Relaxed);
-            if bound.is_some()
-                && (!o.accepted(conditions.error_max, conditions.require_feasible)
-                    || o.t_fire.is_some_and(|t| t > cap + SAME_INSTANT))
-            {
-                return Ok(None);
+            if bound.is_some() {
+                let is_late = o.t_fire.is_none_or(|t| t > cap + SAME_INSTANT);
+                if is_late {
+                    late += 1;
+                    if late > late_allowed {
+                        return Ok(None);
+                    }
+                    if o.t_fire.is_none() && t_stop < conditions.t_end {
+                        o = fly(truth, params, loop_delay, &flight, seed)?;
+                        flown.fetch_add(1, Ordering::Relaxed);
+                    }
+                }
+                if !accepted(&o) {
+                    return Ok(None);
+                }
             }
             outcomes.push(o);
         }
     }
     if let Some(b) = bound {
-        let s = Stats::of(&outcomes, conditions.error_max, conditions.require_feasible);
+        let s = Stats::of(&outcomes, conditions);
         // Non-negative floats order as their bits.
-        b.fetch_min(s.worst_t_fire.to_bits(), Ordering::Relaxed);
+        b.fetch_min(s.score_t_fire.to_bits(), Ordering::Relaxed);
     }
     Ok(Some(outcomes))
 }
@@ -827,7 +928,7 @@ pub fn tune(
         .map_err(|e| TuneError::Conditions(format!("thread pool: {e}")))?;
     let bound = AtomicU64::new(f64::INFINITY.to_bits());
     let flown = AtomicU64::new(0);
-    let (em, rf) = (conditions.error_max, conditions.require_feasible);
+    let em = conditions.error_max;
     let defaults = Gains::defaults().apply(base, &PlantParams::harpoon_v2());
     let reference = [(defaults, -1), (Gains::defaults().apply(base, plant), -1)];
     let (found, compared) = pool.install(|| {
@@ -853,28 +954,29 @@ pub fn tune(
         (found, compared)
     });
     let compared = compared?;
-    let stats = |o: &Option<Vec<FlightOutcome>>| Stats::of(o.as_deref().unwrap_or(&[]), em, rf);
+    let stats = |o: &Option<Vec<FlightOutcome>>| Stats::of(o.as_deref().unwrap_or(&[]), conditions);
     let (defaults, default_gains) = (stats(&compared[0]), stats(&compared[1]));
     let default = Gains::defaults();
     let best = found?
         .iter()
         .zip(&candidates)
-        .filter_map(|(o, g)| o.as_ref().map(|o| (Stats::of(o, em, rf), g)))
-        .filter(|(s, _)| s.worst_t_fire.is_finite())
+        .filter_map(|(o, g)| o.as_ref().map(|o| (Stats::of(o, conditions), g)))
+        .filter(|(s, _)| s.score_t_fire.is_finite())
         .min_by(|(a, ga), (b, gb)| {
-            let tie = (a.worst_t_fire - b.worst_t_fire).abs() <= SAME_INSTANT;
+            let tie = (a.score_t_fire - b.score_t_fire).abs() <= SAME_INSTANT;
             if !tie {
-                return a.worst_t_fire.total_cmp(&b.worst_t_fire);
+                return a.score_t_fire.total_cmp(&b.score_t_fire);
             }
-            // Ties: the default gains (default loop delay first), then the lower median,
-            // then the smaller error.
-            let rank = |g: &Gains| match (g.same_gains_as(&default), g.loop_delay == -1) {
+            // Ties: the default gains (default timing first), then the earlier worst case,
+            // then the lower median, then the smaller error.
+            let rank = |g: &Gains| match (g.same_gains_as(&default), g.untold()) {
                 (true, true) => 0,
                 (true, false) => 1,
                 _ => 2,
             };
             rank(ga)
                 .cmp(&rank(gb))
+                .then(a.worst_t_fire.total_cmp(&b.worst_t_fire))
                 .then(a.median_t_fire.total_cmp(&b.median_t_fire))
                 .then(a.worst_error.total_cmp(&b.worst_error))
         });
@@ -895,6 +997,7 @@ pub fn tune(
         candidates: candidates.len(),
         flights: flown.load(Ordering::Relaxed) as usize,
         flights_per_candidate: robots.len() * conditions.seeds.len(),
+        quantile: conditions.quantile,
         elapsed: start.elapsed(),
     })
 }
@@ -938,6 +1041,7 @@ pub fn start_toml(tuning: &Tuning) -> String {
         g.gov_theta_max / DEG
     );
     let _ = writeln!(t, "gov_rate_margin = {:?}", g.gov_rate_margin);
+    let _ = writeln!(t, "rate_gain = {:?}", g.rate_gain);
     let _ = writeln!(t, "servo_lead = {}", g.servo_lead);
     let _ = writeln!(
         t,
@@ -947,6 +1051,7 @@ pub fn start_toml(tuning: &Tuning) -> String {
     );
     let _ = writeln!(t, "fire_rate_max = {:?}", g.fire_rate_max);
     let _ = writeln!(t, "loop_delay = {}", g.loop_delay);
+    let _ = writeln!(t, "command_delay = {:?} # s", g.command_delay);
     for (name, v) in changed_parameters(&tuning.params.model, &PlantParams::harpoon_v2()) {
         let _ = writeln!(t, "model_{name} = {v:e}");
     }

@@ -43,15 +43,18 @@
 //!    valid sample with `theta <= fire_angle`, `|W_m| <= fire_rate_max` and `arm`.
 //!
 //! Timing ([`Measurement`]): each sample carries its time and the loop delay, the time from the
-//! sample until the plant starts applying the command it produces (0 when a master sets the
-//! attitude and reads the command at the same instant, `h` when it reads the command after its
-//! step). The control law acts on the state at that instant: the last distinct attitude
+//! sample until the master hands the command to the plant (0 when a master sets the attitude and
+//! reads the command at the same instant, `h` when it reads the command after its step); the
+//! parameter `command_delay` adds the robot's own latency after that (its link). The control
+//! law acts on the state when the plant starts applying the command: the last distinct attitude
 //! dead-reckoned with the nominal model's body rate under the commands already sent
 //! ([`ModelTrack`]); nothing is predicted for a new sample with no delay, so the loop of DESIGN
 //! section 5 is unchanged there. A sample that repeats the last raw attitude bit for bit is not
 //! a new measurement: its rate is held and the prediction starts from the attitude's own time.
-//! Whenever there is a prediction, the governor's angle and eq. 4 constraints and the trigger
-//! hold both for the predicted state and for the measured one. A caller that cannot tell
+//! Whenever there is a prediction, the governor's angle and eq. 4 constraints hold both for the
+//! predicted state and for the measured one; the trigger holds for the predicted state and,
+//! while the loop delay is uncertain, for the state at the earliest instant the command may
+//! apply. A caller that cannot tell
 //! whether the command applies at once or a step later (Gauss-Seidel and Jacobi masters look
 //! the same to an FMU) gives both (`delay_min = 0`, `delay = h`); the controller then finds
 //! which one the plant follows from how the measured rate follows the model's
@@ -178,6 +181,19 @@ pub struct ControllerParams {
     /// Governor: eq. 4 is checked with the step `gov_mv_factor * h` (>= 1): a margin for the
     /// one-step prediction, which does not see the joint's coupling (3-D case).
     pub gov_mv_factor: f64,
+    /// Gain `L` of the body-rate observer (`0 < L <= 1`): at a new attitude the estimate is
+    /// `W_pred + L (W_diff - W_pred)`, `W_diff` the rate differenced from the last two attitudes
+    /// and `W_pred` the last estimate advanced by the nominal model's body-rate increment
+    /// ([`ModelTrack`]). 1 (default) takes `W_diff` as it is; below 1 the motion capture's noise,
+    /// which differencing over 5 ms amplifies (0.1 deg per axis makes 0.5 rad/s), is filtered
+    /// at the price of trusting the model. Not applied to a rate input.
+    pub rate_gain: f64,
+    /// Command delay (s, `0..=4 h`): from the instant the master reads a command until the
+    /// robot starts applying it (the radio link and the robot's own latency: the fit's
+    /// `delay_ms`), on top of the loop delay of each [`Measurement`]. The controller predicts
+    /// over both, so a master that reads the command at once (feedthrough) need not spend a
+    /// whole sample of loop delay to tell it.
+    pub command_delay: f64,
     /// The controller's nominal model of the robot: joint kind and axis, masses and inertias
     /// (allocation schedule, joint estimate, eq. 4 of the governor), servo, `theta0`.
     pub model: PlantParams,
@@ -209,6 +225,8 @@ impl Default for ControllerParams {
             gov_iterations: 12,
             gov_mv_locked: false,
             gov_mv_factor: 2.0,
+            rate_gain: 1.0,
+            command_delay: 0.0,
             model: PlantParams::harpoon_v2(),
         }
     }
@@ -322,6 +340,18 @@ impl ControllerParams {
             self.gov_mv_factor,
             "must be >= 1",
         )?;
+        check(
+            self.rate_gain > 0.0 && self.rate_gain <= 1.0,
+            "rate_gain",
+            self.rate_gain,
+            "must be in (0, 1]",
+        )?;
+        check(
+            (0.0..=4.0 * self.h).contains(&self.command_delay),
+            "command_delay",
+            self.command_delay,
+            "must be in [0, 4 h] s",
+        )?;
         self.model.validate()
     }
 
@@ -350,8 +380,9 @@ pub struct Measurement {
     pub delay: f64,
     /// The shortest the loop delay may be (s, `0 <= delay_min <= delay`): when the caller cannot
     /// tell (a master that reads the command after the step may apply it over that step, as
-    /// Gauss-Seidel does, or over the next, as Jacobi does), the governor's angle and eq. 4
-    /// constraints and the fire trigger must hold at `time + delay_min` as well.
+    /// Gauss-Seidel does, or over the next, as Jacobi does), the fire trigger must hold at
+    /// `time + delay_min` as well (the governor's constraints hold at the measurement whenever
+    /// there is a prediction).
     pub delay_min: f64,
 }
 
@@ -392,7 +423,7 @@ pub struct ControllerOutput {
     /// Attitude the control law acted on: the measurement, dead-reckoned to the instant the
     /// command applies (the measurement itself when the sample is new and the delay 0).
     pub attitude: So3,
-    /// Loop delay the command was computed for (s).
+    /// Loop delay the command was computed for (s; `command_delay` comes on top).
     pub delay: f64,
     /// Whether that delay is certain (given by the caller or identified); if not, the
     /// constraints and the trigger also held for the shortest candidate.
@@ -424,6 +455,10 @@ pub struct ControllerState {
     /// The instant that estimate belongs to (s): midway between the two attitudes (a backward
     /// difference is the mean rate over its interval), the sample time for a rate input.
     pub t_w_last: f64,
+    /// The rate differenced from those two attitudes (or the rate input) before the observer
+    /// (`rate_gain`): what the delay identification compares (rad/s).
+    #[serde(default)]
+    pub w_diff_last: Vector3<f64>,
     /// The nominal model's body rate at the instants the last commands started to apply: the
     /// prediction from a measurement to the application of the next command.
     pub track: ModelTrack,
@@ -1012,7 +1047,11 @@ impl Controller {
         {
             return bad("delay identification sums not finite and >= 0");
         }
-        if !finite(&[s.t_last, s.t_w_last]) || !finite3(&s.w_last) || !finite3(&s.w_c) {
+        if !finite(&[s.t_last, s.t_w_last])
+            || !finite3(&s.w_last)
+            || !finite3(&s.w_diff_last)
+            || !finite3(&s.w_c)
+        {
             return bad("times or rates not finite");
         }
         if s.r_raw_last.is_some_and(|m| !finite(m.as_slice())) {
@@ -1263,14 +1302,29 @@ impl Controller {
             }
             _ => (meas.delay, meas.delay_min),
         };
-        // The state when the command applies: predicted over the loop delay (and the age of a
-        // repeated attitude), at most `ModelTrack::LEN` samples.
-        let t_apply = meas.time + delay;
+        // The state when the command applies: predicted over the loop and command delays (and
+        // the age of a repeated attitude), at most `ModelTrack::LEN` samples.
+        let t_apply = meas.time + delay + self.params.command_delay;
         let (joint_sc, motion_sc) = self.joint_sin_cos();
         let model_rate = self.joint.body_rate_with(&self.state.motion, motion_sc)?;
         self.state.track.push(t_apply, model_rate);
-        if delay_min < delay && !repeat && rate_input.is_none() && self.state.r_last.is_some() {
-            let dw = w_meas - self.state.w_last;
+        // The rate observer: a differenced rate corrects the last estimate advanced by the
+        // nominal model's increment, the track now reaching this sample (`rate_gain` 1: the
+        // differenced rate as it is).
+        let fresh_difference = !repeat && rate_input.is_none() && self.state.r_last.is_some();
+        let w_diff = w_meas;
+        let l = self.params.rate_gain;
+        let w_meas = if fresh_difference && l < 1.0 {
+            let track = &self.state.track;
+            let w_pred =
+                self.state.w_last + track.rate_at(t_w) - track.rate_at(self.state.t_w_last);
+            w_pred + l * (w_diff - w_pred)
+        } else {
+            w_meas
+        };
+        if delay_min < delay && fresh_difference {
+            // On the differenced rates: the observer's increments are the model's own.
+            let dw = w_diff - self.state.w_diff_last;
             self.state.delay_id.update(
                 &self.state.track,
                 delay - delay_min,
@@ -1289,13 +1343,15 @@ impl Controller {
             }
         };
         let (r_p, w_m) = state_at(t_apply);
-        // The earliest instant the command may apply, when it differs: constraints and trigger
-        // hold there too.
-        // The governor's angle and eq. 4 constraints and the trigger hold for the predicted state
-        // and, when there is a prediction, for the measured one: the command may apply at once
-        // (a master whose delay is not known yet), and what the controller measured is what an
-        // observer of the loop sees.
+        // The governor's angle and eq. 4 constraints hold for the predicted state and, when there
+        // is a prediction, for the measured one: the command may apply at once (a master whose
+        // delay is not known yet), what the controller measured is what an observer of the loop
+        // sees, and the prediction's own error is covered.
         let early = (t_apply > t_m).then_some((r_m, w_meas));
+        // The trigger holds when the command applies and, while the loop delay is uncertain, at
+        // the earliest instant it may apply: the gear fires with the command.
+        let earliest = (delay_min < delay)
+            .then(|| state_at(meas.time + delay_min + self.params.command_delay));
         // 3. Governor.
         let gamma_prev = self.state.gamma.unwrap_or(r_p);
         let (alloc, j_mv) = self.allocation(joint_sc)?;
@@ -1368,7 +1424,7 @@ impl Controller {
         };
         if meas.arm
             && within(theta_err, &w_m)
-            && early.is_none_or(|(r_e, w_e)| within(error_to_target(&r_e), &w_e))
+            && earliest.is_none_or(|(r_e, w_e)| within(error_to_target(&r_e), &w_e))
         {
             self.state.fired = true;
         }
@@ -1399,6 +1455,7 @@ impl Controller {
             self.state.r_raw_last = Some(meas.r);
             self.state.t_last = t_m;
             self.state.w_last = w_meas;
+            self.state.w_diff_last = w_diff;
             self.state.t_w_last = t_w;
         }
         self.state.last = out;
@@ -1427,7 +1484,7 @@ impl Controller {
     fn coast_unchecked(&mut self, time: f64) -> Result<ControllerOutput, ControllerError> {
         self.state.samples += 1;
         let out = self.state.last;
-        let t_apply = time + out.delay;
+        let t_apply = time + out.delay + self.params.command_delay;
         if t_apply.is_finite() {
             let model_rate = self.model_body_rate()?;
             self.state.track.push(t_apply, model_rate);
@@ -1443,7 +1500,7 @@ impl Controller {
             Some(true) => meas.delay_min,
             _ => meas.delay,
         };
-        let t_apply = meas.time + delay;
+        let t_apply = meas.time + delay + self.params.command_delay;
         if t_apply.is_finite() {
             let model_rate = self.model_body_rate()?;
             self.state.track.push(t_apply, model_rate);

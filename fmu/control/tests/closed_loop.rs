@@ -41,6 +41,9 @@ enum Timing {
     GaussSeidel,
     /// It applies one step later and the controller is told so.
     KnownDelay,
+    /// It is read at once and applies one step later (a robot link's latency); the controller
+    /// is told nothing about the loop (`command_delay` says the rest, or nothing).
+    LinkDelay,
 }
 
 impl Timing {
@@ -48,14 +51,14 @@ impl Timing {
     fn actual(self) -> usize {
         match self {
             Timing::Feedthrough | Timing::GaussSeidel => 0,
-            Timing::Jacobi | Timing::KnownDelay => 1,
+            Timing::Jacobi | Timing::KnownDelay | Timing::LinkDelay => 1,
         }
     }
 
     /// `(delay, delay_min)` the controller is told, in samples.
     fn told(self) -> (usize, usize) {
         match self {
-            Timing::Feedthrough => (0, 0),
+            Timing::Feedthrough | Timing::LinkDelay => (0, 0),
             Timing::Jacobi | Timing::GaussSeidel => (1, 0),
             Timing::KnownDelay => (1, 1),
         }
@@ -88,6 +91,8 @@ struct Run {
     delay_known_at: Option<f64>,
     /// The delay it then used (s).
     delay_used: f64,
+    /// The plant's body rate at each sample (rad/s).
+    rates: Vec<Vector3<f64>>,
 }
 
 impl Run {
@@ -270,6 +275,7 @@ fn simulate_timed(
             r = r * So3::exp(&xi).matrix() + Matrix3::from_fn(|_, _| 1e-4 * gaussian(&mut rng));
         }
         history.push(r);
+        run.rates.push(Vector3::from(plant.outputs().omega_b));
         let r_meas = history[history.len().saturating_sub(1 + sensor.delay)];
         let out = ctl
             .step(&Measurement {
@@ -280,7 +286,13 @@ fn simulate_timed(
             .unwrap();
         assert!(out.omega_cmd.norm() <= cp.omega_max + 1e-9);
         assert!(!out.fault, "t = {t}: valid measurement refused");
-        if told == 0 && sensor.delay == 0 && sensor.noise == 0.0 {
+        // (A plant that lags can repeat its first attitude bit for bit: a repeat is predicted.)
+        if told == 0
+            && lag == 0
+            && cp.command_delay == 0.0
+            && sensor.delay == 0
+            && sensor.noise == 0.0
+        {
             let r = So3::nearest(&r_meas).unwrap();
             assert_eq!(out.attitude, r, "nothing to predict");
         }
@@ -700,6 +712,149 @@ fn every_master_timing_flies_every_case_and_keeps_the_governor_bounds_on_the_pla
                 }
             }
         }
+    }
+}
+
+/// `command_delay` is the loop delay moved to the robot's side: a plant that applies each
+/// command a sample after it was read, the controller told so by `command_delay = h` at
+/// feedthrough timing, flies bit for bit as with the same delay told as the loop delay (the
+/// outputs differ only in the loop delay they report). (On harpoon-v2 with the default gains the
+/// untold loop happens to fire earlier, 0.215 s against 0.235 s; the tuner chooses per robot,
+/// `bench/src/fit/tune.rs`.)
+#[test]
+fn a_command_delay_flies_as_the_same_loop_delay() {
+    let cp = flip(180.0);
+    let pp = PlantParams::harpoon_v2();
+    let loop_told = simulate_timed(
+        pp.clone(),
+        cp.clone(),
+        Sensor::default(),
+        Timing::KnownDelay,
+        0.6,
+        false,
+    );
+    let told = ControllerParams {
+        command_delay: cp.h,
+        ..cp.clone()
+    };
+    let link_told = simulate_timed(
+        pp.clone(),
+        told,
+        Sensor::default(),
+        Timing::LinkDelay,
+        0.6,
+        false,
+    );
+    let untold = simulate_timed(pp, cp, Sensor::default(), Timing::LinkDelay, 0.6, false);
+    assert_eq!(loop_told.outputs.len(), link_told.outputs.len());
+    for (k, (a, b)) in loop_told.outputs.iter().zip(&link_told.outputs).enumerate() {
+        assert_eq!(b.delay, 0.0);
+        assert_eq!(
+            &ControllerOutput { delay: 0.0, ..*a },
+            b,
+            "sample {k}: the command delay differs from the same loop delay"
+        );
+    }
+    println!(
+        "5 ms link delay: told as command_delay, fires at {:?} s with {:.2} deg; untold at {:?} \
+         s with {:.2} deg",
+        link_told.t_fire,
+        link_told.err_at_fire / DEG,
+        untold.t_fire,
+        untold.err_at_fire / DEG
+    );
+    assert!(link_told.t_fire.is_some() && link_told.err_at_fire <= 3.0 * DEG);
+    assert!(untold.t_fire.is_some());
+}
+
+/// With the loop delay known, the trigger decides on the state when the command (and the fire)
+/// applies, not on the older measurement: told one sample, the flip fires at a sample whose
+/// measured attitude is still outside `fire_angle` (the rule before fired a sample later), and
+/// the true error when the gear leaves is within it.
+#[test]
+fn a_known_delay_fires_on_the_predicted_state() {
+    let cp = flip(180.0);
+    let run = simulate_timed(
+        PlantParams::harpoon_v2(),
+        cp.clone(),
+        Sensor::default(),
+        Timing::KnownDelay,
+        0.6,
+        false,
+    );
+    let t_fire = run.t_fire.expect("fires");
+    let k = run.outputs.iter().position(|o| o.fire).unwrap();
+    let out = &run.outputs[k];
+    let r_d = cp.desired();
+    // The fresh sample's measurement is the plant's attitude at that sample (no noise).
+    let (t_k, measured_err) = run.errors[k];
+    println!(
+        "known 5 ms delay: fire latched at {t_k:.3} s, predicted error {:.2} deg, measured {:.2} \
+         deg; applied at {t_fire:.3} s with {:.2} deg",
+        out.theta_err / DEG,
+        measured_err / DEG,
+        run.err_at_fire / DEG
+    );
+    assert!(out.delay_known && out.theta_err <= cp.fire_angle);
+    assert!((r_d.angle_to(&out.attitude) - out.theta_err).abs() < 1e-9);
+    assert!(
+        measured_err > cp.fire_angle,
+        "the measurement was within too: {} deg",
+        measured_err / DEG
+    );
+    assert!(run.err_at_fire <= cp.fire_angle + 0.5 * DEG);
+    assert!(run.hit, "gear missed");
+}
+
+/// The rate observer (`rate_gain` < 1) filters the motion capture's noise. The rate the control
+/// law acts on at a fresh sample without delay is the differenced one, the mean over the last
+/// 5 ms: it lags the plant's by up to 4 rad/s through the swing (1.55 rad/s RMS over the flip
+/// differenced, 1.66 at `rate_gain = 0.6`, whose increments are the model's). Its noise part is what 0.1 deg per axis adds to that RMS
+/// (`sqrt(noisy^2 - clean^2)`, the two independent): 0.76 rad/s differenced, 0.33 at
+/// `rate_gain = 0.6`, 0.16 at 0.4. Each flip still fires within 3 deg. At 1 (the default) the
+/// rate is the differenced one bit for bit (every other test).
+#[test]
+fn the_rate_observer_filters_the_noise() {
+    let run = |rate_gain: f64, noise: f64| {
+        let cp = ControllerParams {
+            rate_gain,
+            ..flip(180.0)
+        };
+        let sensor = Sensor {
+            noise,
+            seed: 7,
+            ..Sensor::default()
+        };
+        simulate(PlantParams::harpoon_v2(), cp, sensor, 0.6, false)
+    };
+    // From the second sample (the first has no rate); feedthrough: the state acted on is the
+    // sample's own.
+    let rms = |r: &Run| {
+        let n = r.outputs.len() - 1;
+        let sum: f64 = (1..=n)
+            .map(|k| (r.outputs[k].omega_m - r.rates[k]).norm_squared())
+            .sum();
+        (sum / n as f64).sqrt()
+    };
+    let noise_part = |gain: f64| {
+        let (clean, noisy) = (run(gain, 0.0), run(gain, 0.1 * DEG));
+        let (c, n) = (rms(&clean), rms(&noisy));
+        println!(
+            "rate_gain {gain}: rate error RMS {n:.3} rad/s with noise, {c:.3} without; fired \
+             at {:?} s with {:.2} deg",
+            noisy.t_fire,
+            noisy.err_at_fire / DEG
+        );
+        assert!(noisy.t_fire.is_some() && noisy.err_at_fire <= 3.0 * DEG);
+        (n * n - c * c).max(0.0).sqrt()
+    };
+    let raw = noise_part(1.0);
+    for gain in [0.6, 0.4] {
+        let filtered = noise_part(gain);
+        assert!(
+            filtered < 0.6 * raw,
+            "rate_gain {gain}: {filtered} vs {raw} rad/s"
+        );
     }
 }
 

@@ -534,6 +534,8 @@ pub static VARIABLES: &[Variable<ControllerFmu>] = &[
     integer_parameter!(C, "loop_delay", 248, -1, 4, "Samples from an attitude sample until the plant applies its command; -1 (default): 0 when the master sets the attitude before it reads the command, else found from the measurements (0 Gauss-Seidel, 1 Jacobi)",
         m => m.loop_delay,
         (m, x) => m.loop_delay = x),
+    real_parameter!(C, "command_delay", 249, Some("s"), "Robot latency after the master reads a command (link, firmware), 0 to 4 h: predicted over on top of the loop delay; the fit's delay_ms", min = Some(0.0), m => m.params.command_delay),
+    real_parameter!(C, "rate_gain", 250, None, "Body-rate observer gain in (0, 1]: the differenced rate corrects the model-advanced estimate by this share; 1 takes the differenced rate as it is", min = Some(0.0), m => m.params.rate_gain),
 ];
 
 /// Inputs the command and its diagnostics answer at a feedthrough point.
@@ -604,7 +606,17 @@ step just taken (none); the calls look the same, so the controller predicts the 
 ahead with its nominal model, keeps the governor's constraints and the fire trigger for both, and
 finds which one the plant follows from the measured motion (a 180 deg flip decides by 50 ms;
 <code>loop_delay_used</code>, <code>loop_delay_known</code>). Set <code>loop_delay</code> to fix it
-(0 for Gauss-Seidel, 1 for Jacobi, more for a master or link that adds steps).</li>
+(0 for Gauss-Seidel, 1 for Jacobi, more for a master that adds steps).</li>
+<li><b>A robot behind a link</b> (the HIL loop: the command moves the robot some ms after the master
+reads it): set <code>command_delay</code> (s, up to 4 <code>h</code>; <code>harpoon-bench fit</code>
+measures it as <code>delay_ms</code>). The controller predicts over it on top of the loop delay, so
+a feedthrough master need not spend a whole sample of <code>loop_delay</code> to tell it: with
+<code>command_delay = h</code> at feedthrough the commands are those of <code>loop_delay = 1</code>
+bit for bit, a sample sooner. Once the loop delay is known the fire trigger decides on the
+predicted state, when the gear will leave, not on the older measurement.</li>
+<li><b>Noisy motion capture</b>: <code>rate_gain</code> &lt; 1 filters the differenced body rate
+(0.1 deg per axis makes 0.5 rad/s of rate noise at 200 Hz) against the nominal model's
+increments: the noise part of the rate falls from 0.76 to 0.33 rad/s RMS at 0.6 over a flip.</li>
 <li><b>Initialization mode</b>: outputs are the initial ones (zero command, no fire); no sample is
 taken.</li>
 <li><b>The same attitude set twice</b> (a plant stepped less often than the controller): no new

@@ -575,6 +575,23 @@ fn misuse_is_rejected_with_messages() {
     assert_eq!(s.exit_initialization_mode(), Fmi2Status::Error);
     assert!(s.logged_error("invalid parameter K_omega = -1.0"));
     assert_eq!(s.reset(), Fmi2Status::Ok);
+    // The command delay is bounded by the prediction's reach (4 h), the observer gain by 1.
+    for (name, bad) in [
+        ("command_delay", 0.021),
+        ("rate_gain", 1.5),
+        ("rate_gain", 0.0),
+    ] {
+        assert_eq!(s.set_real(&[vr(name)], &[bad]), Fmi2Status::Ok);
+        assert_eq!(s.setup(0.0), Fmi2Status::Ok);
+        assert_eq!(s.enter_initialization_mode(), Fmi2Status::Ok);
+        assert_eq!(s.exit_initialization_mode(), Fmi2Status::Error);
+        assert!(
+            s.logged_error(&format!("invalid parameter {name} = {bad:?}")),
+            "{:?}",
+            s.take_log()
+        );
+        assert_eq!(s.reset(), Fmi2Status::Ok);
+    }
     assert_eq!(
         s.set_integer(&[vr("gov_iterations")], &[0]),
         Fmi2Status::Error

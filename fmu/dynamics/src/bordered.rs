@@ -26,11 +26,13 @@ impl Bordered3 {
         c: &Vector3<f64>,
         d: f64,
     ) -> Option<Self> {
-        let a_inv = a.try_inverse()?;
+        let a_inv = inverse3(a)?;
         let a_inv_b = a_inv * b;
         let s = d - c.dot(&a_inv_b);
-        let finite = a_inv.iter().chain(a_inv_b.iter()).all(|x| x.is_finite());
-        (finite && s.is_finite() && s != 0.0).then_some(Bordered3 {
+        // A non-finite entry of `A^-1` makes that row of `A^-1 b` infinite or NaN (`inf * 0` is
+        // NaN), and every product with it in `c . A^-1 b` too: a finite `s` implies finite
+        // factors.
+        (s.is_finite() && s != 0.0).then_some(Bordered3 {
             a_inv,
             a_inv_b,
             c: *c,
@@ -59,6 +61,27 @@ impl Bordered3 {
         })
     }
 
+    /// For a symmetric positive definite system, only `y` of the solution for `(r, q)` and the
+    /// inverse's corner `1 / s`, without forming `A^-1`: `y = (q - (A^-1 b) . r) / s` (`A`
+    /// symmetric, so `b^T A^-1 r = (A^-1 b) . r`), `A^-1 b = adj(A) b / det A`. The same
+    /// positive-definiteness test as [`Bordered3::new_spd`]; `None` where it fails.
+    pub(crate) fn spd_last(
+        a: &Matrix3<f64>,
+        b: &Vector3<f64>,
+        d: f64,
+        r: &Vector3<f64>,
+        q: f64,
+    ) -> Option<(f64, f64)> {
+        let adj = adjugate_sym3(a);
+        let det = a[(0, 0)] * adj[(0, 0)] + a[(0, 1)] * adj[(0, 1)] + a[(0, 2)] * adj[(0, 2)];
+        if !(a[(0, 0)] > 0.0 && adj[(2, 2)] > 0.0 && det > 0.0 && det.is_finite()) {
+            return None;
+        }
+        let a_inv_b = (adj * b) / det;
+        let s = d - b.dot(&a_inv_b);
+        (s > 0.0 && s.is_finite()).then(|| ((q - a_inv_b.dot(r)) / s, 1.0 / s))
+    }
+
     /// The solution `(x, y)` for the right-hand side `(r, q)`.
     pub(crate) fn solve(&self, r: &Vector3<f64>, q: f64) -> (Vector3<f64>, f64) {
         let x0 = self.a_inv * r;
@@ -67,6 +90,7 @@ impl Bordered3 {
     }
 
     /// `y` of the solution for `(0, 1)`: the last diagonal entry of the inverse, `1 / s`.
+    #[cfg(test)]
     pub(crate) fn inverse_corner(&self) -> f64 {
         1.0 / self.s
     }
@@ -80,6 +104,32 @@ impl Bordered3 {
     pub(crate) fn schur_complement(&self) -> f64 {
         self.s
     }
+}
+
+/// The inverse of a general 3x3 matrix by its cofactors, `None` if the determinant is zero or
+/// not finite (what nalgebra's `try_inverse` computes for 3x3, without its generic dispatch).
+#[inline]
+fn inverse3(a: &Matrix3<f64>) -> Option<Matrix3<f64>> {
+    let m = |i: usize, j: usize| a[(i, j)];
+    let c00 = m(1, 1) * m(2, 2) - m(1, 2) * m(2, 1);
+    let c01 = m(1, 2) * m(2, 0) - m(1, 0) * m(2, 2);
+    let c02 = m(1, 0) * m(2, 1) - m(1, 1) * m(2, 0);
+    let det = m(0, 0) * c00 + m(0, 1) * c01 + m(0, 2) * c02;
+    if det == 0.0 || !det.is_finite() {
+        return None;
+    }
+    let r = 1.0 / det;
+    Some(Matrix3::new(
+        c00 * r,
+        (m(0, 2) * m(2, 1) - m(0, 1) * m(2, 2)) * r,
+        (m(0, 1) * m(1, 2) - m(0, 2) * m(1, 1)) * r,
+        c01 * r,
+        (m(0, 0) * m(2, 2) - m(0, 2) * m(2, 0)) * r,
+        (m(0, 2) * m(1, 0) - m(0, 0) * m(1, 2)) * r,
+        c02 * r,
+        (m(0, 1) * m(2, 0) - m(0, 0) * m(2, 1)) * r,
+        (m(0, 0) * m(1, 1) - m(0, 1) * m(1, 0)) * r,
+    ))
 }
 
 #[cfg(test)]

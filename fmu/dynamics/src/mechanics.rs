@@ -397,6 +397,15 @@ impl Geometry {
         self.revolute_trig.eval(c, s)
     }
 
+    /// [`Geometry::revolute_mass_blocks`] at the joint angle's cosine `c` and sine `s`.
+    pub(crate) fn revolute_mass_blocks_cs(
+        &self,
+        c: f64,
+        s: f64,
+    ) -> (Matrix3<f64>, Vector3<f64>, f64) {
+        self.revolute_trig.eval(c, s)
+    }
+
     /// The revolute mass matrix's blocks by the matrix products of their definition (the
     /// reference [`Geometry::revolute_mass_blocks`] is tested against).
     pub fn revolute_mass_blocks_by_products(&self, e: &So3) -> (Matrix3<f64>, Vector3<f64>, f64) {

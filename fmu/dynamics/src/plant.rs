@@ -28,7 +28,8 @@ use crate::moser_veselov::{MoserVeselov, MvError};
 use crate::params::{JointKind, ParamError, PlantParams};
 use crate::servo::RateServo;
 use crate::so3::{
-    compose_increments, exp_minus_identity, hat, increment_log, inverse_right_jacobian_times, So3,
+    compose_increments, exp_minus_identity, hat, increment_log, inverse_right_jacobian_times,
+    sinc_and_versinc, So3,
 };
 use nalgebra::{Cholesky, Matrix3, SMatrix, Vector3, Vector6, U3};
 
@@ -106,6 +107,10 @@ struct Guess {
     /// And the one before that, if all four had.
     #[serde(default)]
     prev3: Option<(Vector3<f64>, Vector3<f64>, f64)>,
+    /// Revolute joint: `(theta, cos theta, sin theta)` at the end of the step, the cosine and
+    /// sine advanced from the step's start by angle addition (see [`JOINT_TRIG_REFRESH`]).
+    #[serde(default)]
+    joint_trig: Option<(f64, f64, f64)>,
 }
 
 impl Guess {
@@ -167,6 +172,7 @@ impl Guess {
             prev: same.map(|g| (g.f_b, g.f_a, g.dtheta)),
             prev2: same.and_then(|g| g.prev),
             prev3: same.and_then(|g| g.prev2),
+            joint_trig: None,
         }
     }
 
@@ -184,6 +190,9 @@ impl Guess {
             && step(&self.prev)
             && step(&self.prev2)
             && step(&self.prev3)
+            && self
+                .joint_trig
+                .is_none_or(|(t, c, s)| t.is_finite() && c.is_finite() && s.is_finite())
     }
 }
 
@@ -288,6 +297,8 @@ pub struct Plant {
     state: PlantState,
     /// Newton stopping tolerance (rad), [`NEWTON_TOL`] unless changed for accuracy studies.
     newton_tol: f64,
+    /// The joint axis's constant matrices and vectors (revolute step).
+    axis: JointAxis,
 }
 
 /// What the locked joint needs besides the geometry: one rigid body of the locked inertia at
@@ -348,45 +359,156 @@ fn cross_columns(v: &Vector3<f64>, m: &Matrix3<f64>) -> Matrix3<f64> {
     Matrix3::from_columns(&[column(0), column(1), column(2)])
 }
 
-/// The revolute step's kinematics at one Newton point `(f_b, dtheta)`: what both the residual
-/// and the forward Legendre transform read.
+/// What the revolute step reads at every Newton point that depends only on the joint angle at
+/// `k` and the geometry: `E0 = E(theta[k])` with its cosine and sine, and the appendage offsets
+/// and `mu/h`-scaled vectors taken into the body frame at `k` once per step.
+#[derive(Debug, Clone, Copy)]
+struct RevoluteFrame {
+    e0: So3,
+    e0t: Matrix3<f64>,
+    /// `cos theta[k]`, `sin theta[k]`.
+    c0: f64,
+    s0: f64,
+    /// `E0 d_a`.
+    e0_da: Vector3<f64>,
+    /// `mu/h (d_b - E0 d_a)`: the coupling term of `P_b- + E0 P_a-` is `Dz x` this.
+    mu_dd: Vector3<f64>,
+    /// `n x (mu/h E0 d_a)`: the coupling term of `n . P_a-` is this `. Dz`.
+    w_n: Vector3<f64>,
+    /// `mu/h d_a x n` (appendage frame), for `n . P_a+`.
+    u_a: Vector3<f64>,
+}
+
+/// Every this many internal steps the revolute step takes `E0`'s cosine and sine from the joint
+/// angle (`sin_cos`) instead of the previous step's angle addition: the addition's rounding
+/// (~1e-16 per step) accumulates over at most this many steps, and the joint rotation stays
+/// within ~4e-16 of `E(theta)` (as before: `E0` is the rotation by the stored angle).
+const JOINT_TRIG_REFRESH: u64 = 16;
+
+/// Constants of the joint axis: `E(theta) = n n^T + cos(theta) A1 + sin(theta) A2`.
+#[derive(Debug, Clone, Copy)]
+struct JointAxis {
+    /// `A1 = I - n n^T`.
+    a1: Matrix3<f64>,
+    /// `A2 = hat(n)`.
+    a2: Matrix3<f64>,
+    /// `A1 d_a`, `A2 d_a`: `(E(theta') - E(theta)) d_a = dc A1 d_a + ds A2 d_a`.
+    a1_da: Vector3<f64>,
+    a2_da: Vector3<f64>,
+    /// `d_a x n`.
+    da_x_n: Vector3<f64>,
+}
+
+impl JointAxis {
+    fn new(g: &Geometry) -> Self {
+        let n = g.n;
+        let a1 = Matrix3::identity() - n * n.transpose();
+        let a2 = hat(&n);
+        JointAxis {
+            a1,
+            a2,
+            a1_da: a1 * g.d_a,
+            a2_da: n.cross(&g.d_a),
+            da_x_n: g.d_a.cross(&n),
+        }
+    }
+}
+
+impl RevoluteFrame {
+    fn new(g: &Geometry, axis: &JointAxis, (c0, s0): (f64, f64), mu_h: f64) -> Self {
+        let e0 = So3::about_unit_axis_cs(&g.n, c0, s0);
+        let e0_da = e0.matrix() * g.d_a;
+        let mu_da0 = mu_h * e0_da;
+        RevoluteFrame {
+            e0,
+            e0t: e0.matrix().transpose(),
+            c0,
+            s0,
+            e0_da,
+            mu_dd: mu_h * g.d_b - mu_da0,
+            w_n: g.n.cross(&mu_da0),
+            u_a: mu_h * axis.da_x_n,
+        }
+    }
+}
+
+/// The revolute step's kinematics at one Newton point `(f_b, dtheta)`: what the residual, the
+/// Jacobian and the forward Legendre transform read.
 #[derive(Debug, Clone, Copy)]
 struct RevolutePoint {
     /// `X_b = exp(f_b) - I`.
     x_b: Matrix3<f64>,
-    /// `E1 = E0 exp(dtheta hat n)`, as a product (`E0` is re-derived from the joint angle every
-    /// step, so round-off does not accumulate in the joint rotation).
+    /// `cos` and `sin` of `theta[k] + dtheta`, by angle addition from `E0`'s.
+    c1: f64,
+    s1: f64,
+    /// `E1 = E(theta[k] + dtheta)` from `(c1, s1)`, which the next step starts from (and every
+    /// [`JOINT_TRIG_REFRESH`] steps re-derives from the joint angle, so that round-off does not
+    /// accumulate in the joint rotation).
     e1: So3,
-    /// `X_a = E0^T X_b E1 + (exp(dtheta hat n) - I)`.
+    /// `X_a = F_a - I = E0^T (X_b E1) + (exp(dtheta hat n) - I)`.
     x_a: Matrix3<f64>,
+    /// `P = F_b E1 = E0 F_a = E1 + X_b E1`.
+    p: Matrix3<f64>,
     /// `Dz = E0 X_a d_a - X_b d_b` (body frame at `k`).
     dz: Vector3<f64>,
-    /// `E0^T Dz`.
-    dz_a: Vector3<f64>,
 }
 
 impl RevolutePoint {
     fn new(
-        e0: &So3,
+        fr: &RevoluteFrame,
+        axis: &JointAxis,
+        n: &Vector3<f64>,
+        d_b: &Vector3<f64>,
         f_b: &Vector3<f64>,
         dtheta: f64,
-        n: &Vector3<f64>,
-        d_a: &Vector3<f64>,
-        d_b: &Vector3<f64>,
     ) -> Self {
         let x_b = exp_minus_identity(f_b);
-        let x_d = exp_minus_identity(&(dtheta * n));
-        let e1 = e0.compose_increment(&x_d);
-        let e0t = e0.matrix().transpose();
-        let x_a = e0t * x_b * e1.matrix() + x_d;
-        let dz = e0.matrix() * (x_a * d_a) - x_b * d_b;
+        // sin(dtheta) and 1 - cos(dtheta), the latter at full relative precision (series below
+        // 0.05 rad): the joint increment exp(dtheta hat n) - I = sd A2 - vd A1.
+        let (sinc, versinc) = sinc_and_versinc(dtheta.abs());
+        let (sd, vd) = (sinc * dtheta, versinc * (dtheta * dtheta));
+        // Angle addition: cos(t0 + dt) - cos t0 = -(c0 vd + s0 sd), sin(t0 + dt) - sin t0 =
+        // c0 sd - s0 vd; the differences are small, so (c1, s1) are as accurate as (c0, s0).
+        let dc = -(fr.c0 * vd + fr.s0 * sd);
+        let ds = fr.c0 * sd - fr.s0 * vd;
+        let (c1, s1) = (fr.c0 + dc, fr.s0 + ds);
+        let e1 = So3::about_unit_axis_cs(n, c1, s1);
+        let x_d = sd * axis.a2 - vd * axis.a1;
+        let xbe1 = x_b * e1.matrix();
+        let x_a = fr.e0t * xbe1 + x_d;
+        // E0 X_a = X_b E1 + (E1 - E0), so Dz = X_b (E1 d_a - d_b) + (E1 - E0) d_a with the
+        // small (E1 - E0) d_a = dc A1 d_a + ds A2 d_a.
+        let de_da = dc * axis.a1_da + ds * axis.a2_da;
+        let dz = x_b * (fr.e0_da + de_da - d_b) + de_da;
         RevolutePoint {
             x_b,
+            c1,
+            s1,
             e1,
             x_a,
+            p: e1.matrix() + xbe1,
             dz,
-            dz_a: e0t * dz,
         }
+    }
+
+    /// The residual of `P_b- + E0 P_a- = P` and `n . P_a- = p_theta_target`. In the body frame
+    /// at `k`: `E0 ((E0^T Dz) x d_a) = Dz x (E0 d_a)` and `n . ((E0^T Dz) x d_a) =
+    /// -(n x E0 d_a) . Dz` (`E0 n = n`), so `E0^T Dz` is never formed.
+    fn residual(
+        &self,
+        g: &Geometry,
+        fr: &RevoluteFrame,
+        inv_h: f64,
+        p: &Vector3<f64>,
+        p_theta_target: f64,
+    ) -> (Vector3<f64>, f64) {
+        let va = vee2_times_diagonal(&self.x_a, &g.jd_a) * inv_h;
+        let r1 = vee2_times_diagonal(&self.x_b, &g.jd_b) * inv_h
+            + fr.e0.matrix() * va
+            + self.dz.cross(&fr.mu_dd)
+            - p;
+        let r2 = g.n.dot(&va) + fr.w_n.dot(&self.dz) - p_theta_target;
+        (r1, r2)
     }
 }
 
@@ -401,37 +523,39 @@ fn times_hat(m: &Matrix3<f64>, v: &Vector3<f64>) -> Matrix3<f64> {
 /// The factorised Jacobian of the revolute step's residual at a Newton point, in `(delta, eps)`:
 /// `F_b <- F_b exp(delta)`, `theta1 <- theta1 + eps`, so `F_a <- F_a exp(delta_a)` with
 /// `delta_a = E1^T delta + n eps`. With `P = E0 F_a` (`= F_b E1`) every appendage term is taken
-/// in the body frame at `k` (`E0 (a x M) = (E0 a) x (E0 M)`, `E0 n = n`): four 3x3 products and
-/// six column cross products.
-fn revolute_jacobian(g: &Geometry, at: &RevolutePoint, e0: &So3, h: f64) -> Option<Bordered3> {
+/// in the body frame at `k` (`E0 (a x M) = (E0 a) x (E0 M)`, `E0 n = n`); the body's and the
+/// appendage's coupling terms share one column cross product with `mu/h (d_b - E0 d_a)`, and
+/// the joint row's coupling terms are `M^T (n x mu/h E0 d_a)` (`n^T hat(a) = (n x a)^T`): three
+/// 3x3 products and two column cross products.
+fn revolute_jacobian(
+    g: &Geometry,
+    at: &RevolutePoint,
+    fr: &RevoluteFrame,
+    inv_h: f64,
+) -> Option<Bordered3> {
     let n = g.n;
-    let mu_h = g.mu / h;
-    let (mu_da, mu_db) = (mu_h * g.d_a, mu_h * g.d_b);
-    let (e0, e1) = (e0.matrix(), at.e1.matrix());
+    let (e0, e1) = (fr.e0.matrix(), at.e1.matrix());
     let eye = Matrix3::identity();
     let fbm = eye + at.x_b;
     let fam = eye + at.x_a;
-    let p = e0 + e0 * at.x_a;
-    let mu_da0 = e0 * mu_da;
     // d(Dz) = F_b hat(d_b) delta - E0 F_a hat(d_a) delta_a.
     let gb = times_hat(&fbm, &g.d_b);
-    let ga = times_hat(&p, &g.d_a);
-    // d(P_b-)/d(delta) and E0 d(P_a-)/d(delta), through F_b.
-    let dpb_db = dmv(&fbm, &g.jd_b) / h - cross_columns(&mu_db, &gb);
-    let dpa_db = cross_columns(&mu_da0, &gb);
-    // d(P_b-)/d(delta_a) and E0 d(P_a-)/d(delta_a), through F_a: E0 dmv(F_a) =
-    // (tr(F_a J_d) E0 - P J_d) F_a.
-    let dpb_da = cross_columns(&mu_db, &ga);
+    let ga = times_hat(&at.p, &g.d_a);
+    // d(P_b- + E0 P_a-)/d(delta) through F_b, and through F_a (E0 dmv(F_a) =
+    // (tr(F_a J_d) E0 - P J_d) F_a).
+    let through_b = dmv(&fbm, &g.jd_b) * inv_h - cross_columns(&fr.mu_dd, &gb);
     let trace = (0..3).map(|i| fam[(i, i)] * g.jd_a[i]).sum::<f64>();
-    let dpa_da = (trace * e0 - times_diagonal(&p, &g.jd_a)) * fam / h - cross_columns(&mu_da0, &ga);
-    let through_a = dpb_da + dpa_da;
-    let j11 = dpb_db + dpa_db + through_a * e1.transpose();
+    let ma = (trace * e0 - times_diagonal(&at.p, &g.jd_a)) * fam * inv_h;
+    let through_a = ma + cross_columns(&fr.mu_dd, &ga);
+    let j11 = through_b + through_a * e1.transpose();
     let j12 = through_a * n;
-    let j21 = dpa_db.transpose() * n + e1 * (dpa_da.transpose() * n);
-    let j22 = n.dot(&(dpa_da * n));
+    // n^T d(P_a-)/d(delta) and n^T d(P_a-)/d(delta_a), transposed.
+    let t_b = gb.transpose() * fr.w_n;
+    let t_a = ma.transpose() * n - ga.transpose() * fr.w_n;
+    let j21 = t_b + e1 * t_a;
+    let j22 = n.dot(&t_a);
     Bordered3::new(&j11, &j12, &j21, j22)
 }
-
 const NEWTON_MAX_ITER: usize = 30;
 /// What the chord-Newton loop does after an update of norm `last` (the one before: `prev`).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -520,6 +644,7 @@ impl Plant {
         let x_c0 = Vector3::from(params.p0) - frac * z0;
         let v_c0 = Vector3::from(params.v0) - frac * zdot0;
         let gear = Gear::new(params.gear_speed, params.ceiling_height, params.gravity);
+        let axis = JointAxis::new(&geo);
         let mut plant = Plant {
             pi0: Vector3::zeros(),
             params,
@@ -527,6 +652,7 @@ impl Plant {
             servo,
             lock,
             newton_tol: NEWTON_TOL,
+            axis,
             state: PlantState {
                 t: 0.0,
                 r_b,
@@ -672,6 +798,14 @@ impl Plant {
         if let Some(g) = &s.guess {
             if !g.is_finite() {
                 return bad("the Newton predictor is not finite".into());
+            }
+            if let Some((t, c, sn)) = g.joint_trig {
+                let (sin, cos) = t.sin_cos();
+                if (c - cos).abs() > STATE_ROTATION_TOL || (sn - sin).abs() > STATE_ROTATION_TOL {
+                    return bad(format!(
+                        "the joint angle's stored cosine and sine ({c}, {sn}) are not those of {t}"
+                    ));
+                }
             }
         }
         let expected = Gear::new(
@@ -1041,7 +1175,7 @@ impl Plant {
     /// digits to cancellation (this is what keeps momentum at round-off over 1e6 steps).
     ///
     /// Newton's unknowns are `F_b`'s rotation vector `f_b` (so `X_b = exp(f_b) - I` is formed
-    /// once per point, never composed) and the joint increment; the guess is the quadratic
+    /// once per point, never composed) and the joint increment; the guess is the cubic
     /// extrapolation of the last four steps. The point at which the residual is evaluated is
     /// also the one whose forward Legendre transform ends the step: a point is accepted when the
     /// Newton correction it yields is below the tolerance (typically after one update: the
@@ -1056,11 +1190,19 @@ impl Plant {
     ) -> Result<(), PlantError> {
         let g = &self.geo;
         let n = g.n;
-        let mu_h = g.mu / h;
+        let inv_h = 1.0 / h;
         let tol = self.newton_tol;
         let theta0 = self.state.theta;
-        let e0_rot = g.joint_rotation(theta0);
-        let e0 = *e0_rot.matrix();
+        // E0's cosine and sine as the last step left them, unless the joint angle has been set
+        // since, or it is time to take them from the angle again.
+        let trig = match self.state.guess.and_then(|gs| gs.joint_trig) {
+            Some((t, c, s)) if t == theta0 && self.state.steps % JOINT_TRIG_REFRESH != 0 => (c, s),
+            _ => {
+                let (s, c) = theta0.sin_cos();
+                (c, s)
+            }
+        };
+        let fr = RevoluteFrame::new(g, &self.axis, trig, g.mu * inv_h);
         let tau0 = n.dot(&self.state.tau);
         let (mut f_b, mut dtheta) = match self.state.guess {
             Some(gs) => gs.predict_cubic(h),
@@ -1072,27 +1214,22 @@ impl Plant {
                 (f.log(), h * r.theta_dot)
             }
         };
-        // mu/h hat(d) as cross products with scaled offsets.
-        let (mu_da, mu_db) = (mu_h * g.d_a, mu_h * g.d_b);
         let p_theta_target = p_theta + 0.5 * h * tau0;
         let mut accepted = None;
         // The last two updates applied (`last` the newer), infinite before there are any.
         let (mut last, mut prev) = (f64::INFINITY, f64::INFINITY);
         let mut lu: Option<Bordered3> = None;
         for _ in 0..NEWTON_MAX_ITER {
-            let at = RevolutePoint::new(&e0_rot, &f_b, dtheta, &n, &g.d_a, &g.d_b);
+            let at = RevolutePoint::new(&fr, &self.axis, &n, &g.d_b, &f_b, dtheta);
             // The update that led here left an error below the tolerance.
             if newton_next(last, prev, tol) == NewtonNext::Done {
                 accepted = Some(at);
                 break;
             }
-            let pbm = vee2_times_diagonal(&at.x_b, &g.jd_b) / h + at.dz.cross(&mu_db);
-            let pam = vee2_times_diagonal(&at.x_a, &g.jd_a) / h - at.dz_a.cross(&mu_da);
-            let r1 = pbm + e0 * pam - p;
-            let r2 = n.dot(&pam) - p_theta_target;
+            let (r1, r2) = at.residual(g, &fr, inv_h, &p, p_theta_target);
             // Chord Newton: the factorised Jacobian is kept while the updates shrink fast.
             if lu.is_none() {
-                lu = revolute_jacobian(g, &at, &e0_rot, h);
+                lu = revolute_jacobian(g, &at, &fr, inv_h);
             }
             let Some((delta, eps)) = lu.as_ref().map(|f| f.solve(&-r1, -r2)) else {
                 break;
@@ -1133,26 +1270,34 @@ impl Plant {
             });
         }
         let RevolutePoint {
-            x_b, e1, x_a, dz_a, ..
+            x_b,
+            c1,
+            s1,
+            e1,
+            x_a,
+            p: fbe1,
+            dz,
         } = at;
-        let pap =
-            vee2_diagonal_times(&g.jd_a, &x_a) / h - (dz_a + x_a.transpose() * dz_a).cross(&mu_da);
+        // Only p_theta[k+1] = n . P_a+ is needed, P_a+ = vee2(J_d X_a)/h - (F_a^T E0^T Dz) x
+        // mu/h d_a: its coupling term is n . (w x m) = -(F_a^T E0^T Dz) . (n x m) =
+        // -Dz . (P (m x n)) with P = E0 F_a.
+        let q1 = n.dot(&vee2_diagonal_times(&g.jd_a, &x_a)) * inv_h - dz.dot(&(fbe1 * fr.u_a));
         // P[k+1] = P_b+ + E1 P_a+ equals F_b^T P[k] at the solution (discrete Noether, paper
         // eq. 3); the rotated form keeps |P| and R_b P to round-off instead of summing the large,
         // cancelling coupling terms.
         let p1 = p + x_b.transpose() * p;
-        let q1 = n.dot(&pap);
-        // theta_dot[k+1] is affine in tau[k+1]: (W_b, theta_dot) = M4^-1 (P1, q1 + h/2 tau1).
-        let (top, side, corner) = g.revolute_mass_blocks(&e1);
-        let m4 = Bordered3::new_spd(&top, &side, corner).ok_or_else(|| PlantError::Solver {
-            t: self.state.t,
-            h,
-            detail: "revolute mass matrix not positive definite".into(),
-        })?;
-        let (_, theta_dot0) = m4.solve(&p1, q1);
-        let tau1 =
-            self.servo
-                .torque_implicit(n.dot(cmd1), theta_dot0, 0.5 * h * m4.inverse_corner());
+        // theta_dot[k+1] is affine in tau[k+1]: (W_b, theta_dot) = M4^-1 (P1, q1 + h/2 tau1);
+        // only its joint component and the inverse's corner are needed.
+        let (top, side, corner) = g.revolute_mass_blocks_cs(c1, s1);
+        let (theta_dot0, corner_inv) = Bordered3::spd_last(&top, &side, corner, &p1, q1)
+            .ok_or_else(|| PlantError::Solver {
+                t: self.state.t,
+                h,
+                detail: "revolute mass matrix not positive definite".into(),
+            })?;
+        let tau1 = self
+            .servo
+            .torque_implicit(n.dot(cmd1), theta_dot0, 0.5 * h * corner_inv);
         let s = &mut self.state;
         s.r_b = s.r_b.compose_increment(&x_b);
         s.r_a = s.r_b * e1;
@@ -1162,7 +1307,10 @@ impl Plant {
             p_theta: q1 + 0.5 * h * tau1,
         };
         s.tau = tau1 * n;
-        s.guess = Some(Guess::after(s.guess, h, f_b, Vector3::zeros(), dtheta));
+        s.guess = Some(Guess {
+            joint_trig: Some((theta1, c1, s1)),
+            ..Guess::after(s.guess, h, f_b, Vector3::zeros(), dtheta)
+        });
         Ok(())
     }
 

@@ -242,6 +242,13 @@ impl So3 {
     /// one `sin_cos` instead of the general [`So3::exp`] (joint rotations about a fixed axis).
     pub fn about_unit_axis(n: &Vector3<f64>, theta: f64) -> Self {
         let (s, c) = theta.sin_cos();
+        Self::about_unit_axis_cs(n, c, s)
+    }
+
+    /// [`So3::about_unit_axis`] from the angle's cosine `c` and sine `s` (for callers that
+    /// advance them by angle addition); `(c, s)` must be on the unit circle to round-off.
+    #[inline]
+    pub(crate) fn about_unit_axis_cs(n: &Vector3<f64>, c: f64, s: f64) -> Self {
         let v = 1.0 - c;
         let (sx, sy, sz) = (s * n.x, s * n.y, s * n.z);
         let (vx, vy) = (v * n.x, v * n.y);
