@@ -464,11 +464,12 @@ impl HilUnit {
         }
         spec.preflight.limits(name)?;
         spec.lost_frames().map_err(|e| bad(name, e))?;
-        if !(spec.mocap_rate_hz.is_finite() && spec.mocap_rate_hz > 0.0) {
+        if !(spec.mocap_rate_hz.is_finite() && (1.0..=10_000.0).contains(&spec.mocap_rate_hz)) {
             return Err(bad(
                 name,
                 format!(
-                    "[unit.hil] mocap_rate_hz = {} must be a positive rate",
+                    "[unit.hil] mocap_rate_hz = {} must be a rate from 1 to 10000 Hz (Motive's \
+                     camera rate)",
                     spec.mocap_rate_hz
                 ),
             ));

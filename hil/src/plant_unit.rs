@@ -174,7 +174,8 @@ impl HilPlant {
         self.last.is_held()
     }
 
-    /// One communication step: fires if `fire` became true (on fresh data only), sends the
+    /// One communication step: fires if `fire` became true (the session refuses when the last
+    /// fresh pose is older than its mocap timeout, also at a held slot), sends the
     /// command and waits for the next pose (or slot). `dt` is the bench's step; the pace is the
     /// mocap's ([`HilPlant::time`] then says how far the step went).
     pub fn do_step(&mut self, _dt: f64) -> Result<(), SessionError> {

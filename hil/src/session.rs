@@ -221,10 +221,13 @@ impl SessionConfig {
     pub fn validate(&self) -> Result<(), SessionError> {
         let bad =
             |field: &'static str, detail: String| Err(SessionError::BadConfig { field, detail });
-        if !(self.mocap_rate_hz.is_finite() && self.mocap_rate_hz > 0.0) {
+        if !(self.mocap_rate_hz.is_finite() && (1.0..=10_000.0).contains(&self.mocap_rate_hz)) {
             return bad(
                 "mocap_rate_hz",
-                format!("{} must be a positive rate (Hz)", self.mocap_rate_hz),
+                format!(
+                    "{} must be a rate from 1 to 10000 Hz (Motive's camera rate)",
+                    self.mocap_rate_hz
+                ),
             );
         }
         if self.mocap_timeout.is_zero() {

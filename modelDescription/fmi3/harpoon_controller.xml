@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="3.0" modelName="harpoon_controller" instantiationToken="{ecfcad64-7416-6a41-fdb5-7e0dfafd33e4}" description="Harpoon discrete geometric attitude controller: reference governor, momentum-exchange allocation to the appendage and landing-gear trigger, sampled at h (default 5 ms)." version="0.1.0" generationTool="harpoon-fmi 0.1.0" variableNamingConvention="flat">
+<fmiModelDescription fmiVersion="3.0" modelName="harpoon_controller" instantiationToken="{c8967287-4236-22db-e1c3-44ed6330261b}" description="Harpoon discrete geometric attitude controller: reference governor, momentum-exchange allocation to the appendage and landing-gear trigger, sampled at h (default 5 ms)." version="0.1.0" generationTool="harpoon-fmi 0.1.0" variableNamingConvention="flat">
   <CoSimulation modelIdentifier="harpoon_controller" needsExecutionTool="false" canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivatives="false" providesAdjointDerivatives="false" providesPerElementDependencies="false" canHandleVariableCommunicationStepSize="true" maxOutputDerivativeOrder="0" providesIntermediateUpdate="false" mightReturnEarlyFromDoStep="false" canReturnEarlyAfterIntermediateUpdate="false" hasEventMode="false" providesEvaluateDiscreteStates="false"/>
   <UnitDefinitions>
     <Unit name="rad"><BaseUnit rad="1"/></Unit>
@@ -109,7 +109,7 @@
     <Float64 name="model_theta0" valueReference="247" description="Nominal model: joint angle at release (start of the joint estimate)" causality="parameter" variability="fixed" initial="exact" unit="rad" start="0"/>
     <Int32 name="loop_delay" valueReference="248" description="Samples from an attitude sample until the plant applies its command; -1 (default): 0 when the master sets the attitude before it reads the command, else found from the measurements (0 Gauss-Seidel, 1 Jacobi)" causality="parameter" variability="fixed" initial="exact" min="-1" max="4" start="-1"/>
     <Float64 name="command_delay" valueReference="249" description="Robot latency after the master reads a command (link, firmware), 0 to 4 h: predicted over on top of the loop delay; the fit&apos;s delay_ms" causality="parameter" variability="fixed" initial="exact" unit="s" min="0" start="0"/>
-    <Float64 name="rate_gain" valueReference="250" description="Body-rate observer gain in (0, 1]: the differenced rate corrects the model-advanced estimate by this share; 1 takes the differenced rate as it is" causality="parameter" variability="fixed" initial="exact" min="0" start="1"/>
+    <Float64 name="rate_gain" valueReference="250" description="Body-rate observer gain in (0, 1]: the differenced rate corrects the model-advanced estimate by this share; 1 takes the differenced rate as it is" causality="parameter" variability="fixed" initial="exact" min="0" max="1" start="1"/>
   </ModelVariables>
   <ModelStructure>
     <Output valueReference="100" dependencies="0 1 2 3 4 5 6 7 8 9 10 11"/>

@@ -186,7 +186,8 @@ pub struct ControllerParams {
     /// and `W_pred` the last estimate advanced by the nominal model's body-rate increment
     /// ([`ModelTrack`]). 1 (default) takes `W_diff` as it is; below 1 the motion capture's noise,
     /// which differencing over 5 ms amplifies (0.1 deg per axis makes 0.5 rad/s), is filtered
-    /// at the price of trusting the model. Not applied to a rate input.
+    /// at the price of trusting the model. Not applied to a rate input, nor to the first
+    /// difference (there is no estimate before it: the release is assumed at rest).
     pub rate_gain: f64,
     /// Command delay (s, `0..=4 h`): from the instant the master reads a command until the
     /// robot starts applying it (the radio link and the robot's own latency: the fit's
@@ -421,12 +422,14 @@ pub struct ControllerOutput {
     /// applies.
     pub omega_m: Vector3<f64>,
     /// Attitude the control law acted on: the measurement, dead-reckoned to the instant the
-    /// command applies (the measurement itself when the sample is new and the delay 0).
+    /// command applies (the measurement itself when the sample is new and both the loop delay
+    /// and `command_delay` are 0).
     pub attitude: So3,
     /// Loop delay the command was computed for (s; `command_delay` comes on top).
     pub delay: f64,
-    /// Whether that delay is certain (given by the caller or identified); if not, the
-    /// constraints and the trigger also held for the shortest candidate.
+    /// Whether that delay is certain (given by the caller or identified); if not, the trigger
+    /// also held for the shortest candidate (the governor's constraints hold at the measurement
+    /// whenever there is a prediction).
     pub delay_known: bool,
     /// Estimated joint angle about the model axis (rad): the dead-reckoned bob.
     pub theta_est: f64,
@@ -1314,7 +1317,10 @@ impl Controller {
         let fresh_difference = !repeat && rate_input.is_none() && self.state.r_last.is_some();
         let w_diff = w_meas;
         let l = self.params.rate_gain;
-        let w_meas = if fresh_difference && l < 1.0 {
+        // The estimate to correct is a difference's (its instant before its attitude's), not the
+        // first sample's assumed rest.
+        let estimated = self.state.t_w_last < self.state.t_last;
+        let w_meas = if fresh_difference && estimated && l < 1.0 {
             let track = &self.state.track;
             let w_pred =
                 self.state.w_last + track.rate_at(t_w) - track.rate_at(self.state.t_w_last);
@@ -1588,6 +1594,11 @@ mod tests {
         assert_eq!(bad(|p| p.gov_rate_margin = 1.5), "gov_rate_margin");
         assert_eq!(bad(|p| p.gov_iterations = 0), "gov_iterations");
         assert_eq!(bad(|p| p.gov_mv_factor = 0.5), "gov_mv_factor");
+        assert_eq!(bad(|p| p.rate_gain = 0.0), "rate_gain");
+        assert_eq!(bad(|p| p.rate_gain = 1.5), "rate_gain");
+        assert_eq!(bad(|p| p.command_delay = -1e-3), "command_delay");
+        assert_eq!(bad(|p| p.command_delay = 0.021), "command_delay");
+        assert_eq!(bad(|p| p.command_delay = f64::NAN), "command_delay");
         assert_eq!(bad(|p| p.model.m_body = -1.0), "m_body");
         // Ratios the allocation divides by, and a nominal model too ill-conditioned to invert.
         assert_eq!(bad(|p| p.rho = 1e-9), "rho");
@@ -1812,5 +1823,27 @@ mod tests {
         assert_eq!(out.omega_cmd.x, 0.0);
         assert_eq!(out.omega_cmd.z, 0.0);
         assert!(out.omega_cmd.y < 0.0, "bob turns opposite to the body");
+    }
+
+    /// The rate observer corrects an estimate, never the first sample's assumed rest: a body
+    /// already turning at release gets its differenced rate in full at the first difference
+    /// (blended with the assumed rest it would be half of it at `rate_gain = 0.5`).
+    #[test]
+    fn the_rate_observer_starts_from_the_first_difference() {
+        let h = 0.005;
+        let w = Vector3::new(0.0, 10.0, 0.0);
+        let mut c = Controller::new(ControllerParams {
+            rate_gain: 0.5,
+            ..ControllerParams::default()
+        })
+        .unwrap();
+        let attitude = |k: usize| *So3::exp(&(k as f64 * h * w)).matrix();
+        let quiet = |k: usize| Measurement {
+            arm: false,
+            ..Measurement::attitude(attitude(k), k as f64 * h)
+        };
+        c.step(&quiet(0)).unwrap();
+        let first = c.step(&quiet(1)).unwrap();
+        assert!((first.omega_m - w).norm() < 1e-9, "{:?}", first.omega_m);
     }
 }

@@ -535,7 +535,7 @@ pub static VARIABLES: &[Variable<ControllerFmu>] = &[
         m => m.loop_delay,
         (m, x) => m.loop_delay = x),
     real_parameter!(C, "command_delay", 249, Some("s"), "Robot latency after the master reads a command (link, firmware), 0 to 4 h: predicted over on top of the loop delay; the fit's delay_ms", min = Some(0.0), m => m.params.command_delay),
-    real_parameter!(C, "rate_gain", 250, None, "Body-rate observer gain in (0, 1]: the differenced rate corrects the model-advanced estimate by this share; 1 takes the differenced rate as it is", min = Some(0.0), m => m.params.rate_gain),
+    real_parameter!(C, "rate_gain", 250, None, "Body-rate observer gain in (0, 1]: the differenced rate corrects the model-advanced estimate by this share; 1 takes the differenced rate as it is", min = Some(0.0), max = Some(1.0), m => m.params.rate_gain),
 ];
 
 /// Inputs the command and its diagnostics answer at a feedthrough point.

@@ -575,12 +575,11 @@ fn misuse_is_rejected_with_messages() {
     assert_eq!(s.exit_initialization_mode(), Fmi2Status::Error);
     assert!(s.logged_error("invalid parameter K_omega = -1.0"));
     assert_eq!(s.reset(), Fmi2Status::Ok);
-    // The command delay is bounded by the prediction's reach (4 h), the observer gain by 1.
-    for (name, bad) in [
-        ("command_delay", 0.021),
-        ("rate_gain", 1.5),
-        ("rate_gain", 0.0),
-    ] {
+    // The command delay is at most 4 h (with `loop_delay`'s 4 samples, the prediction's
+    // 8-sample reach), the observer gain in (0, 1].
+    assert_eq!(s.set_real(&[vr("rate_gain")], &[1.5]), Fmi2Status::Error);
+    assert!(s.logged_error("is above its max = 1"), "{:?}", s.take_log());
+    for (name, bad) in [("command_delay", 0.021), ("rate_gain", 0.0)] {
         assert_eq!(s.set_real(&[vr(name)], &[bad]), Fmi2Status::Ok);
         assert_eq!(s.setup(0.0), Fmi2Status::Ok);
         assert_eq!(s.enter_initialization_mode(), Fmi2Status::Ok);

@@ -385,6 +385,11 @@ struct RevoluteFrame {
 /// within ~4e-16 of `E(theta)` (as before: `E0` is the rotation by the stored angle).
 const JOINT_TRIG_REFRESH: u64 = 16;
 
+/// How far a restored state's carried cosine and sine of the joint angle may be from
+/// `sin_cos(theta)`: well above what [`JOINT_TRIG_REFRESH`] steps of angle addition accumulate,
+/// far below what would show in the attitudes.
+const JOINT_TRIG_TOL: f64 = 1e-13;
+
 /// Constants of the joint axis: `E(theta) = n n^T + cos(theta) A1 + sin(theta) A2`.
 #[derive(Debug, Clone, Copy)]
 struct JointAxis {
@@ -800,8 +805,10 @@ impl Plant {
                 return bad("the Newton predictor is not finite".into());
             }
             if let Some((t, c, sn)) = g.joint_trig {
+                // Carried by angle addition for at most 16 steps, the pair stays within a few
+                // 1e-15 of `sin_cos(t)`: anything farther would bend `E0` off a rotation.
                 let (sin, cos) = t.sin_cos();
-                if (c - cos).abs() > STATE_ROTATION_TOL || (sn - sin).abs() > STATE_ROTATION_TOL {
+                if (c - cos).abs() > JOINT_TRIG_TOL || (sn - sin).abs() > JOINT_TRIG_TOL {
                     return bad(format!(
                         "the joint angle's stored cosine and sine ({c}, {sn}) are not those of {t}"
                     ));
@@ -1278,9 +1285,9 @@ impl Plant {
             p: fbe1,
             dz,
         } = at;
-        // Only p_theta[k+1] = n . P_a+ is needed, P_a+ = vee2(J_d X_a)/h - (F_a^T E0^T Dz) x
-        // mu/h d_a: its coupling term is n . (w x m) = -(F_a^T E0^T Dz) . (n x m) =
-        // -Dz . (P (m x n)) with P = E0 F_a.
+        // Only p_theta[k+1] = n . P_a+ is needed, P_a+ = vee2(J_d X_a)/h - a x m with
+        // a = F_a^T E0^T Dz, m = mu/h d_a: its coupling term is -n . (a x m) = -a . (m x n) =
+        // -Dz . (P (m x n)) with P = E0 F_a (`u_a` = m x n).
         let q1 = n.dot(&vee2_diagonal_times(&g.jd_a, &x_a)) * inv_h - dz.dot(&(fbe1 * fr.u_a));
         // P[k+1] = P_b+ + E1 P_a+ equals F_b^T P[k] at the solution (discrete Noether, paper
         // eq. 3); the rotated form keeps |P| and R_b P to round-off instead of summing the large,

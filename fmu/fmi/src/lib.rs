@@ -152,8 +152,9 @@ macro_rules! __export_fmi3_wrappers {
 
 /// A `Real` parameter (`fixed`, `initial = exact`) stored at a place in the model:
 /// `real_parameter!(Model, "m_body", 10, Some("kg"), "Body mass", m => m.params.m_body)`;
-/// `..., "Body mass", min = Some(0.0), m => ...` declares a lower bound (in the model
-/// description, and `fmi2SetReal` refuses values below it).
+/// `..., "Body mass", min = Some(0.0), m => ...` declares a lower bound, `min = ..., max =
+/// Some(1.0), m => ...` both (in the model description, and `fmi2SetReal` refuses values
+/// outside them).
 #[macro_export]
 macro_rules! real_parameter {
     ($model:ty, $name:expr, $vr:expr, $unit:expr, $description:literal, $m:ident => $place:expr) => {
@@ -161,6 +162,11 @@ macro_rules! real_parameter {
     };
     ($model:ty, $name:expr, $vr:expr, $unit:expr, $description:literal, min = $min:expr,
      $m:ident => $place:expr) => {
+        $crate::real_parameter!($model, $name, $vr, $unit, $description, min = $min, max = None,
+            $m => $place)
+    };
+    ($model:ty, $name:expr, $vr:expr, $unit:expr, $description:literal, min = $min:expr,
+     max = $max:expr, $m:ident => $place:expr) => {
         $crate::Variable {
             name: $name,
             value_reference: $vr,
@@ -173,7 +179,7 @@ macro_rules! real_parameter {
                 get: |$m: &$model| Some($place),
                 set: Some(|$m: &mut $model, x: f64| $place = x),
                 min: $min,
-                max: None,
+                max: $max,
             },
         }
     };
