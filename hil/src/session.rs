@@ -106,7 +106,8 @@ pub struct SessionConfig {
 }
 
 /// What [`HilSession::step`] does when the next motion-capture frame does not come (lost).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
 pub enum LostFrames {
     /// Keep the mocap's schedule: step at the lost frame's instant with the last pose held
     /// ([`MocapPose::held`]); late frames are dropped.

@@ -47,7 +47,7 @@
 use super::{changed_parameters, fittable_names, DELAY};
 use harpoon_control::{Controller, ControllerOutput, ControllerParams, Measurement};
 use harpoon_dynamics::{MoserVeselov, ParamError, Plant, PlantError, PlantParams, So3};
-use harpoon_hil::session::SessionConfig;
+use harpoon_hil::session::{LostFrames, SessionConfig};
 use nalgebra::{Matrix3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -357,28 +357,12 @@ pub struct FlightConditions {
     pub frame_loss: f64,
     /// The flight's end (s): a flight that has not fired by then did not fire.
     pub t_end: f64,
-    /// How a lost frame reaches the controller (module docs).
+    /// How the HIL loop meets a lost frame, as `[unit.hil] lost_frames` (module docs).
     pub lost_frames: LostFrames,
     /// With [`LostFrames::Hold`], how long after its instant a held slot's command is sent (s):
     /// the HIL session holds a slot once the frame is `hold_margin` of a period overdue
     /// ([`SessionConfig::DEFAULT_HOLD_MARGIN`], half a period).
     pub hold_wait: f64,
-}
-
-/// How the loop meets a lost motion-capture frame: the bench's paced HIL loop with
-/// `lost_frames = "hold"` or `"wait"` (`[unit.hil]`), or a controller that steps on poses only.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum LostFrames {
-    /// The loop keeps the frame's slot with the held pose (the HIL default): a communication
-    /// point like any other, a decision from the bit-for-bit repeated attitude, sent at once.
-    Hold,
-    /// The loop waits for the next frame: one step of two samples, the controller FMU's second
-    /// from the held attitude (a coast at feedthrough timing; with `loop_delay >= 1` a decision
-    /// the master reads at the next frame).
-    Wait,
-    /// No sample at all: the command holds.
-    Skip,
 }
 
 /// What [`tune`] flies each candidate in, and how it scores them.
@@ -697,10 +681,6 @@ fn fly_until(
             (true, Some(p)) => (p, true),
             _ => (plant.r_body().matrix() * So3::exp(&xi).matrix(), false),
         };
-        if held && conditions.lost_frames == LostFrames::Skip {
-            k += 1;
-            continue;
-        }
         // A communication point of the master: every frame, and a held slot with `Hold`, whose
         // command goes out when the session gives up waiting for the frame.
         let point = !held || conditions.lost_frames == LostFrames::Hold;
@@ -779,23 +759,17 @@ impl Stats {
             n if n % 2 == 1 => fired[n / 2],
             n => 0.5 * (fired[n / 2 - 1] + fired[n / 2]),
         };
+        // The fire time of the flight `late` from the last; infinite if any flight failed.
+        let from_last = |late: usize| {
+            let failed = failures > 0 || outcomes.is_empty();
+            let fire = fired.len().checked_sub(1 + late).map(|i| fired[i]);
+            fire.filter(|_| !failed).unwrap_or(f64::INFINITY)
+        };
         Stats {
             flights: outcomes.len(),
             failures,
-            worst_t_fire: if failures > 0 || outcomes.is_empty() {
-                f64::INFINITY
-            } else {
-                fired.last().copied().unwrap_or(f64::INFINITY)
-            },
-            score_t_fire: if failures > 0 || outcomes.is_empty() {
-                f64::INFINITY
-            } else {
-                let late = conditions.late_allowed(outcomes.len());
-                fired
-                    .get(fired.len().saturating_sub(1 + late))
-                    .copied()
-                    .unwrap_or(f64::INFINITY)
-            },
+            worst_t_fire: from_last(0),
+            score_t_fire: from_last(conditions.late_allowed(outcomes.len())),
             median_t_fire,
             worst_error: outcomes
                 .iter()
