@@ -780,23 +780,9 @@ impl JointModel {
             let rate = if !servo {
                 cmd
             } else if kind == JointKind::Revolute {
-                // The mass matrix is positive definite for a validated model (its Schur
-                // complement, the joint inertia, is then > 0).
-                let (i, di) = if velocity_terms {
-                    geo.revolute_joint_inertia_slope_at(cos, sin)
-                } else {
-                    geo.revolute_joint_inertia_at(cos, sin).map(|i| (i, 0.0))
-                }
-                .ok_or_else(|| not_definite(est.theta))?;
-                let w = geo.n.dot(&est.rate);
-                let tau = (kv * (geo.n.dot(&cmd) - w) / (1.0 + kv * dt / i))
-                    .clamp(-m.servo_tau_max, m.servo_tau_max);
-                let product = if velocity_terms {
-                    0.5 * di * w * w
-                } else {
-                    0.0
-                };
-                (w + dt * (tau - product) / i) * geo.n
+                self.revolute_servo_substep(est, (sin, cos), m, &cmd, dt, velocity_terms)?;
+                (sin, cos) = advance_sin_cos((sin, cos), dt * geo.n.dot(&est.rate));
+                continue;
             } else {
                 let i_eff = self.blocks(&est.q)?.eff_inertia;
                 let i_inv = inverse(&i_eff, "effective joint inertia")?;
@@ -811,14 +797,85 @@ impl JointModel {
             if kind == JointKind::Revolute {
                 let step = dt * geo.n.dot(&rate);
                 est.theta += step;
-                let (s, c) = sin_cos_small(step);
-                (sin, cos) = (sin * c + cos * s, cos * c - sin * s);
+                (sin, cos) = advance_sin_cos((sin, cos), step);
             } else {
                 est.q = So3::exp(&(dt * rate)) * est.q;
                 est.theta = vee(&(est.q.matrix() - Matrix3::identity()))
                     .dot(&geo.n)
                     .atan2(0.5 * (est.q.matrix().trace() - 1.0));
             }
+        }
+        Ok(())
+    }
+
+    /// One semi-implicit servo sub-step of `dt` of a revolute estimate at `(sin, cos)` of its
+    /// angle ([`JointModel::advance_with`]'s): the rate, then the angle by `dt` times it. The
+    /// caller advances `(sin, cos)` by the same increment.
+    #[inline(always)]
+    fn revolute_servo_substep(
+        &self,
+        est: &mut JointEstimate,
+        (sin, cos): (f64, f64),
+        m: &PlantParams,
+        cmd: &Vector3<f64>,
+        dt: f64,
+        velocity_terms: bool,
+    ) -> Result<(), ControllerError> {
+        let geo = &self.geo;
+        let kv = m.servo_kv;
+        // The mass matrix is positive definite for a validated model (its Schur complement,
+        // the joint inertia, is then > 0).
+        let (i, di) = if velocity_terms {
+            geo.revolute_joint_inertia_slope_at(cos, sin)
+        } else {
+            geo.revolute_joint_inertia_at(cos, sin).map(|i| (i, 0.0))
+        }
+        .ok_or_else(|| not_definite(est.theta))?;
+        let w = geo.n.dot(&est.rate);
+        // The implicit servo `k_v (cmd - w) / (1 + k_v dt / I)` as `k_v (cmd - w) I / (I + k_v
+        // dt)`, and `1 / I` beside it: two divisions side by side instead of three in a chain.
+        let inv_i = 1.0 / i;
+        let tau = (kv * (geo.n.dot(cmd) - w) * i / (i + kv * dt))
+            .clamp(-m.servo_tau_max, m.servo_tau_max);
+        let product = if velocity_terms {
+            0.5 * di * w * w
+        } else {
+            0.0
+        };
+        est.rate = (w + dt * (tau - product) * inv_i) * geo.n;
+        est.theta += dt * geo.n.dot(&est.rate);
+        Ok(())
+    }
+
+    /// The two revolute estimates of a sample advanced through the servo in one loop, each
+    /// exactly as [`JointModel::advance_with`] advances it (`first` without, `second` with the
+    /// velocity-product terms): the sub-steps of the two are independent chains of dependent
+    /// divisions and trigonometry, and interleaved the processor overlaps them. Other joints
+    /// and `servo` false: the two calls of `advance_with`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn advance_pair_with(
+        &self,
+        (first, first_sc): (&mut JointEstimate, (f64, f64)),
+        (second, second_sc): (&mut JointEstimate, (f64, f64)),
+        m: &PlantParams,
+        cmd: &Vector3<f64>,
+        h: f64,
+        servo: bool,
+    ) -> Result<(), ControllerError> {
+        let geo = &self.geo;
+        if geo.joint != JointKind::Revolute || !servo {
+            self.advance_with(first, first_sc, m, cmd, h, servo, false)?;
+            return self.advance_with(second, second_sc, m, cmd, h, servo, true);
+        }
+        let n_sub = (h / 1e-3).ceil().max(1.0) as usize;
+        let dt = h / n_sub as f64;
+        let cmd = (geo.n.dot(cmd)).clamp(-m.servo_rate_max, m.servo_rate_max) * geo.n;
+        let (mut a_sc, mut b_sc) = (first_sc, second_sc);
+        for _ in 0..n_sub {
+            self.revolute_servo_substep(first, a_sc, m, &cmd, dt, false)?;
+            self.revolute_servo_substep(second, b_sc, m, &cmd, dt, true)?;
+            a_sc = advance_sin_cos(a_sc, dt * geo.n.dot(&first.rate));
+            b_sc = advance_sin_cos(b_sc, dt * geo.n.dot(&second.rate));
         }
         Ok(())
     }
@@ -851,6 +908,13 @@ fn inverse(m: &Matrix3<f64>, what: &str) -> Result<Matrix3<f64>, ControllerError
 }
 
 /// The revolute mass matrix refused at `theta`.
+/// `(sin, cos)` of an angle advanced by a small `step` (angle addition, [`sin_cos_small`]).
+#[inline(always)]
+fn advance_sin_cos((sin, cos): (f64, f64), step: f64) -> (f64, f64) {
+    let (s, c) = sin_cos_small(step);
+    (sin * c + cos * s, cos * c - sin * s)
+}
+
 fn not_definite(theta: f64) -> ControllerError {
     ControllerError(format!(
         "revolute mass matrix not positive definite at theta = {theta}"
@@ -1146,7 +1210,7 @@ impl Controller {
                 0.0
             };
             let j_mv = if p.gov_mv_locked {
-                geo.revolute_mass_blocks_at_angle(theta).0
+                geo.revolute_mass_blocks_cs(cos, sin).0
             } else {
                 geo.j_b
             };
@@ -1240,6 +1304,29 @@ impl Controller {
         let result = self.step_unchecked(meas);
         if result.is_err() {
             self.state = before;
+        }
+        result
+    }
+
+    /// [`Controller::step`] from `source`'s state: this controller takes `source`'s state and
+    /// then the sample, so it ends as a clone of `source` stepped would, and `source` is left
+    /// as it is. A controller of the same parameters copies only the state (the parameters and
+    /// the nominal joint model, two thirds of the size, stay): how an FMU keeps a committed
+    /// state and a sample computed ahead of its commit without cloning per sample. On failure
+    /// this controller is left equal to `source`.
+    pub fn step_from(
+        &mut self,
+        source: &Controller,
+        meas: &Measurement,
+    ) -> Result<ControllerOutput, ControllerError> {
+        if self.params == source.params {
+            self.state.clone_from(&source.state);
+        } else {
+            self.clone_from(source);
+        }
+        let result = self.step_unchecked(meas);
+        if result.is_err() {
+            self.state.clone_from(&source.state);
         }
         result
     }
@@ -1546,24 +1633,13 @@ impl Controller {
     ) -> Result<(), ControllerError> {
         let (p, h) = (&self.params, self.params.h);
         let servo = p.bob_servo_model;
-        let joint = &self.joint;
-        joint.advance_with(
-            &mut self.state.joint,
-            joint_sc,
+        self.joint.advance_pair_with(
+            (&mut self.state.joint, joint_sc),
+            (&mut self.state.motion, motion_sc),
             &p.model,
             cmd,
             h,
             servo,
-            false,
-        )?;
-        joint.advance_with(
-            &mut self.state.motion,
-            motion_sc,
-            &p.model,
-            cmd,
-            h,
-            servo,
-            true,
         )
     }
 }
@@ -1823,6 +1899,42 @@ mod tests {
         assert_eq!(out.omega_cmd.x, 0.0);
         assert_eq!(out.omega_cmd.z, 0.0);
         assert!(out.omega_cmd.y < 0.0, "bob turns opposite to the body");
+    }
+
+    /// The interleaved pair advance is the two single advances bit for bit, through a swing
+    /// with the servo saturated and reversing, at 5 and 2.5 ms samples (5 and 3 sub-steps).
+    #[test]
+    fn the_pair_advance_is_the_two_single_advances() {
+        let m = PlantParams::default();
+        let joint = JointModel::new(&m).unwrap();
+        let n = joint.geo.n;
+        for h in [0.005, 0.0025] {
+            let mut pair = [
+                JointEstimate::at_rest(0.3, &n),
+                JointEstimate::at_rest(-1.1, &n),
+            ];
+            let mut single = pair;
+            for k in 0..200 {
+                let cmd = (150.0 * (0.05 * k as f64).sin()) * n;
+                let [a, b] = &mut pair;
+                let (sa, sb) = (joint.sin_cos(a), joint.sin_cos(b));
+                joint
+                    .advance_pair_with((a, sa), (b, sb), &m, &cmd, h, true)
+                    .unwrap();
+                for (est, velocity_terms) in single.iter_mut().zip([false, true]) {
+                    let sc = joint.sin_cos(est);
+                    joint
+                        .advance_with(est, sc, &m, &cmd, h, true, velocity_terms)
+                        .unwrap();
+                }
+                assert_eq!(pair, single, "sample {k}, h = {h}");
+            }
+            assert!(
+                pair[1].theta.abs() > 1.0,
+                "the estimates moved: {:?}",
+                pair[1]
+            );
+        }
     }
 
     /// The rate observer corrects an estimate, never the first sample's assumed rest: a body

@@ -96,12 +96,23 @@ pub enum PointTiming {
     Held,
 }
 
-/// A sample computed from the current inputs but not yet committed by `fmi2DoStep`.
+/// The outputs an `fmi2Get*` reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Shown {
+    /// The last committed sample's (the initial outputs before the first; none before
+    /// initialization).
+    #[default]
+    Committed,
+    /// The pending sample's: a feedthrough point, inputs set before the read.
+    Pending,
+}
+
+/// A sample computed from the current inputs but not yet committed by `fmi2DoStep`; the
+/// controller after it is [`ControllerFmu`]'s `scratch`.
 #[derive(Debug, Clone)]
 struct PendingSample {
     inputs: ControllerInputs,
     timing: (f64, f64),
-    after: Controller,
     output: ControllerOutput,
 }
 
@@ -120,9 +131,10 @@ pub struct ControllerFmu {
     /// Samples committed.
     pub samples: u64,
     /// The controller after the last committed sample, once initialized.
-    pub controller: Option<Controller>,
-    /// The outputs shown now (pending sample at a feedthrough point, else the last committed).
-    pub shown: Option<ControllerOutput>,
+    pub controller: Option<Box<Controller>>,
+    /// Which outputs are shown now: the pending sample's at a feedthrough point, else the last
+    /// committed (read in place, not copied per call).
+    pub shown: Shown,
     /// Inputs were set since the last `fmi2DoStep` (or since initialization mode ended).
     pub inputs_fresh: bool,
     /// How the current communication point was first read.
@@ -130,6 +142,10 @@ pub struct ControllerFmu {
     /// Initialization mode is over.
     pub stepping: bool,
     pending: Option<PendingSample>,
+    /// The controller after the pending sample while there is one, else spare: a pending
+    /// sample is stepped into it from the committed state (`Controller::step_from`: a state
+    /// copy, not a clone), and a commit swaps it with `controller` (two pointers).
+    scratch: Option<Box<Controller>>,
 }
 
 /// The controller FMU's complete state.
@@ -157,7 +173,11 @@ pub struct ControllerFmuSnapshot {
 
 impl ControllerFmu {
     fn out<T>(&self, f: impl Fn(&ControllerOutput) -> T) -> Option<T> {
-        self.shown.as_ref().map(f)
+        let output = match self.shown {
+            Shown::Pending => self.pending.as_ref().map(|p| &p.output),
+            Shown::Committed => self.controller.as_deref().map(Controller::output),
+        };
+        output.map(f)
     }
 
     /// Time of the next sample to commit.
@@ -191,21 +211,21 @@ impl ControllerFmu {
             .as_ref()
             .is_some_and(|p| p.inputs == self.inputs && p.timing == timing);
         if !fresh {
-            let mut after = controller.clone();
-            let output = after.step(&self.inputs.measurement(time, timing.0, timing.1))?;
+            self.pending = None;
+            let after = self
+                .scratch
+                .get_or_insert_with(|| Box::new(Controller::clone(controller)));
+            let output = after.step_from(
+                controller,
+                &self.inputs.measurement(time, timing.0, timing.1),
+            )?;
             self.pending = Some(PendingSample {
                 inputs: self.inputs,
                 timing,
-                after,
                 output,
             });
         }
         Ok(self.pending.as_ref())
-    }
-
-    /// The last committed outputs (the initial ones before the first sample).
-    fn committed(&self) -> Option<ControllerOutput> {
-        self.controller.as_ref().map(|c| *c.output())
     }
 }
 
@@ -224,18 +244,20 @@ impl Model for ControllerFmu {
             start_time: 0.0,
             samples: 0,
             controller: None,
-            shown: None,
+            shown: Shown::Committed,
             inputs_fresh: false,
             point: PointTiming::Open,
             stepping: false,
             pending: None,
+            scratch: None,
         }
     }
 
     fn initialize(&mut self, start_time: f64, events: &mut Events) -> Result<(), ModelError> {
         self.controller = None;
-        self.shown = None;
+        self.shown = Shown::Committed;
         self.pending = None;
+        self.scratch = None;
         self.samples = 0;
         self.start_time = start_time;
         self.point = PointTiming::Open;
@@ -252,8 +274,7 @@ impl Model for ControllerFmu {
                 d => format!("{d} sample(s)"),
             }
         ));
-        self.shown = Some(*controller.output());
-        self.controller = Some(controller);
+        self.controller = Some(Box::new(controller));
         Ok(())
     }
 
@@ -277,13 +298,15 @@ impl Model for ControllerFmu {
                 PointTiming::Held
             };
         }
-        self.shown = if at_sample && self.point == PointTiming::Feedthrough {
-            self.pending((0.0, 0.0))
-                .map_err(|e| ModelError(e.to_string()))?
-                .map(|p| p.output)
-        } else {
-            self.committed()
-        };
+        self.shown = Shown::Committed;
+        if at_sample && self.point == PointTiming::Feedthrough {
+            let pending = self
+                .pending((0.0, 0.0))
+                .map_err(|e| ModelError(e.to_string()))?;
+            if pending.is_some() {
+                self.shown = Shown::Pending;
+            }
+        }
         Ok(())
     }
 
@@ -304,7 +327,7 @@ impl Model for ControllerFmu {
                 self.samples += 1;
                 continue;
             }
-            let was_fired = self.controller.as_ref().is_some_and(Controller::fired);
+            let was_fired = self.controller.as_deref().is_some_and(Controller::fired);
             let timing = if first && self.point == PointTiming::Feedthrough {
                 (0.0, 0.0)
             } else {
@@ -312,7 +335,8 @@ impl Model for ControllerFmu {
             };
             first = false;
             // The sample is computed (or still cached) for these inputs and this timing, then
-            // taken over whole: it becomes the committed state without another copy.
+            // taken over whole: the scratch controller it was stepped into becomes the
+            // committed one without another copy.
             let computed = self
                 .pending(timing)
                 .map_err(|e| StepError::Error(e.to_string()))?
@@ -344,10 +368,10 @@ impl Model for ControllerFmu {
                     }
                 ));
             }
-            self.controller = Some(sample.after);
+            std::mem::swap(&mut self.controller, &mut self.scratch);
             self.samples += 1;
         }
-        self.shown = self.committed();
+        self.shown = Shown::Committed;
         self.inputs_fresh = false;
         self.point = PointTiming::Open;
         Ok(())
@@ -360,7 +384,7 @@ impl Model for ControllerFmu {
             inputs: self.inputs,
             start_time: self.start_time,
             samples: self.samples,
-            controller: self.controller.clone(),
+            controller: self.controller.as_deref().cloned(),
             inputs_fresh: self.inputs_fresh,
             point: self.point,
             stepping: self.stepping,
@@ -405,8 +429,8 @@ impl Model for ControllerFmu {
         self.inputs = s.inputs;
         self.start_time = s.start_time;
         self.samples = s.samples;
-        self.shown = s.controller.as_ref().map(|c| *c.output());
-        self.controller = s.controller;
+        self.shown = Shown::Committed;
+        self.controller = s.controller.map(Box::new);
         self.inputs_fresh = s.inputs_fresh;
         self.point = s.point;
         self.stepping = s.stepping;

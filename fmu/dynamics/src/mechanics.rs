@@ -201,8 +201,11 @@ impl JointInertiaTrig {
                 dn += dt[3] * ck - dt[2] * sk;
             }
         }
-        let ratio = n / d;
-        (self.corner - ratio, (ratio * dd - dn) / d, d)
+        // One division: the slope shares the reciprocal (the controller's sub-steps chain
+        // these evaluations, so each division's latency counts).
+        let inv_d = 1.0 / d;
+        let ratio = n * inv_d;
+        (self.corner - ratio, (ratio * dd - dn) * inv_d, d)
     }
 }
 
@@ -398,11 +401,7 @@ impl Geometry {
     }
 
     /// [`Geometry::revolute_mass_blocks`] at the joint angle's cosine `c` and sine `s`.
-    pub(crate) fn revolute_mass_blocks_cs(
-        &self,
-        c: f64,
-        s: f64,
-    ) -> (Matrix3<f64>, Vector3<f64>, f64) {
+    pub fn revolute_mass_blocks_cs(&self, c: f64, s: f64) -> (Matrix3<f64>, Vector3<f64>, f64) {
         self.revolute_trig.eval(c, s)
     }
 
@@ -430,6 +429,7 @@ impl Geometry {
 
     /// [`Geometry::revolute_joint_inertia`] at the joint angle whose cosine and sine are
     /// `(c, s)` (for callers that advance them without calling `sin_cos`).
+    #[inline]
     pub fn revolute_joint_inertia_at(&self, c: f64, s: f64) -> Option<f64> {
         self.joint_inertia_from_trig(c, s, false).map(|(i, _)| i)
     }
@@ -444,6 +444,7 @@ impl Geometry {
 
     /// [`Geometry::revolute_joint_inertia_slope`] at the joint angle whose cosine and sine are
     /// `(c, s)`.
+    #[inline]
     pub fn revolute_joint_inertia_slope_at(&self, c: f64, s: f64) -> Option<(f64, f64)> {
         self.joint_inertia_from_trig(c, s, true)
     }

@@ -36,9 +36,13 @@ pub fn vee2(m: &Matrix3<f64>) -> Vector3<f64> {
 pub(crate) fn sinc_and_versinc(x: f64) -> (f64, f64) {
     if x < 0.05 {
         let x2 = x * x;
-        let sinc = 1.0 - x2 / 6.0 * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0 * (1.0 - x2 / 72.0)));
-        let versinc =
-            0.5 * (1.0 - x2 / 12.0 * (1.0 - x2 / 30.0 * (1.0 - x2 / 56.0 * (1.0 - x2 / 90.0))));
+        // Horner in x^2 with the coefficients 1/k! folded at compile time: multiplications
+        // only (a chain of divisions by the factors costs ~13 cycles of latency each).
+        let sinc = 1.0
+            - x2 * (1.0 / 6.0 - x2 * (1.0 / 120.0 - x2 * (1.0 / 5040.0 - x2 * (1.0 / 362880.0))));
+        let versinc = 0.5
+            - x2 * (1.0 / 24.0
+                - x2 * (1.0 / 720.0 - x2 * (1.0 / 40320.0 - x2 * (1.0 / 3628800.0))));
         (sinc, versinc)
     } else {
         let s = (0.5 * x).sin();
@@ -54,17 +58,18 @@ pub fn sin_cos_small(x: f64) -> (f64, f64) {
     if x.abs() >= 0.25 {
         return x.sin_cos();
     }
+    // Horner in x^2 with the coefficients 1/k! folded at compile time (no division chain).
     let x2 = x * x;
     let sin = x
         * (1.0
-            - x2 / 6.0
-                * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0 * (1.0 - x2 / 72.0 * (1.0 - x2 / 110.0)))));
+            - x2 * (1.0 / 6.0
+                - x2 * (1.0 / 120.0
+                    - x2 * (1.0 / 5040.0 - x2 * (1.0 / 362880.0 - x2 * (1.0 / 39916800.0))))));
     let cos = 1.0
-        - x2 / 2.0
-            * (1.0
-                - x2 / 12.0
-                    * (1.0
-                        - x2 / 30.0 * (1.0 - x2 / 56.0 * (1.0 - x2 / 90.0 * (1.0 - x2 / 132.0)))));
+        - x2 * (0.5
+            - x2 * (1.0 / 24.0
+                - x2 * (1.0 / 720.0
+                    - x2 * (1.0 / 40320.0 - x2 * (1.0 / 3628800.0 - x2 * (1.0 / 479001600.0))))));
     (sin, cos)
 }
 
