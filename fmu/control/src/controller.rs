@@ -734,7 +734,8 @@ impl JointModel {
     /// command. With `velocity_terms` the revolute joint moves as the nominal model does at zero
     /// momentum, `I(theta) theta'' = tau - 1/2 I'(theta) theta'^2` (the product term matters at
     /// the 100 rad/s of a flip); the spherical joint's are not modelled. A singular inertia is an
-    /// error (`est` then partly advanced).
+    /// error (`est` then as it was for a revolute joint through the servo, else partly
+    /// advanced).
     pub fn advance(
         &self,
         est: &mut JointEstimate,
@@ -768,6 +769,15 @@ impl JointModel {
         let n_sub = (h / 1e-3).ceil().max(1.0) as usize;
         let dt = h / n_sub as f64;
         let kv = m.servo_kv;
+        if kind == JointKind::Revolute && servo {
+            let cmd = geo.n.dot(cmd).clamp(-m.servo_rate_max, m.servo_rate_max);
+            let mut axis = AxisMotion::of(est, &geo.n, (sin, cos));
+            for _ in 0..n_sub {
+                axis.servo_substep(geo, m, cmd, dt, velocity_terms)?;
+            }
+            axis.store(est, &geo.n);
+            return Ok(());
+        }
         let cmd = match kind {
             JointKind::Revolute => {
                 (geo.n.dot(cmd)).clamp(-m.servo_rate_max, m.servo_rate_max) * geo.n
@@ -779,10 +789,6 @@ impl JointModel {
         for _ in 0..n_sub {
             let rate = if !servo {
                 cmd
-            } else if kind == JointKind::Revolute {
-                self.revolute_servo_substep(est, (sin, cos), m, &cmd, dt, velocity_terms)?;
-                (sin, cos) = advance_sin_cos((sin, cos), dt * geo.n.dot(&est.rate));
-                continue;
             } else {
                 let i_eff = self.blocks(&est.q)?.eff_inertia;
                 let i_inv = inverse(&i_eff, "effective joint inertia")?;
@@ -808,45 +814,6 @@ impl JointModel {
         Ok(())
     }
 
-    /// One semi-implicit servo sub-step of `dt` of a revolute estimate at `(sin, cos)` of its
-    /// angle ([`JointModel::advance_with`]'s): the rate, then the angle by `dt` times it. The
-    /// caller advances `(sin, cos)` by the same increment.
-    #[inline(always)]
-    fn revolute_servo_substep(
-        &self,
-        est: &mut JointEstimate,
-        (sin, cos): (f64, f64),
-        m: &PlantParams,
-        cmd: &Vector3<f64>,
-        dt: f64,
-        velocity_terms: bool,
-    ) -> Result<(), ControllerError> {
-        let geo = &self.geo;
-        let kv = m.servo_kv;
-        // The mass matrix is positive definite for a validated model (its Schur complement,
-        // the joint inertia, is then > 0).
-        let (i, di) = if velocity_terms {
-            geo.revolute_joint_inertia_slope_at(cos, sin)
-        } else {
-            geo.revolute_joint_inertia_at(cos, sin).map(|i| (i, 0.0))
-        }
-        .ok_or_else(|| not_definite(est.theta))?;
-        let w = geo.n.dot(&est.rate);
-        // The implicit servo `k_v (cmd - w) / (1 + k_v dt / I)` as `k_v (cmd - w) I / (I + k_v
-        // dt)`, and `1 / I` beside it: two divisions side by side instead of three in a chain.
-        let inv_i = 1.0 / i;
-        let tau = (kv * (geo.n.dot(cmd) - w) * i / (i + kv * dt))
-            .clamp(-m.servo_tau_max, m.servo_tau_max);
-        let product = if velocity_terms {
-            0.5 * di * w * w
-        } else {
-            0.0
-        };
-        est.rate = (w + dt * (tau - product) * inv_i) * geo.n;
-        est.theta += dt * geo.n.dot(&est.rate);
-        Ok(())
-    }
-
     /// The two revolute estimates of a sample advanced through the servo in one loop, each
     /// exactly as [`JointModel::advance_with`] advances it (`first` without, `second` with the
     /// velocity-product terms): the sub-steps of the two are independent chains of dependent
@@ -869,14 +836,15 @@ impl JointModel {
         }
         let n_sub = (h / 1e-3).ceil().max(1.0) as usize;
         let dt = h / n_sub as f64;
-        let cmd = (geo.n.dot(cmd)).clamp(-m.servo_rate_max, m.servo_rate_max) * geo.n;
-        let (mut a_sc, mut b_sc) = (first_sc, second_sc);
+        let cmd = geo.n.dot(cmd).clamp(-m.servo_rate_max, m.servo_rate_max);
+        let mut a = AxisMotion::of(first, &geo.n, first_sc);
+        let mut b = AxisMotion::of(second, &geo.n, second_sc);
         for _ in 0..n_sub {
-            self.revolute_servo_substep(first, a_sc, m, &cmd, dt, false)?;
-            self.revolute_servo_substep(second, b_sc, m, &cmd, dt, true)?;
-            a_sc = advance_sin_cos(a_sc, dt * geo.n.dot(&first.rate));
-            b_sc = advance_sin_cos(b_sc, dt * geo.n.dot(&second.rate));
+            a.servo_substep(geo, m, cmd, dt, false)?;
+            b.servo_substep(geo, m, cmd, dt, true)?;
         }
+        a.store(first, &geo.n);
+        b.store(second, &geo.n);
         Ok(())
     }
 
@@ -907,7 +875,71 @@ fn inverse(m: &Matrix3<f64>, what: &str) -> Result<Matrix3<f64>, ControllerError
         .ok_or_else(|| ControllerError(format!("{what} {m:?} has no finite inverse")))
 }
 
-/// The revolute mass matrix refused at `theta`.
+/// A revolute estimate on its axis through the servo's sub-steps: the joint rate and angle as
+/// scalars, the angle's `(sin, cos)` advanced by angle addition (one library call per sample
+/// instead of one per sub-step).
+#[derive(Debug, Clone, Copy)]
+struct AxisMotion {
+    w: f64,
+    theta: f64,
+    sin_cos: (f64, f64),
+}
+
+impl AxisMotion {
+    /// `est` (its rate along the unit axis `n`) at `(sin theta, cos theta)`.
+    fn of(est: &JointEstimate, n: &Vector3<f64>, sin_cos: (f64, f64)) -> Self {
+        AxisMotion {
+            w: n.dot(&est.rate),
+            theta: est.theta,
+            sin_cos,
+        }
+    }
+
+    /// One semi-implicit sub-step of `dt` under the joint-rate command `cmd` (clamped):
+    /// `tau = clamp(k_v (cmd - w) / (1 + k_v dt / I), tau_max)`, written `k_v (cmd - w) I /
+    /// (I + k_v dt)` beside `1 / I` (two divisions side by side, not three in a chain), then
+    /// `I w' = tau` (minus `1/2 I' w^2` with the velocity-product terms) and the angle by `dt w`.
+    #[inline(always)]
+    fn servo_substep(
+        &mut self,
+        geo: &Geometry,
+        m: &PlantParams,
+        cmd: f64,
+        dt: f64,
+        velocity_terms: bool,
+    ) -> Result<(), ControllerError> {
+        let (sin, cos) = self.sin_cos;
+        // The mass matrix is positive definite for a validated model (its Schur complement,
+        // the joint inertia, is then > 0).
+        let (i, di) = if velocity_terms {
+            geo.revolute_joint_inertia_slope_at(cos, sin)
+        } else {
+            geo.revolute_joint_inertia_at(cos, sin).map(|i| (i, 0.0))
+        }
+        .ok_or_else(|| not_definite(self.theta))?;
+        let kv = m.servo_kv;
+        let inv_i = 1.0 / i;
+        let tau =
+            (kv * (cmd - self.w) * i / (i + kv * dt)).clamp(-m.servo_tau_max, m.servo_tau_max);
+        let product = if velocity_terms {
+            0.5 * di * self.w * self.w
+        } else {
+            0.0
+        };
+        self.w += dt * (tau - product) * inv_i;
+        let step = dt * self.w;
+        self.theta += step;
+        self.sin_cos = advance_sin_cos(self.sin_cos, step);
+        Ok(())
+    }
+
+    /// Writes the rate (along `n`) and angle back.
+    fn store(self, est: &mut JointEstimate, n: &Vector3<f64>) {
+        est.rate = self.w * n;
+        est.theta = self.theta;
+    }
+}
+
 /// `(sin, cos)` of an angle advanced by a small `step` (angle addition, [`sin_cos_small`]).
 #[inline(always)]
 fn advance_sin_cos((sin, cos): (f64, f64), step: f64) -> (f64, f64) {
@@ -915,6 +947,7 @@ fn advance_sin_cos((sin, cos): (f64, f64), step: f64) -> (f64, f64) {
     (sin * c + cos * s, cos * c - sin * s)
 }
 
+/// The revolute mass matrix refused at `theta`.
 fn not_definite(theta: f64) -> ControllerError {
     ControllerError(format!(
         "revolute mass matrix not positive definite at theta = {theta}"

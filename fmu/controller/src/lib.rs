@@ -435,6 +435,10 @@ impl Model for ControllerFmu {
         self.point = s.point;
         self.stepping = s.stepping;
         self.pending = None;
+        // The spare controller is rebuilt from the restored one at the next sample: parameters
+        // that compare equal as numbers (`-0.0 == 0.0`) may still differ in the model they
+        // built, and `Controller::step_from` copies only the state between equal ones.
+        self.scratch = None;
         Ok(())
     }
 }

@@ -5,8 +5,8 @@
 use nalgebra::{Matrix3, Vector3};
 
 /// Smallest eigenvalue of a symmetric 3x3 matrix (closed form, trigonometric), read from its
-/// upper triangle. One division (`det(m - q I) / p^3` is the determinant of the scaled
-/// `(m - q I) / p`): the governor evaluates it for every candidate reference.
+/// upper triangle. One division (the entries of `(m - q I) / p` scaled by `1 / p`): the
+/// governor evaluates it for every candidate reference.
 pub fn min_eigenvalue_sym3(m: &Matrix3<f64>) -> f64 {
     let (a, b, c) = (m[(0, 0)], m[(1, 1)], m[(2, 2)]);
     let (d, e, f) = (m[(0, 1)], m[(0, 2)], m[(1, 2)]);
@@ -17,8 +17,18 @@ pub fn min_eigenvalue_sym3(m: &Matrix3<f64>) -> f64 {
     }
     let (a, b, c) = (a - q, b - q, c - q);
     let p = ((a * a + b * b + c * c + 2.0 * p1) * (1.0 / 6.0)).sqrt();
+    // Scaled before the determinant, as `(m - q I) / p` was: no cube of p to overflow.
+    let inv_p = 1.0 / p;
+    let (a, b, c, d, e, f) = (
+        a * inv_p,
+        b * inv_p,
+        c * inv_p,
+        d * inv_p,
+        e * inv_p,
+        f * inv_p,
+    );
     let det = a * (b * c - f * f) - d * (d * c - f * e) + e * (d * f - b * e);
-    let r = (0.5 * det / (p * p * p)).clamp(-1.0, 1.0);
+    let r = (0.5 * det).clamp(-1.0, 1.0);
     let phi = r.acos() * (1.0 / 3.0);
     q + 2.0 * p * (phi + 2.0 * std::f64::consts::PI / 3.0).cos()
 }
@@ -65,8 +75,8 @@ mod tests {
     use super::*;
 
     /// Against nalgebra's symmetric eigen-decomposition on random symmetric matrices of mixed
-    /// scale and definiteness, near-diagonal ones, and ones with a double eigenvalue (where the
-    /// closed form's `acos` argument is at +-1).
+    /// scale (1e-126 to 1e126) and definiteness, near-diagonal ones, and ones with a double
+    /// eigenvalue (where the closed form's `acos` argument is at +-1).
     #[test]
     fn the_smallest_eigenvalue_is_nalgebras() {
         let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
@@ -78,7 +88,7 @@ mod tests {
         };
         let mut worst = 0.0f64;
         for k in 0..20_000 {
-            let scale = 10f64.powi(k % 13 - 6);
+            let scale = 10f64.powi(k % 13 - 6) * [1.0, 1e120, 1e-120][k as usize % 5 % 3];
             let off = [1.0, 1e-3, 1e-9][k as usize % 3];
             let (a, b, c) = (uniform(), uniform(), uniform());
             let (d, e, f) = (off * uniform(), off * uniform(), off * uniform());
@@ -92,8 +102,9 @@ mod tests {
             let got = min_eigenvalue_sym3(&m);
             let err = (got - want).abs() / m.norm();
             // Away from a double eigenvalue the closed form is accurate to round-off (worst
-            // 9.9e-13 here, as with the nine-division form it replaced: nearly equal random
-            // eigenvalues); at one, acos's infinite slope at +-1 makes it ~sqrt(eps).
+            // 2.4e-12 here, 9.9e-13 for the twelve-division form it replaced: nearly equal
+            // random eigenvalues, where acos amplifies the determinant's rounding); at one,
+            // acos's infinite slope at +-1 makes it ~sqrt(eps).
             let tol = if k % 7 == 0 { 1e-7 } else { 1e-11 };
             assert!(err < tol, "k = {k}: {got:e} vs {want:e} for {m}");
             if k % 7 != 0 {
