@@ -185,7 +185,7 @@ impl JointInertiaTrig {
     }
 
     /// `(I, dI/dtheta, D)` at `(cos theta, sin theta)`; the slope is 0 unless `with_slope`.
-    #[inline]
+    #[inline(always)]
     fn eval(&self, c: f64, s: f64, with_slope: bool) -> (f64, f64, f64) {
         let [mut d, mut n] = self.constant;
         let (mut dd, mut dn) = (0.0, 0.0);
@@ -452,7 +452,7 @@ impl Geometry {
     /// The joint inertia (and slope) from the trigonometric ratio. Where the ratio is not
     /// positive (a mass matrix at the edge of validation, where its digits cancel), the
     /// factorisation of [`Geometry::revolute_joint_inertia_factorised`] decides.
-    #[inline]
+    #[inline(always)]
     fn joint_inertia_from_trig(&self, c: f64, s: f64, with_slope: bool) -> Option<(f64, f64)> {
         let (i, di, det) = self.joint_inertia_trig.eval(c, s, with_slope);
         if det > 0.0 && i > 0.0 && i.is_finite() && di.is_finite() {
