@@ -9,7 +9,8 @@
 //! time ([`SimulationUnit::paced_time`]); the master ends every other unit's step there, and the
 //! times of `results.csv` and `summary.json` are those of the session log's `t_hil_s` column.
 //! A lost frame (`[unit.hil] lost_frames`): with `"hold"` (the default) the step ends at the lost
-//! frame's instant on the mocap grid, 7.5 ms after the last pose arrived at 200 Hz, with that
+//! frame's instant on the mocap grid, 7.5 ms after the last pose arrived at 200 Hz (`hold_margin`,
+//! default half a period past the frame's due time), with that
 //! pose held (its values repeated bit for bit, `mocap_age` growing, `frame_number` the held
 //! pose's), so the controller decides at every mocap period; a frame later than its held slot
 //! is dropped. With `"wait"` the step waits for the next frame: a lost frame makes a step of two
@@ -119,6 +120,13 @@ pub struct HilSpec {
     /// waits for the next frame: a step of two periods).
     #[serde(default = "default_lost_frames")]
     pub lost_frames: String,
+    /// With `lost_frames = "hold"`: how long past a frame's due time (mocap periods, in (0, 1))
+    /// the loop waits for it before it holds the slot; default 0.5. A shorter wait sends the
+    /// held command sooner after its slot (the controller predicts from the slot's instant);
+    /// a frame that comes after its slot was held is dropped as late, so a stream whose
+    /// arrivals jitter by more than the margin loses more frames.
+    #[serde(default = "default_hold_margin")]
+    pub hold_margin: f64,
 }
 
 impl HilSpec {
@@ -129,10 +137,30 @@ impl HilSpec {
             .parse()
             .map_err(|e| format!("[unit.hil] lost_frames = \"{}\": {e}", self.lost_frames))
     }
+
+    /// The `hold_margin` setting; outside (0, 1) an error naming the field, the value and the
+    /// range.
+    pub fn hold_margin(&self) -> std::result::Result<f64, String> {
+        let m = self.hold_margin;
+        if m > 0.0 && m < 1.0 {
+            Ok(m)
+        } else {
+            Err(format!(
+                "[unit.hil] hold_margin = {m} must be a fraction of a mocap period in (0, 1): a \
+                 lost frame's slot is held after the frame was due and before the next one is \
+                 (default {})",
+                SessionConfig::DEFAULT_HOLD_MARGIN
+            ))
+        }
+    }
 }
 
 fn default_lost_frames() -> String {
     LostFrames::default().name().into()
+}
+
+fn default_hold_margin() -> f64 {
+    SessionConfig::DEFAULT_HOLD_MARGIN
 }
 
 /// The pre-flight check's settings (`[unit.hil.preflight]`; [`harpoon_hil::preflight`]).
@@ -464,6 +492,7 @@ impl HilUnit {
         }
         spec.preflight.limits(name)?;
         spec.lost_frames().map_err(|e| bad(name, e))?;
+        spec.hold_margin().map_err(|e| bad(name, e))?;
         if !(spec.mocap_rate_hz.is_finite() && (1.0..=10_000.0).contains(&spec.mocap_rate_hz)) {
             return Err(bad(
                 name,
@@ -668,6 +697,7 @@ impl HilUnit {
         cfg.up_axis = self.up_axis();
         cfg.mocap_rate_hz = self.spec.mocap_rate_hz;
         cfg.lost_frames = self.spec.lost_frames().map_err(|e| bad(&self.name, e))?;
+        cfg.hold_margin = self.spec.hold_margin().map_err(|e| bad(&self.name, e))?;
         cfg.release_check = Some(ReleaseCheck {
             attitude: release,
             tolerance: self.spec.release_tolerance_deg.to_radians(),

@@ -5,7 +5,8 @@
 //! (`lost_frames = "hold"`, the default) or waited for (`"wait"`), each kind of abort with its
 //! exit code and headline (connect 8, mocap lost 9, robot link 10, pose refused 11,
 //! SIGINT/SIGTERM 130/143), an external robot's unmeasured outputs as null, and
-//! `[unit.hil.emulator]` and `lost_frames` validation. Each run
+//! `[unit.hil.emulator]`, `lost_frames` and `hold_margin` validation, and a shorter
+//! `hold_margin` in the paced run. Each run
 //! takes about a second of real time. (The other session faults are tested on the session
 //! itself, `hil/tests/loopback.rs`.)
 
@@ -488,6 +489,7 @@ fn hold_keeps_the_mocap_schedule_in_the_paced_run() {
     let late = log.iter().filter(|l| l.result == "late").count() as u64;
     let commands = log.iter().filter(|l| l.kind == "command").count();
     let counts = &s["plant"]["counts"];
+    assert_eq!(s["plant"]["hold_margin"], 0.5, "the default margin");
     let held = counts["held_slots"].as_u64().unwrap();
     // The frames the emulator dropped in the flight: the numbers in the release frame's to the
     // last fresh one's that never reached the session log.
@@ -614,6 +616,97 @@ fn an_unknown_lost_frames_value_is_a_system_file_error() {
         t.elapsed() < Duration::from_secs(5),
         "refused before connecting"
     );
+}
+
+/// `[unit.hil] hold_margin` outside (0, 1) is a system-file error (exit 4) naming the field,
+/// the value and the range, before anything starts.
+#[test]
+fn a_hold_margin_outside_a_period_is_a_system_file_error() {
+    let _realtime = realtime();
+    for (name, value) in [
+        ("hold-margin-zero", "0.0"),
+        ("hold-margin-period", "1.0"),
+        ("hold-margin-negative", "-0.25"),
+        ("hold-margin-nan", "nan"),
+    ] {
+        let system = variant(name, |b| with_hil(b, &format!("hold_margin = {value}\n")));
+        let out = system.parent().unwrap().join("out");
+        let t = Instant::now();
+        let o = run_cli(&system, &out, &root().join("target/fmu"));
+        println!("{name}: exit {:?}; {}", o.code, o.first_line());
+        assert_eq!(o.code, Some(4), "{name}: {}", o.stderr);
+        let first = o.first_line();
+        let shown = value.trim_end_matches(".0").replace("nan", "NaN");
+        assert!(
+            first.starts_with(&format!("harpoon-bench: error: {}: ", system.display()))
+                && first.contains(&format!(
+                    "unit 'plant': [unit.hil] hold_margin = {shown} must be a fraction of a \
+                     mocap period in (0, 1)"
+                )),
+            "{name}: {first}"
+        );
+        assert!(
+            t.elapsed() < Duration::from_secs(5),
+            "refused before connecting"
+        );
+        assert!(
+            !out.join("summary.json").exists(),
+            "{name}: nothing written"
+        );
+    }
+}
+
+/// `[unit.hil] hold_margin = 0.25` reaches the session: under 10 % frame loss the loop holds a
+/// lost frame's slot a quarter period past its due time, 1.25 periods after the last fresh pose
+/// arrived (the default's 1.5), the summary gives the margin, and the flip fires and hits.
+#[test]
+fn a_shorter_hold_margin_holds_the_slot_sooner() {
+    let _realtime = realtime();
+    let Some(fmu_dir) = common::harpoon_fmu_dir() else {
+        common::skip("project FMUs not built (scripts/build-fmus)");
+        return;
+    };
+    let system = variant("hold-margin-quarter", |b| {
+        with_hil(
+            b,
+            "hold_margin = 0.25\n[unit.hil.emulator]\nframe_loss = 0.1\nseed = 4\n",
+        )
+    });
+    let out = system.parent().unwrap().join("out");
+    let s = run_ok(&system, &out, &fmu_dir);
+    assert_eq!(s["plant"]["hold_margin"], 0.25, "{}", s["plant"]);
+    assert_eq!(s["plant"]["lost_frames"], "hold");
+    let period = 0.005;
+    let log = read_log(&out.join("session.csv"));
+    // For each first held slot after a fresh pose: its wait since that pose's arrival.
+    let mut last_fresh = None;
+    let mut waits = Vec::new();
+    for l in &log {
+        if is_fresh(l) {
+            last_fresh = Some(l.t_s);
+        } else if l.kind == "held" {
+            if let Some(t) = last_fresh.take() {
+                waits.push((l.t_s - t) / period);
+            }
+        }
+    }
+    waits.sort_by(f64::total_cmp);
+    let median = waits.get(waits.len() / 2).copied().unwrap_or(f64::NAN);
+    println!(
+        "hold_margin 0.25: {} first held slots, wait since the last fresh pose: median {median:.3} \
+         periods (min {:.3}, max {:.3}); fired at {:.4} s, gear hit {}",
+        waits.len(),
+        waits.first().copied().unwrap_or(f64::NAN),
+        waits.last().copied().unwrap_or(f64::NAN),
+        num(&s, "t_fire"),
+        s["gear_hit"],
+    );
+    assert!(waits.len() >= 5, "held slots: {}", waits.len());
+    assert!(
+        (1.2..=1.45).contains(&median),
+        "median wait {median} periods: 1.25 expected (the default margin gives 1.5)"
+    );
+    assert_eq!(s["fired"], true, "{s}");
 }
 
 /// `hil-emulated.toml` with a 100 ms mocap dropout from 0.1 s after the release, before the

@@ -490,6 +490,7 @@ impl SessionReport {
             "stop_after_last_pose_ms": stop_after_last_pose_ms,
             "natnet_version": self.natnet_version.to_string(),
             "lost_frames": self.lost_frames.name(),
+            "hold_margin": self.hold_margin,
             "timing": self.timing,
             "counts": self.counts,
             "status_filter": self.status_filter,
@@ -655,6 +656,9 @@ pub struct SessionReport {
     pub natnet_version: NatNetVersion,
     /// What the loop did at lost frames.
     pub lost_frames: LostFrames,
+    /// With [`LostFrames::Hold`]: the wait past a frame's due time before its slot was held
+    /// (mocap periods, [`SessionConfig::hold_margin`]).
+    pub hold_margin: f64,
     /// Lines written to the log.
     pub log_lines: u64,
 }
@@ -1976,6 +1980,7 @@ impl HilSession {
             robot: self.robot_status,
             natnet_version: self.version,
             lost_frames: self.cfg.lost_frames,
+            hold_margin: self.cfg.hold_margin,
             log_lines: self.log.lines,
         })
     }
