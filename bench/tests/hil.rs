@@ -707,6 +707,7 @@ fn a_shorter_hold_margin_holds_the_slot_sooner() {
         "median wait {median} periods: 1.25 expected (the default margin gives 1.5)"
     );
     assert_eq!(s["fired"], true, "{s}");
+    assert_eq!(s["gear_hit"], true, "{s}");
 }
 
 /// `hil-emulated.toml` with a 100 ms mocap dropout from 0.1 s after the release, before the
