@@ -597,25 +597,36 @@ fn hold_keeps_the_mocap_schedule_in_the_paced_run() {
 #[test]
 fn an_unknown_lost_frames_value_is_a_system_file_error() {
     let _realtime = realtime();
-    let system = variant("lost-frames-bad", |b| {
-        with_hil(b, "lost_frames = \"drop\"\n")
-    });
+    let first = refused_by_the_system_file(
+        "lost-frames-bad",
+        "lost_frames = \"drop\"\n",
+        "unit 'plant': [unit.hil] lost_frames = \"drop\": use \"hold\"",
+    );
+    assert!(first.contains("or \"wait\""), "{first}");
+}
+
+/// Runs a variant of `hil-emulated.toml` with `lines` added to its `[unit.hil]` and expects a
+/// system-file error: exit 4 within 5 s (before anything connects), the first message naming
+/// the file and containing `want`, no `summary.json`. Returns that message.
+fn refused_by_the_system_file(name: &str, lines: &str, want: &str) -> String {
+    let system = variant(name, |b| with_hil(b, lines));
     let out = system.parent().unwrap().join("out");
     let t = Instant::now();
     let o = run_cli(&system, &out, &root().join("target/fmu"));
-    println!("bad lost_frames: exit {:?}; {}", o.code, o.first_line());
-    assert_eq!(o.code, Some(4), "{}", o.stderr);
-    let first = o.first_line();
+    println!("{name}: exit {:?}; {}", o.code, o.first_line());
+    assert_eq!(o.code, Some(4), "{name}: {}", o.stderr);
+    let first = o.first_line().to_string();
     assert!(
         first.starts_with(&format!("harpoon-bench: error: {}: ", system.display()))
-            && first.contains("unit 'plant': [unit.hil] lost_frames = \"drop\": use \"hold\"")
-            && first.contains("or \"wait\""),
-        "{first}"
+            && first.contains(want),
+        "{name}: {first}"
     );
     assert!(
         t.elapsed() < Duration::from_secs(5),
-        "refused before connecting"
+        "{name}: refused before connecting"
     );
+    assert!(o.summary.is_none(), "{name}: nothing written");
+    first
 }
 
 /// `[unit.hil] hold_margin` outside (0, 1) is a system-file error (exit 4) naming the field,
@@ -629,29 +640,14 @@ fn a_hold_margin_outside_a_period_is_a_system_file_error() {
         ("hold-margin-negative", "-0.25"),
         ("hold-margin-nan", "nan"),
     ] {
-        let system = variant(name, |b| with_hil(b, &format!("hold_margin = {value}\n")));
-        let out = system.parent().unwrap().join("out");
-        let t = Instant::now();
-        let o = run_cli(&system, &out, &root().join("target/fmu"));
-        println!("{name}: exit {:?}; {}", o.code, o.first_line());
-        assert_eq!(o.code, Some(4), "{name}: {}", o.stderr);
-        let first = o.first_line();
         let shown = value.trim_end_matches(".0").replace("nan", "NaN");
-        assert!(
-            first.starts_with(&format!("harpoon-bench: error: {}: ", system.display()))
-                && first.contains(&format!(
-                    "unit 'plant': [unit.hil] hold_margin = {shown} must be a fraction of a \
-                     mocap period in (0, 1)"
-                )),
-            "{name}: {first}"
-        );
-        assert!(
-            t.elapsed() < Duration::from_secs(5),
-            "refused before connecting"
-        );
-        assert!(
-            !out.join("summary.json").exists(),
-            "{name}: nothing written"
+        refused_by_the_system_file(
+            name,
+            &format!("hold_margin = {value}\n"),
+            &format!(
+                "unit 'plant': [unit.hil] hold_margin = {shown} must be a fraction of a mocap \
+                 period in (0, 1)"
+            ),
         );
     }
 }

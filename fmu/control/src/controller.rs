@@ -766,11 +766,10 @@ impl JointModel {
         if kind == JointKind::Locked {
             return Ok(());
         }
-        let n_sub = (h / 1e-3).ceil().max(1.0) as usize;
-        let dt = h / n_sub as f64;
+        let (n_sub, dt) = sub_steps(h);
         let kv = m.servo_kv;
         if kind == JointKind::Revolute && servo {
-            let cmd = geo.n.dot(cmd).clamp(-m.servo_rate_max, m.servo_rate_max);
+            let cmd = axis_command(&geo.n, m, cmd);
             let mut axis = AxisMotion::of(est, &geo.n, (sin, cos));
             for _ in 0..n_sub {
                 axis.servo_substep(geo, m, cmd, dt, velocity_terms)?;
@@ -779,9 +778,7 @@ impl JointModel {
             return Ok(());
         }
         let cmd = match kind {
-            JointKind::Revolute => {
-                (geo.n.dot(cmd)).clamp(-m.servo_rate_max, m.servo_rate_max) * geo.n
-            }
+            JointKind::Revolute => axis_command(&geo.n, m, cmd) * geo.n,
             _ => clamp_norm(*cmd, m.servo_rate_max).0,
         };
         // The revolute joint's (sin, cos) are advanced by angle addition over the sub-steps (one
@@ -834,9 +831,8 @@ impl JointModel {
             self.advance_with(first, first_sc, m, cmd, h, servo, false)?;
             return self.advance_with(second, second_sc, m, cmd, h, servo, true);
         }
-        let n_sub = (h / 1e-3).ceil().max(1.0) as usize;
-        let dt = h / n_sub as f64;
-        let cmd = geo.n.dot(cmd).clamp(-m.servo_rate_max, m.servo_rate_max);
+        let (n_sub, dt) = sub_steps(h);
+        let cmd = axis_command(&geo.n, m, cmd);
         let mut a = AxisMotion::of(first, &geo.n, first_sc);
         let mut b = AxisMotion::of(second, &geo.n, second_sc);
         for _ in 0..n_sub {
@@ -873,6 +869,17 @@ fn inverse(m: &Matrix3<f64>, what: &str) -> Result<Matrix3<f64>, ControllerError
     m.try_inverse()
         .filter(|i| i.iter().all(|x| x.is_finite()))
         .ok_or_else(|| ControllerError(format!("{what} {m:?} has no finite inverse")))
+}
+
+/// The servo sub-steps of a sample of `h`: their number (at most 1 ms each) and length.
+fn sub_steps(h: f64) -> (usize, f64) {
+    let n_sub = (h / 1e-3).ceil().max(1.0) as usize;
+    (n_sub, h / n_sub as f64)
+}
+
+/// The joint-rate command about the revolute axis `n`, clamped to the servo's rate limit.
+fn axis_command(n: &Vector3<f64>, m: &PlantParams, cmd: &Vector3<f64>) -> f64 {
+    n.dot(cmd).clamp(-m.servo_rate_max, m.servo_rate_max)
 }
 
 /// A revolute estimate on its axis through the servo's sub-steps: the joint rate and angle as
