@@ -167,23 +167,24 @@ fn the_tuned_controller_flies_the_perturbed_robot_faster_and_within_3_deg() {
 /// Issue 13's acceptance in the library simulation: "the controller with the fitted model_*
 /// flies the perturbed robot with t_fire <= 0.25 s and error at fire <= 3 deg", on 20 held-out
 /// flights with a 5 ms delay, 0.1 deg noise and 10 % of the frames lost (their slots held, each
-/// held command sent half a period late as the HIL session does). Measured: 16 of 20 by 0.25 s
-/// within 3 deg, median 0.240 s, worst 0.285 s (the late flights miss the first pass through the
-/// target); the defaults: none, median 0.470 s.
+/// held command sent half a period late as the HIL session does). Measured: 18 of 20 by 0.25 s
+/// within 3 deg, median 0.240 s, worst 0.270 s (16 of 20 and 0.285 s while eq. 4 was checked at
+/// a held frame's stale rate; the late flights overshoot the target between two samples or come
+/// in slowly); the defaults: none, median 0.470 s.
 #[test]
 fn the_tuned_controller_fires_most_flights_by_a_quarter_second_within_3_deg() {
     let t = perturbed_tuning();
     let [tuned, defaults, _] = compare(&perturbed(), t);
-    assert!(tuned.accepted >= 16, "{} of 20", tuned.accepted);
+    assert!(tuned.accepted >= 18, "{} of 20", tuned.accepted);
     assert!(tuned.median <= T_FIRE_MAX + 1e-9, "median {}", tuned.median);
     assert!(tuned.worst_error <= ERROR_MAX);
-    assert!(tuned.worst <= 0.3, "worst {}", tuned.worst);
+    assert!(tuned.worst <= 0.28, "worst {}", tuned.worst);
     assert_eq!(defaults.accepted, 0);
 }
 
 /// The same in every held-out flight: not met (see above).
 #[test]
-#[ignore = "issue 13's 0.25 s is met in 16 of 20 held-out flights (worst 0.285 s)"]
+#[ignore = "issue 13's 0.25 s is met in 18 of 20 held-out flights (worst 0.270 s)"]
 fn acceptance_the_tuned_controller_fires_by_a_quarter_second_within_3_deg() {
     let t = perturbed_tuning();
     let [tuned, _, _] = compare(&perturbed(), t);

@@ -212,6 +212,12 @@ pub struct Grid {
     /// timing (`loop_delay = -1`, nothing told): as `command_delay` at feedthrough timing, and
     /// as the `loop_delay` of the whole delay (`1 + delay / h`, rounded: a sample later).
     pub told_delay: bool,
+    /// With `told_delay`, the `command_delay` values told besides the robot's delay itself:
+    /// the delay shifted by each of these (s; the result kept in `[0, 4 h]`). Telling a little
+    /// less than the fit hedges towards a shorter delay: on issue 13's robot, fitted at 5.14 ms,
+    /// the best gains told 5.14 ms fired one flight of 72 at 4.2 deg and lost to gains that
+    /// fire 50 ms later; told 4.84 ms they fired all 72 within 3 deg.
+    pub command_delay_shifts: Vec<f64>,
 }
 
 impl Default for Grid {
@@ -220,7 +226,8 @@ impl Default for Grid {
     /// noise draws the tuner's seeds had not shown, measured on a held-out seed of
     /// `tests/tune.rs`), lead on and off, `fire_angle` 3 and 2 deg, `rate_gain` 1 and 0.6), the
     /// default rate margin and rate limit at fire, each with nothing told, with the delay as
-    /// `command_delay` and as `loop_delay`.
+    /// `command_delay` (the fitted delay and 0.3 ms less, the tuner's spread of the delay) and
+    /// as `loop_delay`.
     fn default() -> Self {
         Grid {
             rho: vec![0.25, 0.3, 0.35, 0.4],
@@ -233,6 +240,7 @@ impl Default for Grid {
             fire_rate_max: vec![ControllerParams::default().fire_rate_max],
             rate_gain: vec![1.0, 0.6],
             told_delay: true,
+            command_delay_shifts: vec![-0.3e-3],
         }
     }
 }
@@ -261,6 +269,12 @@ impl Grid {
         let mut timings = vec![(-1, 0.0)];
         if self.told_delay {
             timings.push((-1, delay.min(4.0 * h)));
+            for shift in &self.command_delay_shifts {
+                let told = (delay + shift).clamp(0.0, 4.0 * h);
+                if !timings.contains(&(-1, told)) {
+                    timings.push((-1, told));
+                }
+            }
             timings.push((1 + (delay / h).round() as i32, 0.0));
         }
         let mut c = vec![Gains::defaults()];

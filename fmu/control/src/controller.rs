@@ -52,7 +52,9 @@
 //! section 5 is unchanged there. A sample that repeats the last raw attitude bit for bit is not
 //! a new measurement: its rate is held and the prediction starts from the attitude's own time.
 //! Whenever there is a prediction, the governor's angle and eq. 4 constraints hold both for the
-//! predicted state and for the measured one; the trigger holds for the predicted state and,
+//! predicted state and for the measured one (eq. 4 not for a repeat's held rate, which is no
+//! rate at any instant the command may apply: for the predicted one, and while the delay is
+//! uncertain for the one at the earliest instant); the trigger holds for the predicted state and,
 //! while the loop delay is uncertain, for the state at the earliest instant the command may
 //! apply. A caller that cannot tell
 //! whether the command applies at once or a step later (Gauss-Seidel and Jacobi masters look
@@ -1476,15 +1478,28 @@ impl Controller {
             }
         };
         let (r_p, w_m) = state_at(t_apply);
-        // The governor's angle and eq. 4 constraints hold for the predicted state and, when there
-        // is a prediction, for the measured one: the command may apply at once (a master whose
-        // delay is not known yet), what the controller measured is what an observer of the loop
-        // sees, and the prediction's own error is covered.
-        let early = (t_apply > t_m).then_some((r_m, w_meas));
         // The trigger holds when the command applies and, while the loop delay is uncertain, at
         // the earliest instant it may apply: the gear fires with the command.
         let earliest = (delay_min < delay)
             .then(|| state_at(meas.time + delay_min + self.params.command_delay));
+        // The governor's angle and eq. 4 constraints hold for the predicted state and, when there
+        // is a prediction, for the measured one: the command may apply at once (a master whose
+        // delay is not known yet), what the controller measured is what an observer of the loop
+        // sees, and the prediction's own error is covered. A repeated attitude (a lost frame
+        // held) is the exception for eq. 4: its rate is the last difference's, from before the
+        // last distinct attitude, the rate at no instant the command may apply, so eq. 4 holds
+        // for the predicted rate and, while the delay is uncertain, for the rate at the earliest
+        // instant. (Checked on a held frame's stale rate, eq. 4 read a body braking through
+        // the swing as still at its peak rate and braked it to a stop 34 deg short of the goal:
+        // issue 13's late flights, `bench/tests/tune.rs`.)
+        let early = (t_apply > t_m).then(|| {
+            let w_eq4 = match (repeat, earliest) {
+                (false, _) => Some(w_meas),
+                (true, Some((_, w_e))) => Some(w_e),
+                (true, None) => None,
+            };
+            (r_m, w_eq4)
+        });
         // 3. Governor.
         let gamma_prev = self.state.gamma.unwrap_or(r_p);
         let (alloc, j_mv) = self.allocation(joint_sc)?;
@@ -1499,9 +1514,11 @@ impl Controller {
             let cmd = alloc.command(&(w_c + h * alloc.project(&u)), &u);
             let mut angle = rel.angle();
             let mut mv_margin = eq4.at(h_mv, &(j_mv * (w_m + h * u)));
-            if let Some((r_e, w_e)) = &early {
+            if let Some((r_e, w_eq4)) = &early {
                 angle = angle.max(g.angle_to(r_e));
-                mv_margin = mv_margin.min(eq4.at(h_mv, &(j_mv * (w_e + h * u))));
+                if let Some(w_e) = w_eq4 {
+                    mv_margin = mv_margin.min(eq4.at(h_mv, &(j_mv * (w_e + h * u))));
+                }
             }
             Prediction {
                 angle,

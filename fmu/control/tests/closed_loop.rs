@@ -893,6 +893,63 @@ fn a_repeated_attitude_is_no_new_sample() {
 }
 
 #[test]
+fn a_repeated_attitude_checks_eq4_at_the_predicted_rate_only() {
+    // The stream of `a_repeated_attitude_is_no_new_sample`, with a robot that applies each
+    // command 5 ms after it is read (`command_delay`), so every sample is predicted. At a
+    // distinct attitude eq. 4 holds for the predicted rate and for the measured one (the
+    // reported margin is the smaller); at a repeat its held rate is the last difference's, the
+    // rate at no instant the command may apply, and eq. 4 holds for the predicted rate alone
+    // (a held frame's stale rate once braked a swing to a stop 34 deg short of the goal).
+    let cp = ControllerParams {
+        command_delay: 0.005,
+        ..flip(180.0)
+    };
+    let mut ctl = Controller::new(cp.clone()).unwrap();
+    let w = Vector3::new(8.0, -40.0, 8.0);
+    // (Off the principal axes and fast: the held rate's eq. 4 margin differs from the predicted one.)
+    let j_b = ctl.joint_model().geometry().j_b;
+    let h_mv = cp.gov_mv_factor * cp.h;
+    let margin = |rate: &Vector3<f64>, u: &Vector3<f64>| {
+        existence_margin(&j_b, h_mv, &(j_b * (rate + cp.h * u)))
+    };
+    let scale = 4.0 * (0.5 * j_b.trace() * Matrix3::identity() - j_b).norm_squared();
+    let mut stale_would_bind = 0;
+    for k in 2..12 {
+        let taken = So3::exp(&((k / 2) as f64 * 0.010 * w));
+        let out = ctl
+            .step(&Measurement::attitude(*taken.matrix(), k as f64 * 0.005))
+            .unwrap();
+        let reported = out.governor.prediction.mv_margin;
+        let predicted = margin(&out.omega_m, &out.u);
+        if k == 2 {
+            // The first sample: the release at rest, no difference yet.
+            continue;
+        }
+        // The measured rate: the difference over the 10 ms between distinct attitudes.
+        let measured = margin(&w, &out.u);
+        if k % 2 == 0 {
+            let both = predicted.min(measured);
+            assert!(
+                (reported - both).abs() <= 1e-12 * scale,
+                "k = {k}: reported {reported:e}, predicted {predicted:e}, measured {measured:e}"
+            );
+        } else {
+            assert!(
+                (reported - predicted).abs() <= 1e-12 * scale,
+                "k = {k}: reported {reported:e}, predicted {predicted:e}"
+            );
+            // (k = 3 repeats the release at rest: its held rate is 0.)
+            if k > 3 {
+                stale_would_bind += usize::from(measured < predicted - 1e-9 * scale);
+            }
+        }
+    }
+    // The test can tell the two rules apart: at some repeat the held rate's margin was the
+    // smaller one.
+    assert!(stale_would_bind > 0);
+}
+
+#[test]
 fn a_plant_stepped_every_other_sample_still_flies() {
     // The controller at 5 ms on a plant whose attitude is refreshed every 10 ms (a multirate
     // master): each attitude is used once, with its own time.
