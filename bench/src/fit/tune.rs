@@ -11,9 +11,10 @@
 //! one of the governor's constraints disqualifies the candidate; the others are scored by the
 //! fire time that [`TuneConditions::quantile`] of their flights meet (90 %: the worst case of
 //! 72 flights chose gains that were late in most flights, to spare the one unlucky draw of
-//! noise and frame loss). The earliest score wins; among equal ones the default gains, then the
-//! earlier worst case, then the lower median. The defaults are flown in the same conditions for
-//! comparison ([`Tuning`]).
+//! noise and frame loss). Of the candidates whose score is within [`TuneConditions::band`] (one
+//! sample) of the earliest, the earliest worst case wins (the score alone preferred long tails);
+//! then the better score, the default gains, the lower median. The defaults are flown in the same
+//! conditions for comparison ([`Tuning`]).
 //!
 //! The flights mirror the controller FMU in the bench's HIL loop (`algorithm = "feedthrough"`,
 //! paced by the motion capture, `bench/src/hil.rs` and `bench/src/master.rs`):
@@ -402,6 +403,11 @@ pub struct TuneConditions {
     /// The score's quantile: a candidate is scored by the fire time this share of its flights
     /// meet (every flight must still fire within the limits); 1 is the worst case.
     pub quantile: f64,
+    /// Candidates whose score is within this of the best score (s) are ranked by their worst
+    /// case: the quantile alone preferred gains with a long tail (on issue 13's robot, 5 ms
+    /// earlier at the 90 % point but 0.485 s worst against 0.290 s, and 165 against 187 of 200
+    /// held-out flights by 0.25 s). By default one sample (`h`), the grid fire times fall on.
+    pub band: f64,
     /// Lost frames as [`FlightConditions::lost_frames`].
     pub lost_frames: LostFrames,
     /// Disqualify a candidate at a sample where its governor finds no admissible reference.
@@ -437,6 +443,7 @@ impl Default for TuneConditions {
             ],
             error_max: 3.0 * DEG,
             quantile: 0.9,
+            band: ControllerParams::default().h,
             require_feasible: true,
             grid: Grid::default(),
             threads: 2,
@@ -524,6 +531,9 @@ impl TuneConditions {
         }
         if !(self.quantile > 0.0 && self.quantile <= 1.0) {
             return bad("quantile must be in (0, 1]");
+        }
+        if !(self.band.is_finite() && self.band >= 0.0) {
+            return bad("band must be finite and >= 0 s");
         }
         if !(1..=2).contains(&self.threads) {
             return bad("threads must be 1 or 2");
@@ -867,7 +877,11 @@ fn evaluate(
     for (truth, delay) in robots {
         let flight = conditions.flight(*delay);
         for &seed in &conditions.seeds {
-            let cap = bound.map_or(f64::INFINITY, |b| f64::from_bits(b.load(Ordering::Relaxed)));
+            // A candidate within the band of the best score so far is kept (ranked by its worst
+            // case among those).
+            let cap = bound.map_or(f64::INFINITY, |b| {
+                f64::from_bits(b.load(Ordering::Relaxed)) + conditions.band
+            });
             let t_stop = conditions.t_end.min(cap + 0.5 * params.h);
             let mut o = fly_until(truth, params, loop_delay, &flight, seed, t_stop)?;
             flown.fetch_add(1, Ordering::Relaxed);
@@ -944,30 +958,12 @@ pub fn tune(
     let compared = compared?;
     let stats = |o: &Option<Vec<FlightOutcome>>| Stats::of(o.as_deref().unwrap_or(&[]), conditions);
     let (defaults, default_gains) = (stats(&compared[0]), stats(&compared[1]));
-    let default = Gains::defaults();
-    let best = found?
+    let scored: Vec<(Stats, &Gains)> = found?
         .iter()
         .zip(&candidates)
         .filter_map(|(o, g)| o.as_ref().map(|o| (Stats::of(o, conditions), g)))
-        .filter(|(s, _)| s.score_t_fire.is_finite())
-        .min_by(|(a, ga), (b, gb)| {
-            let tie = (a.score_t_fire - b.score_t_fire).abs() <= SAME_INSTANT;
-            if !tie {
-                return a.score_t_fire.total_cmp(&b.score_t_fire);
-            }
-            // Ties: the default gains (default timing first), then the earlier worst case,
-            // then the lower median, then the smaller error.
-            let rank = |g: &Gains| match (g.same_gains_as(&default), g.untold()) {
-                (true, true) => 0,
-                (true, false) => 1,
-                _ => 2,
-            };
-            rank(ga)
-                .cmp(&rank(gb))
-                .then(a.worst_t_fire.total_cmp(&b.worst_t_fire))
-                .then(a.median_t_fire.total_cmp(&b.median_t_fire))
-                .then(a.worst_error.total_cmp(&b.worst_error))
-        });
+        .collect();
+    let best = choose(scored, conditions.band);
     let Some((tuned, gains)) = best else {
         return Err(TuneError::NothingAdmissible {
             error_max: em,
@@ -988,6 +984,42 @@ pub fn tune(
         quantile: conditions.quantile,
         elapsed: start.elapsed(),
     })
+}
+
+/// The winner among scored candidates: of those whose score is within `band` (s) of the best
+/// finite score, the earliest worst case; then the better score, the default gains (default
+/// timing first), the lower median, the smaller error.
+fn choose(scored: Vec<(Stats, &Gains)>, band: f64) -> Option<(Stats, &Gains)> {
+    let default = Gains::defaults();
+    let best_score = scored
+        .iter()
+        .map(|(s, _)| s.score_t_fire)
+        .fold(f64::INFINITY, f64::min);
+    let rank = |g: &Gains| match (g.same_gains_as(&default), g.untold()) {
+        (true, true) => 0,
+        (true, false) => 1,
+        _ => 2,
+    };
+    // Fire times within SAME_INSTANT are equal.
+    let by = |x: f64, y: f64| {
+        if (x - y).abs() <= SAME_INSTANT {
+            std::cmp::Ordering::Equal
+        } else {
+            x.total_cmp(&y)
+        }
+    };
+    scored
+        .into_iter()
+        .filter(|(s, _)| {
+            s.score_t_fire.is_finite() && s.score_t_fire <= best_score + band + SAME_INSTANT
+        })
+        .min_by(|(a, ga), (b, gb)| {
+            by(a.worst_t_fire, b.worst_t_fire)
+                .then(by(a.score_t_fire, b.score_t_fire))
+                .then(rank(ga).cmp(&rank(gb)))
+                .then(a.median_t_fire.total_cmp(&b.median_t_fire))
+                .then(a.worst_error.total_cmp(&b.worst_error))
+        })
 }
 
 /// The `[unit.start]` lines that give the controller FMU the tuned parameters (its names):
@@ -1044,4 +1076,46 @@ pub fn start_toml(tuning: &Tuning) -> String {
         let _ = writeln!(t, "model_{name} = {v:e}");
     }
     t
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{choose, Gains, Stats};
+
+    fn stats(score: f64, worst: f64, median: f64) -> Stats {
+        Stats {
+            flights: 72,
+            failures: 0,
+            worst_t_fire: worst,
+            score_t_fire: score,
+            median_t_fire: median,
+            worst_error: 0.03,
+            not_fired: 0,
+            infeasible_samples: 0,
+            violations: 0,
+        }
+    }
+
+    /// Issue 13's two candidates (tuner flights on the fitted robot): the long tail loses
+    /// within the band and wins without one; outside the band the score decides.
+    #[test]
+    fn within_the_band_the_earlier_worst_case_wins() {
+        let (mut steady, mut tailed, mut late) =
+            (Gains::defaults(), Gains::defaults(), Gains::defaults());
+        steady.rho = 0.25;
+        tailed.rho = 0.3;
+        late.rho = 0.35;
+        let scored = || {
+            vec![
+                (stats(0.2801, 0.2901, 0.2354), &steady),
+                (stats(0.2751, 0.4851, 0.2276), &tailed),
+                (stats(0.2951, 0.2960, 0.2900), &late),
+                (stats(f64::INFINITY, f64::INFINITY, 0.2), &late),
+            ]
+        };
+        assert_eq!(choose(scored(), 0.005).unwrap().1.rho, 0.25);
+        assert_eq!(choose(scored(), 0.0).unwrap().1.rho, 0.3);
+        assert_eq!(choose(scored(), 0.1).unwrap().1.rho, 0.25);
+        assert!(choose(vec![(stats(f64::INFINITY, 0.3, 0.2), &late)], 0.005).is_none());
+    }
 }
