@@ -130,6 +130,69 @@ pub struct HilSpec {
 }
 
 impl HilSpec {
+    /// Checks every field of `[unit.hil]`, `[unit.hil.preflight]`, `[unit.hil.emulator]` and
+    /// `[unit.hil.emulator.plant]` (what `harpoon-emu` checks for the same settings); the error
+    /// names the table, the field, the value and what it should be. The system file runs it,
+    /// so that the error also names the file.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        if parse_up_axis(&self.up_axis).is_none() {
+            return Err(format!(
+                "[unit.hil] up_axis = \"{}\": use \"y\" (Motive's default) or \"z\"",
+                self.up_axis
+            ));
+        }
+        if let Some(a) = self.emulator.up_axis.as_deref() {
+            if parse_up_axis(a).is_none() {
+                return Err(format!(
+                    "[unit.hil.emulator] up_axis = \"{a}\": use \"y\" or \"z\""
+                ));
+            }
+        }
+        self.preflight.checked()?;
+        self.lost_frames()?;
+        self.hold_margin()?;
+        if !(self.mocap_rate_hz.is_finite() && (1.0..=10_000.0).contains(&self.mocap_rate_hz)) {
+            return Err(format!(
+                "[unit.hil] mocap_rate_hz = {} must be a rate from 1 to 10000 Hz (Motive's camera \
+                 rate)",
+                self.mocap_rate_hz
+            ));
+        }
+        if self.release_attitude_deg.iter().any(|a| !a.is_finite()) {
+            return Err(format!(
+                "[unit.hil] release_attitude_deg = {:?} must be finite [roll, pitch, yaw] in deg",
+                self.release_attitude_deg
+            ));
+        }
+        if !(self.release_tolerance_deg > 0.0 && self.release_tolerance_deg <= 180.0) {
+            return Err(format!(
+                "[unit.hil] release_tolerance_deg = {} must be in (0, 180] deg",
+                self.release_tolerance_deg
+            ));
+        }
+        let emu = &self.emulator;
+        emu.settings()
+            .validate()
+            .map_err(|e| format!("[unit.hil.emulator] {e}"))?;
+        emu.robot_side.parse::<RobotSide>().map_err(|e| {
+            format!(
+                "[unit.hil.emulator] robot_side = \"{}\": {e}",
+                emu.robot_side
+            )
+        })?;
+        harpoon_hil::faults::check_probability("frame_loss", emu.frame_loss)
+            .map_err(|e| format!("[unit.hil.emulator] {e}"))?;
+        if !(emu.noise_deg.is_finite() && emu.noise_deg >= 0.0) {
+            return Err(format!(
+                "[unit.hil.emulator] noise_deg = {}: must be an angle >= 0 deg",
+                emu.noise_deg
+            ));
+        }
+        emu::plant_with(emu.plant.iter().map(|(n, v)| (n.as_str(), *v)))
+            .map_err(|e| format!("[unit.hil.emulator.plant] {e}"))?;
+        Ok(())
+    }
+
     /// The `lost_frames` setting; an unknown value is an error naming the field, the value and
     /// the values allowed.
     pub fn lost_frames(&self) -> std::result::Result<LostFrames, String> {
@@ -190,24 +253,23 @@ impl Default for PreflightSpec {
 }
 
 impl PreflightSpec {
-    /// The limits, after checking the values.
+    /// The limits of unit `unit`, after checking the values.
     pub fn limits(&self, unit: &str) -> Result<PreflightLimits> {
+        self.checked().map_err(|e| bad(unit, e))
+    }
+
+    /// The limits; an error names the field and the value.
+    fn checked(&self) -> std::result::Result<PreflightLimits, String> {
         if !(self.window_s.is_finite() && (0.05..=60.0).contains(&self.window_s)) {
-            return Err(bad(
-                unit,
-                format!(
-                    "[unit.hil.preflight] window_s = {} must be between 0.05 and 60 s",
-                    self.window_s
-                ),
+            return Err(format!(
+                "[unit.hil.preflight] window_s = {} must be between 0.05 and 60 s",
+                self.window_s
             ));
         }
         if !(self.max_round_trip_ms.is_finite() && self.max_round_trip_ms > 0.0) {
-            return Err(bad(
-                unit,
-                format!(
-                    "[unit.hil.preflight] max_round_trip_ms = {} must be a positive time",
-                    self.max_round_trip_ms
-                ),
+            return Err(format!(
+                "[unit.hil.preflight] max_round_trip_ms = {} must be a positive time",
+                self.max_round_trip_ms
             ));
         }
         Ok(PreflightLimits {
@@ -473,69 +535,7 @@ fn addr(unit: &str, what: &str, text: Option<&str>) -> Result<SocketAddr> {
 impl HilUnit {
     /// A HIL unit named `name`; `out_dir` is where its session log goes.
     pub fn new(name: &str, spec: HilSpec, out_dir: &Path) -> Result<HilUnit> {
-        if parse_up_axis(&spec.up_axis).is_none() {
-            return Err(bad(
-                name,
-                format!(
-                    "[unit.hil] up_axis = \"{}\": use \"y\" (Motive's default) or \"z\"",
-                    spec.up_axis
-                ),
-            ));
-        }
-        if let Some(a) = spec.emulator.up_axis.as_deref() {
-            if parse_up_axis(a).is_none() {
-                return Err(bad(
-                    name,
-                    format!("[unit.hil.emulator] up_axis = \"{a}\": use \"y\" or \"z\""),
-                ));
-            }
-        }
-        spec.preflight.limits(name)?;
-        spec.lost_frames().map_err(|e| bad(name, e))?;
-        spec.hold_margin().map_err(|e| bad(name, e))?;
-        if !(spec.mocap_rate_hz.is_finite() && (1.0..=10_000.0).contains(&spec.mocap_rate_hz)) {
-            return Err(bad(
-                name,
-                format!(
-                    "[unit.hil] mocap_rate_hz = {} must be a rate from 1 to 10000 Hz (Motive's \
-                     camera rate)",
-                    spec.mocap_rate_hz
-                ),
-            ));
-        }
-        if spec.release_attitude_deg.iter().any(|a| !a.is_finite()) {
-            return Err(bad(
-                name,
-                format!(
-                    "[unit.hil] release_attitude_deg = {:?} must be finite [roll, pitch, yaw] in deg",
-                    spec.release_attitude_deg
-                ),
-            ));
-        }
-        if !(spec.release_tolerance_deg > 0.0 && spec.release_tolerance_deg <= 180.0) {
-            return Err(bad(
-                name,
-                format!(
-                    "[unit.hil] release_tolerance_deg = {} must be in (0, 180] deg",
-                    spec.release_tolerance_deg
-                ),
-            ));
-        }
-        spec.emulator.settings().validate().map_err(|e| {
-            bad(
-                name,
-                format!("[unit.hil.emulator] {e}; fix the setting in the system file"),
-            )
-        })?;
-        spec.emulator.robot_side.parse::<RobotSide>().map_err(|e| {
-            bad(
-                name,
-                format!(
-                    "[unit.hil.emulator] robot_side = \"{}\": {e}",
-                    spec.emulator.robot_side
-                ),
-            )
-        })?;
+        spec.validate().map_err(|e| bad(name, e))?;
         let mut vars = Vec::new();
         let mut push = |n: &str, causality: Causality| {
             let kind = if BOOLEANS.contains(&n) {

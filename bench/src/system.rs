@@ -368,9 +368,7 @@ impl SystemFile {
                 )));
             }
             if let Some(hil) = &u.hil {
-                hil.lost_frames()
-                    .map_err(|e| err(format!("unit '{}': {e}", u.name)))?;
-                hil.hold_margin()
+                hil.validate()
                     .map_err(|e| err(format!("unit '{}': {e}", u.name)))?;
             }
             match (u.kind.as_deref(), &u.fmu) {

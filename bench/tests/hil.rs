@@ -609,7 +609,12 @@ fn an_unknown_lost_frames_value_is_a_system_file_error() {
 /// system-file error: exit 4 within 5 s (before anything connects), the first message naming
 /// the file and containing `want`, no `summary.json`. Returns that message.
 fn refused_by_the_system_file(name: &str, lines: &str, want: &str) -> String {
-    let system = variant(name, |b| with_hil(b, lines));
+    refused_as_edited(name, |b| with_hil(b, lines), want)
+}
+
+/// [`refused_by_the_system_file`] for the emulated system edited by `edit`.
+fn refused_as_edited(name: &str, edit: impl Fn(&str) -> String, want: &str) -> String {
+    let system = variant(name, edit);
     let out = system.parent().unwrap().join("out");
     let t = Instant::now();
     let o = run_cli(&system, &out, &root().join("target/fmu"));
@@ -968,79 +973,98 @@ fn an_external_robot_reports_what_it_cannot_measure_as_null() {
     assert!(s["plant"]["emulator_counts"].is_null());
 }
 
-/// `[unit.hil.emulator]` out of range is a system-file error (exit 4) naming the field and the
-/// value, before anything starts (the validation `harpoon-emu` uses).
+/// `[unit.hil]`, `[unit.hil.emulator]` and `[unit.hil.emulator.plant]` out of range are
+/// system-file errors (exit 4) naming the file, the unit, the table, the field and the value,
+/// before anything starts (the emulator's tables: the validation `harpoon-emu` uses).
 #[test]
-fn emulator_settings_out_of_range_are_system_file_errors() {
+fn hil_settings_out_of_range_are_system_file_errors() {
     let _realtime = realtime();
-    for (name, table, want) in [
+    let emu = "[unit.hil.emulator]";
+    let plant = "[unit.hil.emulator.plant]";
+    for (name, table, line, want) in [
         (
             "emu-loss",
-            "loss = 1.5\n",
+            emu,
+            "loss = 1.5",
             "loss = 1.5: must be a probability in [0, 1]",
         ),
         (
             "emu-jitter",
-            "jitter_ms = -3\n",
+            emu,
+            "jitter_ms = -3",
             "jitter_ms = -3: must be a delay",
         ),
         (
             "emu-dropout",
-            "dropouts = [[0.25, 0.2]]\n",
+            emu,
+            "dropouts = [[0.25, 0.2]]",
             "dropouts = [0.25, 0.2]: a window [start, end] needs 0 <= start < end",
         ),
         (
             "emu-robot-side",
-            "robot_side = \"verilog\"\n",
+            emu,
+            "robot_side = \"verilog\"",
             "robot_side = \"verilog\": use \"rust\" (the emulator's own robot side) or \"c\"",
         ),
         (
             "emu-delay",
-            "delay_ms = -5\n",
+            emu,
+            "delay_ms = -5",
             "delay_ms = -5: must be a delay",
         ),
         (
             "emu-frame-loss",
-            "frame_loss = 2\n",
+            emu,
+            "frame_loss = 2",
             "frame_loss = 2: must be a probability in [0, 1]",
         ),
         (
             "emu-noise",
-            "noise_deg = -0.1\n",
+            emu,
+            "noise_deg = -0.1",
             "noise_deg = -0.1: must be an angle >= 0 deg",
         ),
         (
+            "emu-up-axis",
+            emu,
+            "up_axis = \"x\"",
+            "up_axis = \"x\": use \"y\" or \"z\"",
+        ),
+        (
             "emu-plant-name",
-            "[unit.hil.emulator.plant]\nJ_bdy_yy = 1e-5\n",
+            plant,
+            "J_bdy_yy = 1e-5",
             "unknown plant parameter `J_bdy_yy`; the plant's real parameters are m_body, m_app",
         ),
         (
             "emu-plant-value",
-            "[unit.hil.emulator.plant]\nm_app = -1\n",
+            plant,
+            "m_app = -1",
             "invalid parameter `m_app` = -1.0",
         ),
+        (
+            "release-tolerance",
+            "",
+            "release_tolerance_deg = 0",
+            "release_tolerance_deg = 0 must be in (0, 180] deg",
+        ),
     ] {
-        let system = variant(name, |b| {
-            with_hil(b, &format!("[unit.hil.emulator]\n{table}"))
-        });
-        let out = system.parent().unwrap().join("out");
-        let t = Instant::now();
-        let o = run_cli(&system, &out, &root().join("target/fmu"));
-        println!("{name}: exit {:?}; {}", o.code, o.first_line());
-        assert_eq!(o.code, Some(4), "{name}: {}", o.stderr);
-        assert!(
-            o.first_line()
-                .contains(&format!("[unit.hil.emulator] {want}"))
-                || o.first_line()
-                    .contains(&format!("[unit.hil.emulator.plant] {want}")),
-            "{name}: {}",
-            o.first_line()
-        );
-        assert!(
-            t.elapsed() < Duration::from_secs(5),
-            "refused before connecting"
+        let shown = if table.is_empty() {
+            "[unit.hil]"
+        } else {
+            table
+        };
+        refused_by_the_system_file(
+            name,
+            &format!("{table}\n{line}\n"),
+            &format!("unit 'plant': {shown} {want}"),
         );
     }
+    refused_as_edited(
+        "mocap-rate",
+        |b| b.replace("mocap_rate_hz = 200.0", "mocap_rate_hz = 0.5"),
+        "unit 'plant': [unit.hil] mocap_rate_hz = 0.5 must be a rate from 1 to 10000 Hz",
+    );
 }
 
 #[test]
