@@ -465,13 +465,27 @@ fn execute(cli: Cli) -> Result<u8, Error> {
                 fit::FitError::Solver(_) => Error::FitFailed(e.to_string()),
             })?;
             let tuning = if tune {
-                let conditions = fit::tune::TuneConditions::measured(&result, &flights);
+                let loops = runs
+                    .iter()
+                    .map(|d| fit::logs::read_lost_frame_handling(d))
+                    .collect::<Result<Vec<_>, _>>()?;
+                let (conditions, note) =
+                    fit::tune::TuneConditions::measured(&result, &flights).measured_loop(&loops);
+                if let Some(note) = note {
+                    eprintln!("harpoon-bench: {note}");
+                }
                 eprintln!(
                     "harpoon-bench: tuning the controller for the fitted robot (delay {:.2} ms, \
-                     noise {:.3} deg, {:.0} % of the frames lost)",
+                     noise {:.3} deg, {:.0} % of the frames lost, lost frames {}{})",
                     1e3 * result.delay,
                     conditions.noise.to_degrees(),
-                    100.0 * conditions.frame_loss
+                    100.0 * conditions.frame_loss,
+                    conditions.lost_frames.name(),
+                    match conditions.lost_frames {
+                        harpoon_hil::session::LostFrames::Hold =>
+                            format!(" after {} of a period", conditions.hold_margin),
+                        _ => String::new(),
+                    }
                 );
                 match fit::tune::tune(&result.plant, result.delay, &conditions) {
                     Ok(t) => Some(t),

@@ -6,6 +6,7 @@
 use super::Flight;
 use crate::error::{Error, Result};
 use harpoon_dynamics::So3;
+use harpoon_hil::session::LostFrames;
 use harpoon_interface::plant;
 use nalgebra::{Matrix3, Vector3};
 use std::path::Path;
@@ -194,6 +195,44 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
+/// How the HIL loop of a run met lost frames: `summary.json`'s `plant.lost_frames` and
+/// `plant.hold_margin` (the session's settings); `None` for a run that does not record them (a
+/// simulated run, or a HIL run from before they were reported). A `summary.json` that cannot
+/// be read, or holds values no session uses, is an error naming the file.
+pub fn read_lost_frame_handling(dir: &Path) -> Result<Option<(LostFrames, f64)>> {
+    let path = dir.join("summary.json");
+    let Ok(text) = std::fs::read_to_string(&path) else {
+        return Ok(None);
+    };
+    let v: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| bad(&path, format!("not JSON: {e}")))?;
+    let (Some(lost), Some(margin)) = (
+        v.pointer("/plant/lost_frames"),
+        v.pointer("/plant/hold_margin"),
+    ) else {
+        return Ok(None);
+    };
+    let lost_frames = lost
+        .as_str()
+        .and_then(|s| s.parse::<LostFrames>().ok())
+        .ok_or_else(|| {
+            bad(
+                &path,
+                format!("plant.lost_frames = {lost}: not \"hold\" or \"wait\""),
+            )
+        })?;
+    let hold_margin = margin
+        .as_f64()
+        .filter(|m| *m > 0.0 && *m < 1.0)
+        .ok_or_else(|| {
+            bad(
+                &path,
+                format!("plant.hold_margin = {margin}: not in (0, 1)"),
+            )
+        })?;
+    Ok(Some((lost_frames, hold_margin)))
+}
+
 /// A simulated run's `results.csv`, with the plant's unit from `run.json`.
 pub fn read_results(dir: &Path) -> Result<Flight> {
     let path = dir.join("results.csv");
@@ -275,4 +314,42 @@ pub fn read_results(dir: &Path) -> Result<Flight> {
         previous_t = Some(t);
     }
     Ok(flight)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::read_lost_frame_handling;
+    use harpoon_hil::session::LostFrames;
+
+    #[test]
+    fn a_hil_runs_lost_frame_handling_is_read_from_its_summary() {
+        let dir = tempfile::tempdir().unwrap();
+        let write = |text: &str| std::fs::write(dir.path().join("summary.json"), text).unwrap();
+        // No summary.json, or one without the settings (a simulated run): none.
+        assert_eq!(read_lost_frame_handling(dir.path()).unwrap(), None);
+        write(r#"{"fired": true, "plant": {}}"#);
+        assert_eq!(read_lost_frame_handling(dir.path()).unwrap(), None);
+        write(r#"{"plant": {"lost_frames": "hold", "hold_margin": 0.25}}"#);
+        assert_eq!(
+            read_lost_frame_handling(dir.path()).unwrap(),
+            Some((LostFrames::Hold, 0.25))
+        );
+        write(r#"{"plant": {"lost_frames": "wait", "hold_margin": 0.5}}"#);
+        assert_eq!(
+            read_lost_frame_handling(dir.path()).unwrap(),
+            Some((LostFrames::Wait, 0.5))
+        );
+        // Values no session uses, or no JSON: an error naming the file.
+        for bad in [
+            r#"{"plant": {"lost_frames": "skip", "hold_margin": 0.5}}"#,
+            r#"{"plant": {"lost_frames": "hold", "hold_margin": 1.5}}"#,
+            "{not json",
+        ] {
+            write(bad);
+            let e = read_lost_frame_handling(dir.path())
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("summary.json"), "{bad}: {e}");
+        }
+    }
 }

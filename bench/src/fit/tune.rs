@@ -376,7 +376,8 @@ pub struct FlightConditions {
     pub lost_frames: LostFrames,
     /// With [`LostFrames::Hold`], how long after its instant a held slot's command is sent (s):
     /// the HIL session holds a slot once the frame is `hold_margin` of a period overdue
-    /// ([`SessionConfig::DEFAULT_HOLD_MARGIN`], half a period).
+    /// ([`TuneConditions::hold_margin`]; by default [`SessionConfig::DEFAULT_HOLD_MARGIN`],
+    /// half a period).
     pub hold_wait: f64,
 }
 
@@ -410,6 +411,9 @@ pub struct TuneConditions {
     pub band: f64,
     /// Lost frames as [`FlightConditions::lost_frames`].
     pub lost_frames: LostFrames,
+    /// With [`LostFrames::Hold`], how overdue a frame is when its slot is held, in mocap
+    /// periods (`[unit.hil] hold_margin`; [`TuneConditions::measured_loop`] takes the flights').
+    pub hold_margin: f64,
     /// Disqualify a candidate at a sample where its governor finds no admissible reference.
     pub require_feasible: bool,
     /// The candidates.
@@ -434,6 +438,7 @@ impl Default for TuneConditions {
             frame_loss: 0.1,
             t_end: 0.6,
             lost_frames: LostFrames::Hold,
+            hold_margin: SessionConfig::DEFAULT_HOLD_MARGIN,
             seeds: (0..8).collect(),
             spread: vec![
                 Deviation::new("J_body_yy", 0.03),
@@ -479,6 +484,38 @@ impl TuneConditions {
         }
     }
 
+    /// These conditions with the flights' own handling of lost frames (`summary.json`'s
+    /// `lost_frames` and `hold_margin` of each HIL run, `None` for a simulated run): the one
+    /// they share, else (none recorded, or flights that differ) the defaults', returned with
+    /// why.
+    pub fn measured_loop(self, loops: &[Option<(LostFrames, f64)>]) -> (Self, Option<String>) {
+        let recorded: Vec<(LostFrames, f64)> = loops.iter().flatten().copied().collect();
+        match recorded.first() {
+            None => (self, None),
+            Some(&first)
+                if recorded.len() == loops.len() && recorded.iter().all(|&l| l == first) =>
+            {
+                let (lost_frames, hold_margin) = first;
+                (
+                    TuneConditions {
+                        lost_frames,
+                        hold_margin,
+                        ..self
+                    },
+                    None,
+                )
+            }
+            Some(_) => (
+                self,
+                Some(
+                    "the flights differ in `lost_frames` / `hold_margin` (or some do not \
+                     record them): tuned for the defaults"
+                        .into(),
+                ),
+            ),
+        }
+    }
+
     /// Of `n` flights, how many may fire later than the score ([`TuneConditions::quantile`]).
     fn late_allowed(&self, n: usize) -> usize {
         ((1.0 - self.quantile) * n as f64 + 1e-9).floor() as usize
@@ -492,7 +529,7 @@ impl TuneConditions {
             frame_loss: self.frame_loss,
             t_end: self.t_end,
             lost_frames: self.lost_frames,
-            hold_wait: SessionConfig::DEFAULT_HOLD_MARGIN * self.base.h,
+            hold_wait: self.hold_margin * self.base.h,
         }
     }
 
@@ -519,6 +556,9 @@ impl TuneConditions {
         }
         if !(0.0..1.0).contains(&self.frame_loss) {
             return bad("frame_loss must be in [0, 1)");
+        }
+        if !(self.hold_margin > 0.0 && self.hold_margin < 1.0) {
+            return bad("hold_margin must be in (0, 1) mocap periods");
         }
         if !(self.t_end.is_finite() && self.t_end > 0.0) {
             return bad("t_end must be > 0 s");
@@ -850,6 +890,11 @@ pub struct Tuning {
     pub flights_per_candidate: usize,
     /// The score's quantile ([`TuneConditions::quantile`]).
     pub quantile: f64,
+    /// How the flights met lost frames ([`TuneConditions::lost_frames`]).
+    pub lost_frames: LostFrames,
+    /// With `hold`, how overdue a frame was when its slot was held, in mocap periods
+    /// ([`TuneConditions::hold_margin`]).
+    pub hold_margin: f64,
     /// Wall time of the whole tuning.
     #[serde(skip)]
     pub elapsed: Duration,
@@ -982,6 +1027,8 @@ pub fn tune(
         flights: flown.load(Ordering::Relaxed) as usize,
         flights_per_candidate: robots.len() * conditions.seeds.len(),
         quantile: conditions.quantile,
+        lost_frames: conditions.lost_frames,
+        hold_margin: conditions.hold_margin,
         elapsed: start.elapsed(),
     })
 }
@@ -1080,7 +1127,7 @@ pub fn start_toml(tuning: &Tuning) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::{choose, Gains, Stats};
+    use super::{choose, Gains, Stats, TuneConditions};
 
     fn stats(score: f64, worst: f64, median: f64) -> Stats {
         Stats {
@@ -1093,6 +1140,30 @@ mod tests {
             not_fired: 0,
             infeasible_samples: 0,
             violations: 0,
+        }
+    }
+
+    /// The flights' own handling of lost frames is tuned for when they share it.
+    #[test]
+    fn the_flights_lost_frame_handling_is_tuned_for_when_they_share_it() {
+        use harpoon_hil::session::LostFrames::{Hold, Wait};
+        let base = || TuneConditions::default();
+        let (c, note) = base().measured_loop(&[Some((Hold, 0.25)), Some((Hold, 0.25))]);
+        assert_eq!((c.lost_frames, c.hold_margin, note), (Hold, 0.25, None));
+        assert_eq!(c.flight(0.005).hold_wait, 0.25 * c.base.h);
+        let (c, note) = base().measured_loop(&[Some((Wait, 0.5))]);
+        assert_eq!((c.lost_frames, note), (Wait, None));
+        // Simulated runs record none: the defaults, nothing to say.
+        let (c, note) = base().measured_loop(&[None, None]);
+        assert_eq!((c.lost_frames, c.hold_margin, note), (Hold, 0.5, None));
+        // Flights that differ, or only some recorded: the defaults, said so.
+        for loops in [
+            vec![Some((Hold, 0.25)), Some((Hold, 0.5))],
+            vec![Some((Hold, 0.25)), None],
+        ] {
+            let (c, note) = base().measured_loop(&loops);
+            assert_eq!((c.lost_frames, c.hold_margin), (Hold, 0.5));
+            assert!(note.unwrap().contains("differ"));
         }
     }
 

@@ -52,9 +52,9 @@
 //! section 5 is unchanged there. A sample that repeats the last raw attitude bit for bit is not
 //! a new measurement: its rate is held and the prediction starts from the attitude's own time.
 //! Whenever there is a prediction, the governor's angle and eq. 4 constraints hold both for the
-//! predicted state and for the measured one (eq. 4 not for a repeat's held rate, which is no
-//! rate at any instant the command may apply: for the predicted one, and while the delay is
-//! uncertain for the one at the earliest instant); the trigger holds for the predicted state and,
+//! predicted state and for the measured one (at a repeated attitude, eq. 4 holds for the
+//! predicted rate and, while the delay is uncertain, the earliest instant's: the held rate is
+//! the rate at no instant the command may apply); the trigger holds for the predicted state and,
 //! while the loop delay is uncertain, for the state at the earliest instant the command may
 //! apply. A caller that cannot tell
 //! whether the command applies at once or a step later (Gauss-Seidel and Jacobi masters look
