@@ -151,7 +151,7 @@ impl HilSpec {
         self.preflight.checked()?;
         self.lost_frames()?;
         self.hold_margin()?;
-        if !(self.mocap_rate_hz.is_finite() && (1.0..=10_000.0).contains(&self.mocap_rate_hz)) {
+        if !SessionConfig::MOCAP_RATES_HZ.contains(&self.mocap_rate_hz) {
             return Err(format!(
                 "[unit.hil] mocap_rate_hz = {} must be a rate from 1 to 10000 Hz (Motive's camera \
                  rate)",
@@ -205,7 +205,7 @@ impl HilSpec {
     /// range.
     pub fn hold_margin(&self) -> std::result::Result<f64, String> {
         let m = self.hold_margin;
-        if m > 0.0 && m < 1.0 {
+        if SessionConfig::valid_hold_margin(m) {
             Ok(m)
         } else {
             Err(format!(
@@ -589,6 +589,8 @@ impl HilUnit {
         }
     }
 
+    /// The session's configuration from the spec ([`HilSpec::validate`]d by [`HilUnit::new`];
+    /// the conversions below still return their errors rather than assume it).
     fn session_config(&mut self) -> Result<SessionConfig> {
         let release = self.spec.release_attitude_deg.map(f64::to_radians);
         let (server, robot) = if self.spec.emulate {
@@ -613,13 +615,6 @@ impl HilUnit {
             let frame_loss =
                 harpoon_hil::faults::check_probability("frame_loss", self.spec.emulator.frame_loss)
                     .map_err(|e| bad(&self.name, format!("[unit.hil.emulator] {e}")))?;
-            let noise = self.spec.emulator.noise_deg;
-            if !(noise.is_finite() && noise >= 0.0) {
-                return Err(bad(
-                    &self.name,
-                    format!("[unit.hil.emulator] noise_deg = {noise}: must be an angle >= 0 deg"),
-                ));
-            }
             let config = EmulatorConfig {
                 mocap_rate_hz: self.spec.mocap_rate_hz,
                 up_axis: self.emulator_up_axis(),
@@ -639,7 +634,7 @@ impl HilUnit {
                     ..faults
                 },
                 status_faults: faults,
-                mocap_noise: noise.to_radians(),
+                mocap_noise: self.spec.emulator.noise_deg.to_radians(),
                 dropouts: settings.dropouts,
                 link_dropouts: settings.link_dropouts,
                 plant,

@@ -192,6 +192,15 @@ impl SessionConfig {
     pub const DEFAULT_RIGID_BODY_ID: i32 = 1;
     /// The default [`SessionConfig::hold_margin`] (mocap periods).
     pub const DEFAULT_HOLD_MARGIN: f64 = 0.5;
+    /// The motion-capture rates a session runs at (Hz): Motive's camera rates.
+    pub const MOCAP_RATES_HZ: std::ops::RangeInclusive<f64> = 1.0..=10_000.0;
+
+    /// Whether `m` is a [`SessionConfig::hold_margin`] a session accepts: a fraction of a
+    /// mocap period in (0, 1), so that a lost frame is held after it was due and before the
+    /// next one is.
+    pub fn valid_hold_margin(m: f64) -> bool {
+        m > 0.0 && m < 1.0
+    }
 
     /// Defaults for a server and robot at these addresses.
     pub fn new(natnet_server: SocketAddr, robot: SocketAddr) -> Self {
@@ -222,7 +231,7 @@ impl SessionConfig {
     pub fn validate(&self) -> Result<(), SessionError> {
         let bad =
             |field: &'static str, detail: String| Err(SessionError::BadConfig { field, detail });
-        if !(self.mocap_rate_hz.is_finite() && (1.0..=10_000.0).contains(&self.mocap_rate_hz)) {
+        if !Self::MOCAP_RATES_HZ.contains(&self.mocap_rate_hz) {
             return bad(
                 "mocap_rate_hz",
                 format!(
@@ -234,7 +243,7 @@ impl SessionConfig {
         if self.mocap_timeout.is_zero() {
             return bad("mocap_timeout", "must be longer than 0".into());
         }
-        if !(self.hold_margin > 0.0 && self.hold_margin < 1.0) {
+        if !Self::valid_hold_margin(self.hold_margin) {
             return bad(
                 "hold_margin",
                 format!(

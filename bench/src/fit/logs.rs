@@ -6,7 +6,7 @@
 use super::Flight;
 use crate::error::{Error, Result};
 use harpoon_dynamics::So3;
-use harpoon_hil::session::LostFrames;
+use harpoon_hil::session::{LostFrames, SessionConfig};
 use harpoon_interface::plant;
 use nalgebra::{Matrix3, Vector3};
 use std::path::Path;
@@ -223,7 +223,7 @@ pub fn read_lost_frame_handling(dir: &Path) -> Result<Option<(LostFrames, f64)>>
         })?;
     let hold_margin = margin
         .as_f64()
-        .filter(|m| *m > 0.0 && *m < 1.0)
+        .filter(|m| SessionConfig::valid_hold_margin(*m))
         .ok_or_else(|| {
             bad(
                 &path,

@@ -557,7 +557,7 @@ impl TuneConditions {
         if !(0.0..1.0).contains(&self.frame_loss) {
             return bad("frame_loss must be in [0, 1)");
         }
-        if !(self.hold_margin > 0.0 && self.hold_margin < 1.0) {
+        if !SessionConfig::valid_hold_margin(self.hold_margin) {
             return bad("hold_margin must be in (0, 1) mocap periods");
         }
         if !(self.t_end.is_finite() && self.t_end > 0.0) {
