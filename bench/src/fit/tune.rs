@@ -7,14 +7,18 @@
 //! small grid ([`Grid`]). Every candidate flies the closed loop ([`fly`]) on the library plant
 //! over several noise seeds and over a spread of the robot around the fit ([`Deviation`]: the
 //! fitted parameters a few percent and the delay a fraction of a ms, either way). A flight that
-//! does not fire, fires with a true attitude error above [`TuneConditions::error_max`], or breaks
-//! one of the governor's constraints disqualifies the candidate; the others are scored by the
-//! fire time that [`TuneConditions::quantile`] of their flights meet (90 %: the worst case of
-//! 72 flights chose gains that were late in most flights, to spare the one unlucky draw of
-//! noise and frame loss). Of the candidates whose score is within [`TuneConditions::band`] (one
-//! sample) of the earliest, the earliest worst case wins (the score alone preferred long tails);
-//! then the better score, the default gains, the lower median. The defaults are flown in the same
-//! conditions for comparison ([`Tuning`]).
+//! breaks one of the governor's constraints disqualifies the candidate. A flight that does not
+//! fire, fires with a true attitude error above [`TuneConditions::error_max`] or (by default)
+//! meets a sample without an admissible reference has failed and counts as late. Candidates are
+//! scored by the fire time that [`TuneConditions::quantile`] of their flights meet within the
+//! limits (90 %: the worst case of 72 flights chose gains that were late in most flights, to
+//! spare one unlucky draw of noise and frame loss; and when one failed flight disqualified a
+//! candidate, the more seeds were flown the slower the choice, as the fast gains' rare failures
+//! came to be drawn: on issue 13's robot, from 16 seeds, gains that fired 75 of 200 held-out
+//! flights by 0.25 s instead of 179). Of the candidates whose score is within
+//! [`TuneConditions::band`] (one sample) of the earliest, the earliest worst case wins (the
+//! score alone preferred long tails); then the better score, the default gains, the lower
+//! median. The defaults are flown in the same conditions for comparison ([`Tuning`]).
 //!
 //! The flights mirror the controller FMU in the bench's HIL loop (`algorithm = "feedthrough"`,
 //! paced by the motion capture, `bench/src/hil.rs` and `bench/src/master.rs`):
@@ -43,7 +47,7 @@
 //! `omega_max`, eq. 4 at the step `h` for the predicted momentum `J_b (W + h u)`. Samples where
 //! the governor finds no admissible reference at all ([`harpoon_control::GovernorReport`]'s
 //! `feasible` false, when even full braking breaks a constraint) are counted as well and, by
-//! default ([`TuneConditions::require_feasible`]), disqualify a candidate too.
+//! default ([`TuneConditions::require_feasible`]), fail the flight.
 
 use super::{changed_parameters, fittable_names, DELAY};
 use harpoon_control::{Controller, ControllerOutput, ControllerParams, Measurement};
@@ -77,14 +81,18 @@ pub enum TuneError {
     /// inertia).
     #[error("simulated flight failed: {0}")]
     Flight(String),
-    /// No candidate of the grid fired within the limits in every flight: the robot cannot be
-    /// flown as asked with these gains. The defaults' figures in the same conditions.
+    /// No candidate of the grid fired the score's share of its flights within the limits
+    /// without breaking a governor constraint: the robot cannot be flown as asked with these
+    /// gains. The defaults' figures in the same conditions.
     #[error(
-        "no candidate of the grid fires in every flight with a true error at fire <= {:.2} deg \
-         ({} candidates); defaults: {}, default gains with the fitted model: {}",
-        error_max / DEG, candidates, defaults, default_gains
+        "no candidate of the grid fires {:.0} % of its flights with a true error at fire <= \
+         {:.2} deg and keeps the governor's constraints in all ({} candidates); defaults: {}, \
+         default gains with the fitted model: {}",
+        quantile * 100.0, error_max / DEG, candidates, defaults, default_gains
     )]
     NothingAdmissible {
+        /// [`TuneConditions::quantile`].
+        quantile: f64,
         /// [`TuneConditions::error_max`] (rad).
         error_max: f64,
         /// Candidates tried.
@@ -402,7 +410,8 @@ pub struct TuneConditions {
     /// Largest accepted true attitude error at fire (rad): by default the acceptance's 3 deg.
     pub error_max: f64,
     /// The score's quantile: a candidate is scored by the fire time this share of its flights
-    /// meet (every flight must still fire within the limits); 1 is the worst case.
+    /// meet within the limits (a failed flight counts as late); 1 is the worst case, every
+    /// flight within the limits.
     pub quantile: f64,
     /// Candidates whose score is within this of the best score (s) are ranked by their worst
     /// case: the quantile alone preferred gains with a long tail (on issue 13's robot, 5 ms
@@ -414,7 +423,7 @@ pub struct TuneConditions {
     /// With [`LostFrames::Hold`], how overdue a frame is when its slot is held, in mocap
     /// periods (`[unit.hil] hold_margin`; [`TuneConditions::measured_loop`] takes the flights').
     pub hold_margin: f64,
-    /// Disqualify a candidate at a sample where its governor finds no admissible reference.
+    /// A flight with a sample where its governor finds no admissible reference has failed.
     pub require_feasible: bool,
     /// The candidates.
     pub grid: Grid,
@@ -426,8 +435,9 @@ impl Default for TuneConditions {
     /// A HIL flight of issue 13: the 180 deg flip, 0.1 deg noise, 10 % of the frames lost and
     /// held, 0.6 s, seeds 0 to 7, the robot +-3 % in `J_body_yy` (all body inertias), `m_app`
     /// and `servo_kv` and +-0.3 ms in the delay (ten times the fit's error on emulated flights,
-    /// `tests/fit_emulated.rs`; at +-5 % and 0.5 ms no candidate that fires the perturbed robot
-    /// by 0.25 s in most flights kept every flight within 3 deg), an error at fire of at most 3
+    /// `tests/fit_emulated.rs`; at +-5 % and 0.5 ms, when one failed flight still disqualified
+    /// a candidate, none that fires the perturbed robot by 0.25 s in most flights kept every
+    /// flight within 3 deg), an error at fire of at most 3
     /// deg (the acceptance's; a tighter margin disqualified the controller's own defaults on the
     /// nominal robot, whose trigger holds them under 3 deg, for a less robust choice), the 90 %
     /// score, the default [`Grid`], two threads.
@@ -789,13 +799,14 @@ fn fly_until(
 pub struct Stats {
     /// Flights flown (fewer than planned when the candidate was dropped early).
     pub flights: usize,
-    /// Flights that did not fire by the end, fired beyond the error limit or broke a
-    /// constraint.
+    /// Flights that did not fire by the end, fired beyond the error limit, broke a constraint
+    /// or (with [`TuneConditions::require_feasible`]) met no admissible reference.
     pub failures: usize,
     /// Latest fire over the flights (s); infinite if any failed.
     pub worst_t_fire: f64,
     /// The tuner's score: the fire time that [`TuneConditions::quantile`] of the flights meet
-    /// (s); infinite if any failed.
+    /// within the limits (s; a failed flight counts as never fired); infinite if more failed
+    /// than the quantile leaves, or if any broke a constraint.
     pub score_t_fire: f64,
     /// Median fire over the flights that fired (s; NaN if none).
     pub median_t_fire: f64,
@@ -823,11 +834,21 @@ impl Stats {
             n if n % 2 == 1 => fired[n / 2],
             n => 0.5 * (fired[n / 2 - 1] + fired[n / 2]),
         };
-        // The fire time of the flight `late` from the last; infinite if any flight failed.
+        // The fire times within the limits, a failed flight's infinite; no score for a
+        // candidate whose governor broke a constraint.
+        let mut within: Vec<f64> = outcomes
+            .iter()
+            .map(|o| match o.t_fire {
+                Some(t) if o.accepted(error_max, require_feasible) => t,
+                _ => f64::INFINITY,
+            })
+            .collect();
+        within.sort_by(f64::total_cmp);
+        let broke = outcomes.iter().any(|o| o.violations > 0);
+        // The fire time of the flight `late` from the last.
         let from_last = |late: usize| {
-            let failed = failures > 0 || outcomes.is_empty();
-            let fire = fired.len().checked_sub(1 + late).map(|i| fired[i]);
-            fire.filter(|_| !failed).unwrap_or(f64::INFINITY)
+            let fire = within.len().checked_sub(1 + late).map(|i| within[i]);
+            fire.filter(|_| !broke).unwrap_or(f64::INFINITY)
         };
         Stats {
             flights: outcomes.len(),
@@ -901,10 +922,10 @@ pub struct Tuning {
 }
 
 /// Flies one candidate on every robot and seed; with `bound`, stops at the first flight that
-/// fails, or at the first flight later than the bound beyond the late ones the score allows
-/// ([`TuneConditions::quantile`]: a worse score than a candidate already found), and returns
-/// `None`; else lowers the bound to its own score. A flight not fired by the bound is flown on
-/// to the end: a late flight must still fire within the limits.
+/// breaks a governor constraint, or at the first flight failed or later than the bound beyond
+/// the late ones the score allows ([`TuneConditions::quantile`]: a worse score than a
+/// candidate already found), and returns `None`; else lowers the bound to its own score. A
+/// flight not fired by the bound is flown on to the end, for the candidate's figures.
 fn evaluate(
     params: &ControllerParams,
     loop_delay: i32,
@@ -931,19 +952,22 @@ fn evaluate(
             let mut o = fly_until(truth, params, loop_delay, &flight, seed, t_stop)?;
             flown.fetch_add(1, Ordering::Relaxed);
             if bound.is_some() {
+                if o.violations > 0 {
+                    return Ok(None);
+                }
                 let is_late = o.t_fire.is_none_or(|t| t > cap + SAME_INSTANT);
-                if is_late {
+                if is_late && o.t_fire.is_none() && t_stop < conditions.t_end {
+                    o = fly(truth, params, loop_delay, &flight, seed)?;
+                    flown.fetch_add(1, Ordering::Relaxed);
+                    if o.violations > 0 {
+                        return Ok(None);
+                    }
+                }
+                if is_late || !accepted(&o) {
                     late += 1;
                     if late > late_allowed {
                         return Ok(None);
                     }
-                    if o.t_fire.is_none() && t_stop < conditions.t_end {
-                        o = fly(truth, params, loop_delay, &flight, seed)?;
-                        flown.fetch_add(1, Ordering::Relaxed);
-                    }
-                }
-                if !accepted(&o) {
-                    return Ok(None);
                 }
             }
             outcomes.push(o);
@@ -1011,6 +1035,7 @@ pub fn tune(
     let best = choose(scored, conditions.band);
     let Some((tuned, gains)) = best else {
         return Err(TuneError::NothingAdmissible {
+            quantile: conditions.quantile,
             error_max: em,
             candidates: candidates.len(),
             defaults: Box::new(defaults),
@@ -1127,7 +1152,7 @@ pub fn start_toml(tuning: &Tuning) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::{choose, Gains, Stats, TuneConditions};
+    use super::{choose, FlightOutcome, Gains, Stats, TuneConditions, DEG};
 
     fn stats(score: f64, worst: f64, median: f64) -> Stats {
         Stats {
@@ -1165,6 +1190,45 @@ mod tests {
             assert_eq!((c.lost_frames, c.hold_margin), (Hold, 0.5));
             assert!(note.unwrap().contains("differ"));
         }
+    }
+
+    /// A failed flight counts as late in the score, within the share the quantile leaves; a
+    /// broken governor constraint leaves no score.
+    #[test]
+    fn a_failed_flight_counts_as_late_and_a_broken_constraint_as_no_score() {
+        let c = TuneConditions::default();
+        // 20 flights at 0.9: two may be late.
+        let fired = |t: f64, err_deg: f64| FlightOutcome {
+            t_fire: Some(t),
+            error_at_fire: err_deg * DEG,
+            samples: 50,
+            infeasible: 0,
+            violations: 0,
+        };
+        let mut flights: Vec<FlightOutcome> = (0..20)
+            .map(|i| fired((200 + i) as f64 / 1000.0, 1.0))
+            .collect();
+        let s = Stats::of(&flights, &c);
+        assert_eq!((s.failures, s.score_t_fire), (0, 0.217));
+        // One flight beyond 3 deg and one never fired: both late, the score the last in time.
+        flights[0] = fired(0.2, 4.0);
+        flights[1].t_fire = None;
+        let s = Stats::of(&flights, &c);
+        assert_eq!((s.failures, s.not_fired), (2, 1));
+        assert_eq!(s.score_t_fire, 0.219);
+        assert_eq!(s.worst_t_fire, f64::INFINITY);
+        // A third failure (no admissible reference) is one more than the quantile leaves.
+        flights[2].infeasible = 1;
+        assert_eq!(Stats::of(&flights, &c).score_t_fire, f64::INFINITY);
+        let lenient = TuneConditions {
+            require_feasible: false,
+            ..TuneConditions::default()
+        };
+        assert_eq!(Stats::of(&flights, &lenient).score_t_fire, 0.219);
+        // A broken constraint anywhere: no score.
+        flights[2].infeasible = 0;
+        flights[5].violations = 1;
+        assert_eq!(Stats::of(&flights, &c).score_t_fire, f64::INFINITY);
     }
 
     /// Issue 13's two candidates (tuner flights on the fitted robot): the long tail loses
