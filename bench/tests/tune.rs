@@ -32,7 +32,16 @@ fn perturbed() -> PlantParams {
 
 /// The held-out flights of `params` (with the FMU's `loop_delay`) on `truth`.
 fn held_out(truth: &PlantParams, params: &ControllerParams, loop_delay: i32) -> Vec<FlightOutcome> {
-    let conditions = TuneConditions::default();
+    held_out_in(&TuneConditions::default(), truth, params, loop_delay)
+}
+
+/// [`held_out`] in `conditions`.
+fn held_out_in(
+    conditions: &TuneConditions,
+    truth: &PlantParams,
+    params: &ControllerParams,
+    loop_delay: i32,
+) -> Vec<FlightOutcome> {
     for seed in HELD_OUT {
         assert!(
             !conditions.seeds.contains(&seed),
@@ -180,6 +189,22 @@ fn the_tuned_controller_fires_most_flights_by_a_quarter_second_within_3_deg() {
     assert!(tuned.worst_error <= ERROR_MAX);
     assert!(tuned.worst <= 0.28, "worst {}", tuned.worst);
     assert_eq!(defaults.accepted, 0);
+}
+
+/// What makes the late flights late is the lost frames: the same tuned controller in the same
+/// held-out flights with no frame lost fires every one by 0.25 s within 3 deg (measured: 20 of
+/// 20, worst 0.240 s; 199 of 200 over seeds 4000 to 4199, and 179 of those 200 with 10 % of
+/// the frames lost and held).
+#[test]
+fn without_lost_frames_the_tuned_controller_fires_every_flight_by_a_quarter_second() {
+    let t = perturbed_tuning();
+    let lossless = TuneConditions {
+        frame_loss: 0.0,
+        ..TuneConditions::default()
+    };
+    let flights = held_out_in(&lossless, &perturbed(), &t.params, t.gains.loop_delay);
+    let s = summarise("tuned, no frame lost", &flights);
+    assert_eq!(s.accepted, HELD_OUT.count(), "worst {}", s.worst);
 }
 
 /// The same in every held-out flight: not met (see above).
