@@ -176,25 +176,26 @@ fn the_tuned_controller_flies_the_perturbed_robot_faster_and_within_3_deg() {
 /// Issue 13's acceptance in the library simulation: "the controller with the fitted model_*
 /// flies the perturbed robot with t_fire <= 0.25 s and error at fire <= 3 deg", on 20 held-out
 /// flights with a 5 ms delay, 0.1 deg noise and 10 % of the frames lost (their slots held, each
-/// held command sent half a period late as the HIL session does). Measured: 18 of 20 by 0.25 s
-/// within 3 deg, median 0.240 s, worst 0.270 s (16 of 20 and 0.285 s while eq. 4 was checked at
-/// a held frame's stale rate; the late flights overshoot the target between two samples or come
-/// in slowly); the defaults: none, median 0.470 s.
+/// held command sent half a period late as the HIL session does). Measured: 20 of 20 by 0.25 s
+/// within 3 deg, median 0.235 s, worst 0.240 s (18 of 20 and 0.270 s before the rate observer
+/// took a difference to its midpoint, 16 of 20 and 0.285 s while eq. 4 was checked at a held
+/// frame's stale rate); the defaults: none, median 0.470 s. Over 200 seeds (4000 to 4199) the
+/// tuned controller fires 186 by 0.25 s, the others by 0.285 s.
 #[test]
-fn the_tuned_controller_fires_most_flights_by_a_quarter_second_within_3_deg() {
+fn acceptance_the_tuned_controller_fires_by_a_quarter_second_within_3_deg() {
     let t = perturbed_tuning();
     let [tuned, defaults, _] = compare(&perturbed(), t);
-    assert!(tuned.accepted >= 18, "{} of 20", tuned.accepted);
-    assert!(tuned.median <= T_FIRE_MAX + 1e-9, "median {}", tuned.median);
+    assert_eq!(tuned.accepted, HELD_OUT.count(), "worst {}", tuned.worst);
     assert!(tuned.worst_error <= ERROR_MAX);
-    assert!(tuned.worst <= 0.28, "worst {}", tuned.worst);
     assert_eq!(defaults.accepted, 0);
 }
 
-/// What makes the late flights late is the lost frames: the same tuned controller in the same
+/// What made the late flights late was the lost frames: the same tuned controller in the same
 /// held-out flights with no frame lost fires every one by 0.25 s within 3 deg (measured: 20 of
-/// 20, worst 0.240 s; 199 of 200 over seeds 4000 to 4199, and 179 of those 200 with 10 % of
-/// the frames lost and held).
+/// 20, worst 0.235 s; 200 of 200 over seeds 4000 to 4199, 186 of those with 10 % of the frames
+/// lost and held). The loss that mattered most was one frame at the swing's peak rate, 80 ms
+/// in: the 10 ms difference after it, the mean rate over the peak, read the rate 2.5 rad/s low
+/// until the observer took it to its midpoint (`harpoon_control::ControllerParams::rate_gain`).
 #[test]
 fn without_lost_frames_the_tuned_controller_fires_every_flight_by_a_quarter_second() {
     let t = perturbed_tuning();
@@ -205,15 +206,6 @@ fn without_lost_frames_the_tuned_controller_fires_every_flight_by_a_quarter_seco
     let flights = held_out_in(&lossless, &perturbed(), &t.params, t.gains.loop_delay);
     let s = summarise("tuned, no frame lost", &flights);
     assert_eq!(s.accepted, HELD_OUT.count(), "worst {}", s.worst);
-}
-
-/// The same in every held-out flight: not met (see above).
-#[test]
-#[ignore = "issue 13's 0.25 s is met in 18 of 20 held-out flights (worst 0.270 s)"]
-fn acceptance_the_tuned_controller_fires_by_a_quarter_second_within_3_deg() {
-    let t = perturbed_tuning();
-    let [tuned, _, _] = compare(&perturbed(), t);
-    assert_eq!(tuned.accepted, HELD_OUT.count());
 }
 
 #[test]

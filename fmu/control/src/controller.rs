@@ -189,7 +189,15 @@ pub struct ControllerParams {
     /// ([`ModelTrack`]). 1 (default) takes `W_diff` as it is; below 1 the motion capture's noise,
     /// which differencing over 5 ms amplifies (0.1 deg per axis makes 0.5 rad/s), is filtered
     /// at the price of trusting the model. Not applied to a rate input, nor to the first
-    /// difference (there is no estimate before it: the release is assumed at rest).
+    /// difference (there is no estimate before it: the release is assumed at rest). Below 1
+    /// every difference, the mean rate over its interval, is also taken to the interval's
+    /// midpoint by the model: `W_diff + W(t_mid) - mean W`, with `W` the model's rate
+    /// ([`ModelTrack`]). After a lost frame the interval is 10 ms, and near the swing's peak
+    /// its mean lay up to 2.5 rad/s below the rate at its midpoint: one frame lost there made
+    /// most of issue 13's late flights late (`bench/tests/tune.rs`). On the nominal flip with
+    /// frames lost through the swing, the rate at a lost sample estimated from the difference
+    /// after it: 0.79 rad/s RMS (1.92 worst) differenced, 0.27 (0.66) at the midpoint
+    /// (`tests/closed_loop.rs`).
     pub rate_gain: f64,
     /// Command delay (s, `0..=4 h`): from the instant the master reads a command until the
     /// robot starts applying it (the radio link and the robot's own latency: the fit's
@@ -1444,8 +1452,17 @@ impl Controller {
         // nominal model's increment, the track now reaching this sample (`rate_gain` 1: the
         // differenced rate as it is).
         let fresh_difference = !repeat && rate_input.is_none() && self.state.r_last.is_some();
-        let w_diff = w_meas;
         let l = self.params.rate_gain;
+        // A difference is the mean rate over its interval; the observer, which trusts the
+        // model, takes it to the interval's midpoint by the model's own difference of the two
+        // (see `rate_gain`).
+        let w_diff = if fresh_difference && l < 1.0 {
+            let track = &self.state.track;
+            let (t0, t1) = (self.state.t_last, meas.time);
+            w_meas + track.rate_at(t_w) - track.integral(t0, t1) / (t1 - t0)
+        } else {
+            w_meas
+        };
         // The estimate to correct is a difference's (its instant before its attitude's), not the
         // first sample's assumed rest.
         let estimated = self.state.t_w_last < self.state.t_last;
@@ -1455,7 +1472,7 @@ impl Controller {
                 self.state.w_last + track.rate_at(t_w) - track.rate_at(self.state.t_w_last);
             w_pred + l * (w_diff - w_pred)
         } else {
-            w_meas
+            w_diff
         };
         if delay_min < delay && fresh_difference {
             // On the differenced rates: the observer's increments are the model's own.

@@ -809,10 +809,11 @@ fn a_known_delay_fires_on_the_predicted_state() {
 /// The rate observer (`rate_gain` < 1) filters the motion capture's noise. The rate the control
 /// law acts on at a fresh sample without delay is the differenced one, the mean over the last
 /// 5 ms: it lags the plant's by up to 4 rad/s through the swing (1.55 rad/s RMS over the flip
-/// differenced, 1.66 at `rate_gain = 0.6`, whose increments are the model's). Its noise part is what 0.1 deg per axis adds to that RMS
-/// (`sqrt(noisy^2 - clean^2)`, the two independent): 0.76 rad/s differenced, 0.33 at
-/// `rate_gain = 0.6`, 0.16 at 0.4. Each flip still fires within 3 deg. At 1 (the default) the
-/// rate is the differenced one bit for bit (every other test).
+/// differenced, 1.66 at `rate_gain = 0.6`, whose increments are the model's). Its noise part is
+/// what 0.1 deg per axis adds to that RMS (`sqrt(noisy^2 - clean^2)`, the two independent): 0.76
+/// rad/s differenced, 0.34 at `rate_gain = 0.6`, 0.20 at 0.4 (0.33 and 0.16 before the observer
+/// took each difference to its midpoint). Each flip still fires within 3 deg. At 1 (the
+/// default) the rate is the differenced one bit for bit (every other test).
 #[test]
 fn the_rate_observer_filters_the_noise() {
     let run = |rate_gain: f64, noise: f64| {
@@ -1119,4 +1120,58 @@ fn lost_frames_coast_and_the_joint_estimate_stays_with_the_plant() {
         deciding_worst > 4.0 * swing_bound,
         "taking the held sample: {deciding_worst} rad"
     );
+}
+
+/// The nominal flip in the paced HIL loop with lost frames held (the slot's command computed
+/// from the repeated attitude and applied): at each fresh sample that follows a lost one, the
+/// error of the rate estimate (`ControllerState::w_last`, taken at the instant it belongs to,
+/// the lost sample's) against the plant's rate then, largest and RMS, with `rate_gain` as given.
+fn rate_error_after_lost_frames(rate_gain: f64, lost: &[usize]) -> (f64, f64) {
+    let cp = ControllerParams {
+        rate_gain,
+        ..flip(180.0)
+    };
+    let mut plant = Plant::new(PlantParams::harpoon_v2()).unwrap();
+    let mut ctl = Controller::new(cp.clone()).unwrap();
+    let mut held = *plant.r_body().matrix();
+    let mut rates = Vec::new();
+    let (mut worst, mut sum, mut n) = (0.0f64, 0.0, 0);
+    for k in 0..40 {
+        let t = k as f64 * cp.h;
+        rates.push(Vector3::from(plant.outputs().omega_b));
+        let lost_now = lost.contains(&k);
+        if !lost_now {
+            held = *plant.r_body().matrix();
+        }
+        let out = ctl.step(&Measurement::attitude(held, t)).unwrap();
+        if !lost_now && k > 0 && lost.contains(&(k - 1)) {
+            let s = ctl.state();
+            assert!((s.t_w_last - (t - cp.h)).abs() < 1e-12, "midpoint of 10 ms");
+            let e = (s.w_last - rates[k - 1]).norm();
+            worst = worst.max(e);
+            sum += e * e;
+            n += 1;
+        }
+        plant.set_command(out.omega_cmd);
+        plant.do_step(cp.h).unwrap();
+    }
+    (worst, (sum / n as f64).sqrt())
+}
+
+#[test]
+fn after_a_lost_frame_the_observer_takes_the_difference_to_its_midpoint() {
+    // Frames lost one at a time through the first swing (the body rate peaks near 38 rad/s at
+    // 0.08 s): the difference after each spans 10 ms and is the mean rate over it, which near
+    // the peak lies rad/s below the rate at its midpoint. The observer (`rate_gain` < 1, here
+    // all but 1 so that only the midpoint correction differs from the raw difference) moves it
+    // there by the model (exact here, the nominal robot).
+    let lost = [9, 12, 14, 16, 18, 20, 22, 26];
+    let (raw_worst, raw_rms) = rate_error_after_lost_frames(1.0, &lost);
+    let (obs_worst, obs_rms) = rate_error_after_lost_frames(1.0 - 1e-9, &lost);
+    println!(
+        "rate at the lost sample, estimated from the 10 ms difference after it: differenced \
+         {raw_worst:.3} rad/s worst, {raw_rms:.3} RMS; taken to the midpoint {obs_worst:.3} / \
+         {obs_rms:.3}"
+    );
+    assert!(obs_rms < 0.5 * raw_rms && obs_worst < 0.5 * raw_worst);
 }
