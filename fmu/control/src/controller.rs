@@ -468,8 +468,9 @@ pub struct ControllerState {
     /// The instant that estimate belongs to (s): midway between the two attitudes (a backward
     /// difference is the mean rate over its interval), the sample time for a rate input.
     pub t_w_last: f64,
-    /// The rate differenced from those two attitudes (or the rate input) before the observer
-    /// (`rate_gain`): what the delay identification compares (rad/s).
+    /// The rate differenced from those two attitudes (or the rate input) before the observer's
+    /// blend (below `rate_gain` 1 taken to the interval's midpoint): what the delay
+    /// identification compares (rad/s).
     #[serde(default)]
     pub w_diff_last: Vector3<f64>,
     /// The nominal model's body rate at the instants the last commands started to apply: the
