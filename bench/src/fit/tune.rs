@@ -15,10 +15,11 @@
 //! spare one unlucky draw of noise and frame loss; and when one failed flight disqualified a
 //! candidate, the more seeds were flown the slower the choice, as the fast gains' rare failures
 //! came to be drawn: on issue 13's robot, from 16 seeds, gains that fired 75 of 200 held-out
-//! flights by 0.25 s instead of 179). Of the candidates whose score is within
-//! [`TuneConditions::band`] (one sample) of the earliest, the earliest worst case wins (the
-//! score alone preferred long tails); then the better score, the default gains, the lower
-//! median. The defaults are flown in the same conditions for comparison ([`Tuning`]).
+//! flights by 0.25 s instead of 179, measured before the rate observer took its differences to
+//! their midpoints). Of the candidates whose score is within [`TuneConditions::band`] (one
+//! sample) of the earliest, the earliest worst case wins (the score alone preferred long
+//! tails); then the better score, the default gains, the lower median. The defaults are flown
+//! in the same conditions for comparison ([`Tuning`]).
 //!
 //! The flights mirror the controller FMU in the bench's HIL loop (`algorithm = "feedthrough"`,
 //! paced by the motion capture, `bench/src/hil.rs` and `bench/src/master.rs`):
