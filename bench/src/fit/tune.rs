@@ -438,10 +438,10 @@ impl Default for TuneConditions {
     /// and `servo_kv` and +-0.3 ms in the delay (ten times the fit's error on emulated flights,
     /// `tests/fit_emulated.rs`; at +-5 % and 0.5 ms, when one failed flight still disqualified
     /// a candidate, none that fires the perturbed robot by 0.25 s in most flights kept every
-    /// flight within 3 deg), an error at fire of at most 3
-    /// deg (the acceptance's; a tighter margin disqualified the controller's own defaults on the
-    /// nominal robot, whose trigger holds them under 3 deg, for a less robust choice), the 90 %
-    /// score, the default [`Grid`], two threads.
+    /// flight within 3 deg), an error at fire of at most 3 deg (the acceptance's; a tighter
+    /// margin disqualified the controller's own defaults on the nominal robot, whose trigger
+    /// holds them under 3 deg, for a less robust choice), the 90 % score, the default [`Grid`],
+    /// two threads.
     fn default() -> Self {
         TuneConditions {
             base: ControllerParams::default(),

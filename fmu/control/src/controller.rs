@@ -1454,26 +1454,28 @@ impl Controller {
         // differenced rate as it is).
         let fresh_difference = !repeat && rate_input.is_none() && self.state.r_last.is_some();
         let l = self.params.rate_gain;
+        let track = &self.state.track;
+        // The model's rate at the difference's instant, for the observer (`rate_gain` < 1).
+        let model_at_t_w = (fresh_difference && l < 1.0).then(|| track.rate_at(t_w));
         // A difference is the mean rate over its interval; the observer, which trusts the
         // model, takes it to the interval's midpoint by the model's own difference of the two
         // (see `rate_gain`).
-        let w_diff = if fresh_difference && l < 1.0 {
-            let track = &self.state.track;
-            let (t0, t1) = (self.state.t_last, meas.time);
-            w_meas + track.rate_at(t_w) - track.integral(t0, t1) / (t1 - t0)
-        } else {
-            w_meas
+        let w_diff = match model_at_t_w {
+            Some(at_t_w) => {
+                let (t0, t1) = (self.state.t_last, meas.time);
+                w_meas + at_t_w - track.integral(t0, t1) / (t1 - t0)
+            }
+            None => w_meas,
         };
         // The estimate to correct is a difference's (its instant before its attitude's), not the
         // first sample's assumed rest.
         let estimated = self.state.t_w_last < self.state.t_last;
-        let w_meas = if fresh_difference && estimated && l < 1.0 {
-            let track = &self.state.track;
-            let w_pred =
-                self.state.w_last + track.rate_at(t_w) - track.rate_at(self.state.t_w_last);
-            w_pred + l * (w_diff - w_pred)
-        } else {
-            w_diff
+        let w_meas = match model_at_t_w {
+            Some(at_t_w) if estimated => {
+                let w_pred = self.state.w_last + at_t_w - track.rate_at(self.state.t_w_last);
+                w_pred + l * (w_diff - w_pred)
+            }
+            _ => w_diff,
         };
         if delay_min < delay && fresh_difference {
             // On the differenced rates: the observer's increments are the model's own.
