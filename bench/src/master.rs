@@ -100,6 +100,16 @@ pub struct Experiment {
     pub rollback: bool,
 }
 
+impl Experiment {
+    /// Communication steps of a fixed-step run: as many as fit, with less than 1e-9 of a step
+    /// left over (the last step may be shorter).
+    pub fn steps(&self) -> u64 {
+        ((self.stop_time - self.start_time) / self.step_size - 1e-9)
+            .ceil()
+            .max(0.0) as u64
+    }
+}
+
 /// How a run ended.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct RunReport {
@@ -729,9 +739,7 @@ impl CoSimMaster {
             step_size,
             ..
         } = self.experiment.clone();
-        let n_steps = ((stop_time - start_time) / step_size - 1e-9)
-            .ceil()
-            .max(0.0) as u64;
+        let n_steps = self.experiment.steps();
         let mut report = self.first_point(start_time, observers, manipulators)?;
         for k in 0..n_steps {
             let t = start_time + k as f64 * step_size;

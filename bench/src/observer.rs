@@ -103,7 +103,10 @@ struct CsvSink {
     /// Whether any column is a text column.
     has_text: bool,
     tx: Option<std::sync::mpsc::SyncSender<RowBatch>>,
-    writer: Option<std::thread::JoinHandle<std::io::Result<()>>>,
+    /// The writer's result, sent once the file is written and closed.
+    done: Option<std::sync::mpsc::Receiver<std::io::Result<()>>>,
+    /// The writer thread, joined on drop (its exit need not hold up the run's end).
+    writer: Option<std::thread::JoinHandle<()>>,
 }
 
 impl CsvSink {
@@ -121,30 +124,14 @@ impl CsvSink {
         let width = cells.len() + 1;
         let has_text = cells.contains(&Cell::Text);
         let (tx, rx) = std::sync::mpsc::sync_channel::<RowBatch>(Self::BATCHES_IN_FLIGHT);
+        let (done_tx, done) = std::sync::mpsc::sync_channel(1);
         let writer = std::thread::Builder::new()
             .name("results.csv".into())
-            .spawn(move || -> std::io::Result<()> {
-                let mut line = Vec::with_capacity(64 * width);
-                for batch in rx {
-                    let mut texts = batch.texts.iter();
-                    for row in batch.values.chunks_exact(width) {
-                        line.clear();
-                        write_real(&mut line, row[0]);
-                        for (&cell, &x) in cells.iter().zip(&row[1..]) {
-                            line.push(b',');
-                            match cell {
-                                Cell::Real => write_real(&mut line, x),
-                                Cell::Integer => write_integer(&mut line, x as i64),
-                                Cell::Text => {
-                                    push_csv_field(&mut line, texts.next().map_or("", |s| s))
-                                }
-                            }
-                        }
-                        line.push(b'\n');
-                        out.write_all(&line)?;
-                    }
-                }
-                out.flush()
+            .spawn(move || {
+                let written = write_batches(rx, &mut out, &cells);
+                // The file is closed before the result is reported.
+                drop(out);
+                let _ = done_tx.send(written);
             })
             .map_err(|e| Error::output(path, e))?;
         Ok(CsvSink {
@@ -156,6 +143,7 @@ impl CsvSink {
             width,
             has_text,
             tx: Some(tx),
+            done: Some(done),
             writer: Some(writer),
         })
     }
@@ -176,16 +164,17 @@ impl CsvSink {
         }
     }
 
-    /// Hands over the last rows, waits for the writer thread to write and flush them, and
-    /// reports its first I/O error. Idempotent.
+    /// Hands over the last rows, waits for the writer thread to write, flush and close the
+    /// file, and reports its first I/O error. Idempotent.
     fn close(&mut self) -> Result<()> {
         if let Some(tx) = self.tx.take() {
             if !self.batch.values.is_empty() {
                 // A refused batch means the thread stopped on an error, reported below.
                 let _ = tx.send(std::mem::take(&mut self.batch));
             }
+            // Dropping `tx` ends the writer's loop.
         }
-        match self.writer.take().map(std::thread::JoinHandle::join) {
+        match self.done.take().map(|done| done.recv()) {
             None | Some(Ok(Ok(()))) => Ok(()),
             Some(Ok(Err(e))) => Err(Error::output(&self.path, e)),
             Some(Err(_)) => Err(Error::output(
@@ -196,11 +185,46 @@ impl CsvSink {
     }
 }
 
+/// The writer thread's work: formats each batch's rows ([`write_real`], [`write_integer`], a
+/// CSV field per text) in order and writes them to `out`, until the sender hangs up; then
+/// flushes. Stops at the first I/O error (`rx` is dropped with it, so the stepping loop's next
+/// batch is refused).
+fn write_batches(
+    rx: std::sync::mpsc::Receiver<RowBatch>,
+    out: &mut std::io::BufWriter<std::fs::File>,
+    cells: &[Cell],
+) -> std::io::Result<()> {
+    let width = cells.len() + 1;
+    let mut line = Vec::with_capacity(64 * width);
+    for batch in rx {
+        let mut texts = batch.texts.iter();
+        for row in batch.values.chunks_exact(width) {
+            line.clear();
+            write_real(&mut line, row[0]);
+            for (&cell, &x) in cells.iter().zip(&row[1..]) {
+                line.push(b',');
+                match cell {
+                    Cell::Real => write_real(&mut line, x),
+                    Cell::Integer => write_integer(&mut line, x as i64),
+                    Cell::Text => push_csv_field(&mut line, texts.next().map_or("", |s| s)),
+                }
+            }
+            line.push(b'\n');
+            out.write_all(&line)?;
+        }
+    }
+    out.flush()
+}
+
 impl Drop for CsvSink {
     /// Writes what was recorded (a run that ended in an error keeps its rows); an I/O error
-    /// cannot be reported here: [`TimeSeriesRecorder::finish`] reports it.
+    /// cannot be reported here: [`TimeSeriesRecorder::finish`] reports it. Joins the writer
+    /// thread.
     fn drop(&mut self) {
         let _ = self.close();
+        if let Some(writer) = self.writer.take() {
+            let _ = writer.join();
+        }
     }
 }
 
@@ -327,6 +351,14 @@ impl TimeSeriesRecorder {
     /// recorded variable; Booleans 0/1, reals in shortest round-trip form), created now: an
     /// unwritable path fails before the run starts.
     pub fn stream_to(&mut self, path: &Path) -> Result<()> {
+        // A new file replaces an old regular file instead of the old one being truncated: ext4
+        // starts the writeback of a file truncated and rewritten when it is closed
+        // (`auto_da_alloc`), which the end of the run would wait for (0.1 ms of a 1.3 ms flip).
+        // Anything else (a symbolic link, a device such as /dev/stdout) is written through as
+        // before. If the old file cannot be removed, creating the new one says why.
+        if std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_file()) {
+            let _ = std::fs::remove_file(path);
+        }
         let file = std::fs::File::create(path).map_err(|e| Error::Output {
             path: path.to_path_buf(),
             detail: e.to_string(),
@@ -349,6 +381,20 @@ impl TimeSeriesRecorder {
             .collect();
         self.sink = Some(CsvSink::start(path, out, cells)?);
         Ok(())
+    }
+
+    /// Reserves the retained copy for `samples` samples (at most [`Self::RETAINED`]), so that
+    /// a run of known length does not grow it while it steps.
+    pub fn reserve(&mut self, samples: u64) {
+        let n = samples.min(Self::RETAINED as u64) as usize;
+        let n = n.saturating_sub(self.time.len());
+        self.time.reserve(n);
+        for c in &mut self.columns {
+            match &mut c.data {
+                ColumnData::Numeric(v) => v.reserve(n),
+                ColumnData::Text(v) => v.reserve(n),
+            }
+        }
     }
 
     /// Writes the last rows and flushes the CSV file, waiting for its writer thread; reports
@@ -539,7 +585,9 @@ pub struct FlipSummaryObserver {
     fire: u32,
     theta_err: u32,
     cmd: [u32; 3],
-    momentum: [u32; 3],
+    /// The plant's reals read at each point, in one call: the momentum, then (with a
+    /// [`PlantRecord`]) the attitude and the applied commands.
+    plant_reals: Vec<u32>,
     gear: (u32, u32, u32),
     l0: Option<[f64; 3]>,
     /// The plant's own record of the flip, when it has one (the Harpoon plant FMU does).
@@ -598,6 +646,16 @@ impl FlipSummaryObserver {
         };
         let (p, _) = vr(plant, plant::GEAR_HIT)?;
         let (c, fire) = vr(controller, controller::FIRE)?;
+        let momentum = [
+            vr(plant, plant::L[0])?.1,
+            vr(plant, plant::L[1])?.1,
+            vr(plant, plant::L[2])?.1,
+        ];
+        let record = PlantRecord::resolve(units, plant, controller);
+        let mut plant_reals = momentum.to_vec();
+        if let Some(rec) = &record {
+            plant_reals.extend(rec.attitude.iter().chain(&rec.applied));
+        }
         Ok(FlipSummaryObserver {
             plant: p,
             controller: c,
@@ -608,18 +666,14 @@ impl FlipSummaryObserver {
                 vr(controller, controller::OMEGA_CMD[1])?.1,
                 vr(controller, controller::OMEGA_CMD[2])?.1,
             ],
-            momentum: [
-                vr(plant, plant::L[0])?.1,
-                vr(plant, plant::L[1])?.1,
-                vr(plant, plant::L[2])?.1,
-            ],
+            plant_reals,
             gear: (
                 vr(plant, plant::GEAR_HIT)?.1,
                 vr(plant, plant::GEAR_HIT_ANGLE)?.1,
                 vr(plant, plant::T_HIT)?.1,
             ),
             l0: None,
-            record: PlantRecord::resolve(units, plant, controller),
+            record,
             summary: FlipSummary::default(),
         })
     }
@@ -705,10 +759,12 @@ impl PlantRecord {
 }
 
 impl FlipSummaryObserver {
-    /// The plant-side observation: attitudes, applied commands, the gear leaving.
+    /// The plant-side observation: attitudes, applied commands (`reals`: the 9 `R_ij` and
+    /// the 3 applied commands, read with the momentum), the gear leaving.
     fn observe_plant_record(
         &mut self,
         t: f64,
+        reals: &[f64],
         units: &mut [Box<dyn SimulationUnit>],
     ) -> Result<()> {
         let Some(rec) = self.record.as_mut() else {
@@ -716,10 +772,8 @@ impl FlipSummaryObserver {
         };
         let p = &mut units[self.plant];
         let mut r = [0.0; 9];
-        p.get_real(&rec.attitude, &mut r)?;
-        let mut applied = [0.0; 3];
-        p.get_real(&rec.applied, &mut applied)?;
-        for x in applied {
+        r.copy_from_slice(&reals[..9]);
+        for &x in &reals[9..12] {
             self.summary.max_abs_omega_cmd = self.summary.max_abs_omega_cmd.max(x.abs());
         }
         rec.last = [rec.last[1], Some((t, r))];
@@ -751,8 +805,12 @@ impl FlipSummaryObserver {
 
 impl Observer for FlipSummaryObserver {
     fn observe(&mut self, t: f64, units: &mut [Box<dyn SimulationUnit>]) -> Result<()> {
+        let mut reals = [0.0; 15];
+        let reals = &mut reals[..self.plant_reals.len()];
+        units[self.plant].get_real(&self.plant_reals, reals)?;
+        let (l, record_reals) = reals.split_at(3);
         if self.record.is_some() {
-            self.observe_plant_record(t, units)?;
+            self.observe_plant_record(t, record_reals, units)?;
         } else {
             let c = &mut units[self.controller];
             let mut cmd = [0.0; 3];
@@ -773,9 +831,7 @@ impl Observer for FlipSummaryObserver {
                 self.summary.theta_err_at_fire = Some(e[0]);
             }
         }
-        let p = &mut units[self.plant];
-        let mut l = [0.0; 3];
-        p.get_real(&self.momentum, &mut l)?;
+        let l = [l[0], l[1], l[2]];
         let l0 = *self.l0.get_or_insert(l);
         let d = ((l[0] - l0[0]).powi(2) + (l[1] - l0[1]).powi(2) + (l[2] - l0[2]).powi(2)).sqrt();
         self.summary.momentum_drift = Some(self.summary.momentum_drift.map_or(d, |m| m.max(d)));

@@ -159,3 +159,35 @@ fn rollback_retries_discarded_steps_in_halves() {
     assert_eq!(no_rb.report.steps, 0);
     assert!(no_rb.report.ended_early.unwrap().contains("no rollback"));
 }
+
+/// A run's `results.csv` replaces an old regular file (a new file: a hard link to the old one
+/// keeps the old rows) and is written through a symbolic link (the link stays, its target gets
+/// the rows).
+#[cfg(unix)]
+#[test]
+fn results_replace_an_old_file_and_are_written_through_a_link() {
+    let sys = system("replace", "record = [\"a.x\"]");
+    let dir = common::scratch().join("replace-out");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let results = dir.join("results.csv");
+    std::fs::write(&results, "old rows\n").unwrap();
+    let kept = dir.join("old.csv");
+    std::fs::hard_link(&results, &kept).unwrap();
+    run_system(&sys, Some(&dir), &[], false).unwrap();
+    let rows = std::fs::read_to_string(&results).unwrap();
+    assert!(rows.starts_with("time,a.x\n"), "{rows}");
+    assert_eq!(rows.lines().count(), 12);
+    assert_eq!(std::fs::read_to_string(&kept).unwrap(), "old rows\n");
+
+    let target = dir.join("target.csv");
+    std::fs::write(&target, "old rows\n").unwrap();
+    std::fs::remove_file(&results).unwrap();
+    std::os::unix::fs::symlink(&target, &results).unwrap();
+    run_system(&sys, Some(&dir), &[], false).unwrap();
+    assert!(std::fs::symlink_metadata(&results)
+        .unwrap()
+        .file_type()
+        .is_symlink());
+    assert_eq!(std::fs::read_to_string(&target).unwrap(), rows);
+}

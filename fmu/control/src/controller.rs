@@ -108,6 +108,7 @@ use harpoon_dynamics::so3::{sin_cos_small, vee, So3};
 use harpoon_dynamics::sym3::min_eigenvalue_sym3;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// Smallest accepted allocation ratio (`rho`, `rho_x/y/z`, `rho_min`): the allocation divides
 /// by it.
@@ -976,7 +977,9 @@ fn not_definite(theta: f64) -> ControllerError {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(try_from = "ControllerSnapshot", into = "ControllerSnapshot")]
 pub struct Controller {
-    params: ControllerParams,
+    /// Shared by clones: [`Controller::step_from`] recognises a clone's parameters by the
+    /// pointer before comparing them field by field.
+    params: Arc<ControllerParams>,
     joint: JointModel,
     governor: ReferenceGovernor,
     r_d: So3,
@@ -1006,7 +1009,7 @@ impl TryFrom<ControllerSnapshot> for Controller {
 impl From<Controller> for ControllerSnapshot {
     fn from(c: Controller) -> Self {
         ControllerSnapshot {
-            params: c.params,
+            params: Arc::unwrap_or_clone(c.params),
             state: c.state,
         }
     }
@@ -1099,7 +1102,7 @@ impl Controller {
         };
         Ok(Controller {
             r_d,
-            params,
+            params: Arc::new(params),
             joint,
             governor,
             state: ControllerState { last, ..state },
@@ -1370,7 +1373,7 @@ impl Controller {
         source: &Controller,
         meas: &Measurement,
     ) -> Result<ControllerOutput, ControllerError> {
-        if self.params == source.params {
+        if Arc::ptr_eq(&self.params, &source.params) || self.params == source.params {
             self.state.clone_from(&source.state);
         } else {
             self.clone_from(source);

@@ -299,6 +299,42 @@ pub struct Plant {
     newton_tol: f64,
     /// The joint axis's constant matrices and vectors (revolute step).
     axis: JointAxis,
+    /// The rates at the end of the last [`Plant::advance`] and the state they are of: a
+    /// communication step needs them twice at that state, for the outputs after it and for
+    /// the servo's torque when the next command arrives.
+    rates_end: Option<(RatesInput, Rates)>,
+}
+
+/// What a state's rates depend on besides the geometry, bit for bit: the momenta and the
+/// joint angle (locked, revolute) or the two attitudes (spherical).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum RatesInput {
+    Locked([u64; 4]),
+    Revolute([u64; 5]),
+    Spherical([u64; 24]),
+}
+
+impl RatesInput {
+    fn of(s: &PlantState) -> Self {
+        match s.momenta {
+            Momenta::Locked { p } => RatesInput::Locked([p.x, p.y, p.z, s.theta].map(f64::to_bits)),
+            Momenta::Revolute { p, p_theta } => {
+                RatesInput::Revolute([p.x, p.y, p.z, p_theta, s.theta].map(f64::to_bits))
+            }
+            Momenta::Spherical { p_b, p_a } => {
+                let mut bits = [0; 24];
+                let values = p_b
+                    .iter()
+                    .chain(p_a.iter())
+                    .chain(s.r_b.matrix().iter())
+                    .chain(s.r_a.matrix().iter());
+                for (b, x) in bits.iter_mut().zip(values) {
+                    *b = x.to_bits();
+                }
+                RatesInput::Spherical(bits)
+            }
+        }
+    }
 }
 
 /// What the locked joint needs besides the geometry: one rigid body of the locked inertia at
@@ -658,6 +694,7 @@ impl Plant {
             lock,
             newton_tol: NEWTON_TOL,
             axis,
+            rates_end: None,
             state: PlantState {
                 t: 0.0,
                 r_b,
@@ -882,7 +919,10 @@ impl Plant {
 
     /// [`Plant::rates`], with the (unreachable) failures as errors.
     fn try_rates(&self) -> Result<Rates, PlantError> {
-        self.rates_of(&self.state)
+        match &self.rates_end {
+            Some((input, rates)) if *input == RatesInput::of(&self.state) => Ok(*rates),
+            _ => self.rates_of(&self.state),
+        }
     }
 
     /// The rates of state `s` with this plant's geometry.
@@ -1087,6 +1127,11 @@ impl Plant {
             self.step_subdividing(h, &cmd, t_end, 0)?;
         }
         self.state.cmd = cmd(self.state.t);
+        // (A failure, unreachable for a plant, is reported where the rates are needed.)
+        self.rates_end = self
+            .rates_of(&self.state)
+            .ok()
+            .map(|rates| (RatesInput::of(&self.state), rates));
         Ok(())
     }
 

@@ -191,3 +191,27 @@ fn newton_stops_only_at_round_off() {
         assert!(d < 1e-10, "{joint:?}: {d:e}");
     }
 }
+
+/// The rates kept from the end of a step are used only for the state they are of: after
+/// `set_state` back to an earlier state the outputs are that state's, as a fresh plant given
+/// it reports them, for every joint.
+#[test]
+fn outputs_after_set_state_are_of_the_state_set() {
+    for joint in [JointKind::Locked, JointKind::Revolute, JointKind::Spherical] {
+        let mut p = PlantParams::harpoon_v2();
+        p.joint_type = joint;
+        p.omega_b0 = [0.3, 1.0, -0.2];
+        let mut plant = Plant::new(p.clone()).unwrap();
+        plant.set_command(Vector3::new(1.0, 30.0, -2.0));
+        plant.do_step(5e-3).unwrap();
+        let early = plant.state().clone();
+        let early_outputs = plant.outputs();
+        plant.do_step(5e-3).unwrap();
+        assert_ne!(plant.outputs().omega_b, early_outputs.omega_b, "{joint:?}");
+        plant.set_state(early.clone()).unwrap();
+        assert_eq!(plant.outputs(), early_outputs, "{joint:?}");
+        let mut fresh = Plant::new(p).unwrap();
+        fresh.set_state(early).unwrap();
+        assert_eq!(fresh.outputs(), early_outputs, "{joint:?}");
+    }
+}
