@@ -1530,11 +1530,15 @@ impl Controller {
         let k_omega = self.params.k_omega;
         let h_mv = self.params.gov_mv_factor * h;
         let eq4 = ExistenceMargin::new(&j_mv);
+        // A candidate's prediction, with the control law's demand, integrated body-rate
+        // command and joint-rate command (before the clamp) for it: the chosen candidate's
+        // are the sample's (steps 4 and 5).
         let predict = |g: &So3| {
             // Gamma^T R_p gives both the attitude error and the angle (`So3::angle_to`).
             let rel = g.transpose() * r_p;
             let u = -k_omega * w_m - self.attitude_error(&rel);
-            let cmd = alloc.command(&(w_c + h * alloc.project(&u)), &u);
+            let w_c_new = w_c + h * alloc.project(&u);
+            let cmd = alloc.command(&w_c_new, &u);
             let mut angle = rel.angle();
             let mut mv_margin = eq4.at(h_mv, &(j_mv * (w_m + h * u)));
             if let Some((r_e, w_eq4)) = &early {
@@ -1543,22 +1547,23 @@ impl Controller {
                     mv_margin = mv_margin.min(eq4.at(h_mv, &(j_mv * (w_e + h * u))));
                 }
             }
-            Prediction {
+            let prediction = Prediction {
                 angle,
                 cmd_norm: cmd.norm(),
                 mv_margin,
-            }
+            };
+            (prediction, (u, w_c_new, cmd))
         };
-        let (gamma, report) = if self.params.gov_enable {
+        let (gamma, report, (u, mut w_c_new, raw)) = if self.params.gov_enable {
             // The retreat's braking directions: eq. 4's steepest direction at the measured rate,
             // the integrated body-rate command (whose growth the joint-rate limit bounds), the
             // measured rate.
             // Only a retreat needs them.
             let brakes = || [existence_brake_direction(&j_mv, h_mv, &w_m), w_c, w_m];
             self.governor
-                .step(&gamma_prev, &self.r_d, &r_p, brakes, predict)
+                .step_with(&gamma_prev, &self.r_d, &r_p, brakes, predict)
         } else {
-            let p = predict(&self.r_d);
+            let (p, x) = predict(&self.r_d);
             (
                 self.r_d,
                 GovernorReport {
@@ -1569,13 +1574,11 @@ impl Controller {
                     remaining: 0.0,
                     retreat: 0.0,
                 },
+                x,
             )
         };
-        // 4. Control law.
-        let u = -k_omega * w_m - self.attitude_error(&(gamma.transpose() * r_p));
-        // 5. Allocation, clamp, anti-windup.
-        let mut w_c_new = w_c + h * alloc.project(&u);
-        let raw = alloc.command(&w_c_new, &u);
+        // 4. Control law `u` and 5. allocation `raw` for `gamma`: computed with its
+        // prediction. Clamp, anti-windup.
         let (omega_cmd, clamped) = match alloc.kind {
             JointKind::Spherical => clamp_norm(raw, self.params.omega_max),
             _ => {

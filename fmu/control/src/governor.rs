@@ -235,16 +235,31 @@ impl ReferenceGovernor {
         brakes: impl FnOnce() -> B,
         mut predict: impl FnMut(&So3) -> Prediction,
     ) -> (So3, GovernorReport) {
+        let (g, report, ()) = self.step_with(gamma_prev, r_d, r_m, brakes, |g| (predict(g), ()));
+        (g, report)
+    }
+
+    /// [`ReferenceGovernor::step`] where `predict` also returns what the caller computed on
+    /// the way for a candidate (`X`: the controller's demand and command), returned for the
+    /// chosen reference so that the caller need not compute it again.
+    pub fn step_with<B: AsRef<[Vector3<f64>]>, X: Copy>(
+        &self,
+        gamma_prev: &So3,
+        r_d: &So3,
+        r_m: &So3,
+        brakes: impl FnOnce() -> B,
+        mut predict: impl FnMut(&So3) -> (Prediction, X),
+    ) -> (So3, GovernorReport, X) {
         let w = (*r_d * gamma_prev.transpose()).log();
         let total = w.norm();
         let mut evaluations = 0;
         let mut eval = |alpha: f64| {
             evaluations += 1;
             let g = Self::candidate(gamma_prev, &w, alpha);
-            let p = predict(&g);
-            (g, p)
+            let (p, x) = predict(&g);
+            (g, p, x)
         };
-        let (g1, p1) = eval(1.0);
+        let (g1, p1, x1) = eval(1.0);
         if p1.admissible(&self.limits) {
             return (
                 g1,
@@ -256,12 +271,13 @@ impl ReferenceGovernor {
                     remaining: 0.0,
                     retreat: 0.0,
                 },
+                x1,
             );
         }
-        let (g0, p0) = eval(0.0);
+        let (g0, p0, x0) = eval(0.0);
         if !p0.admissible(&self.limits) {
             let brakes = brakes();
-            let (g, report) =
+            let (g, report, x) =
                 self.retreat(gamma_prev, r_m, brakes.as_ref(), predict, p0, evaluations);
             let remaining = r_d.angle_to(&g);
             return (
@@ -270,15 +286,16 @@ impl ReferenceGovernor {
                     remaining,
                     ..report
                 },
+                x,
             );
         }
         let cells = 1u64 << self.limits.iterations;
         let mut search = GridSearch::new(cells, p0, p1, &self.limits);
-        let mut best = (g0, p0);
+        let mut best = (g0, p0, x0);
         while let Some(j) = search.next_point() {
-            let (g, p) = eval(j as f64 / cells as f64);
+            let (g, p, x) = eval(j as f64 / cells as f64);
             if search.record(j, p) {
-                best = (g, p);
+                best = (g, p, x);
             }
         }
         let alpha = search.lo as f64 / cells as f64;
@@ -292,6 +309,7 @@ impl ReferenceGovernor {
                 remaining: (1.0 - alpha) * total,
                 retreat: 0.0,
             },
+            best.2,
         )
     }
 
@@ -299,15 +317,15 @@ impl ReferenceGovernor {
     /// `2^-iterations` along the path of [`ReferenceGovernor::retreat_candidate`] (the point
     /// bisection would end on, by [`GridSearch`]). `at_zero` is the prediction at `s = 0`
     /// (holding `Gamma[k-1]`, inadmissible).
-    fn retreat(
+    fn retreat<X: Copy>(
         &self,
         gamma_prev: &So3,
         r_m: &So3,
         brakes: &[Vector3<f64>],
-        mut predict: impl FnMut(&So3) -> Prediction,
+        mut predict: impl FnMut(&So3) -> (Prediction, X),
         at_zero: Prediction,
         mut evaluations: u32,
-    ) -> (So3, GovernorReport) {
+    ) -> (So3, GovernorReport, X) {
         let w = (*r_m * gamma_prev.transpose()).log();
         // Just inside the bound, so that round-off cannot put the braking reference outside.
         let scale = self.limits.theta_max * (1.0 - 1e-9);
@@ -316,29 +334,29 @@ impl ReferenceGovernor {
         let mut eval = |s: f64, b: &Vector3<f64>| {
             evaluations += 1;
             let g = Self::retreat_candidate(gamma_prev, r_m, &w, b, s);
-            let p = predict(&g);
-            (g, p)
+            let (p, x) = predict(&g);
+            (g, p, x)
         };
-        let (g1, p1) = eval(1.0, &b);
+        let (g1, p1, x1) = eval(1.0, &b);
         // The bracket `[s_lo, s_lo + 1]`: inadmissible at `s_lo`, admissible at its other end.
         let (s_lo, at_lo, mut best, feasible) = if p1.admissible(&self.limits) {
-            (0.0, at_zero, (g1, p1), true)
+            (0.0, at_zero, (g1, p1, x1), true)
         } else {
             // Full braking along each direction in turn; the first admissible one is refined.
             let mut found = None;
             for d in brakes.iter().map(unit) {
-                let (g2, p2) = eval(2.0, &d);
+                let (g2, p2, x2) = eval(2.0, &d);
                 let ok = p2.admissible(&self.limits);
                 if found.is_none() || ok {
                     b = d;
-                    found = Some((g2, p2, ok));
+                    found = Some((g2, p2, x2, ok));
                 }
                 if ok {
                     break;
                 }
             }
-            let (g2, p2, ok) = found.unwrap_or((g1, p1, false));
-            (1.0, p1, (g2, p2), ok)
+            let (g2, p2, x2, ok) = found.unwrap_or((g1, p1, x1, false));
+            (1.0, p1, (g2, p2, x2), ok)
         };
         // The smallest admissible grid point `s = s_lo + k / cells`, by the grid search run from
         // the admissible end (`j = cells - k`).
@@ -348,9 +366,9 @@ impl ReferenceGovernor {
         if feasible {
             let mut search = GridSearch::new(cells, best.1, at_lo, &self.limits);
             while let Some(j) = search.next_point() {
-                let (g, p) = eval(s_at(j), &b);
+                let (g, p, x) = eval(s_at(j), &b);
                 if search.record(j, p) {
-                    best = (g, p);
+                    best = (g, p, x);
                 }
             }
             retreat = s_at(search.lo);
@@ -366,6 +384,7 @@ impl ReferenceGovernor {
                 remaining: f64::NAN,
                 retreat,
             },
+            best.2,
         )
     }
 
@@ -555,5 +574,56 @@ mod tests {
         assert!(!rep.feasible);
         assert_eq!(rep.retreat, 2.0);
         assert!((g.matrix() - (r_m * So3::rz(-0.5)).matrix()).norm() < 1e-8);
+    }
+
+    /// `step_with` returns the payload computed with the chosen reference's own prediction
+    /// (here the candidate itself, and the evaluation's index) on each path: `alpha = 1`, the
+    /// search, the retreat's search and the infeasible retreat.
+    #[test]
+    fn the_payload_returned_is_the_chosen_candidates() {
+        let gov = ReferenceGovernor::new(GovernorLimits {
+            theta_max: 0.5,
+            cmd_limit: 1.0,
+            iterations: 30,
+        });
+        let r_m = So3::identity();
+        let brake = Vector3::new(0.0, 0.0, 3.0);
+        // (Gamma[k-1], R_d, command per rad of angle, command offset, the path taken)
+        let cases = [
+            (r_m, So3::ry(0.3), 0.0, 0.0, "alpha = 1"),
+            (r_m, So3::ry(PI), 0.0, 0.0, "search"),
+            (So3::rx(0.4), So3::ry(1.0), 10.0, 0.0, "retreat"),
+            (So3::rx(0.4), So3::ry(1.0), 0.0, 2.0, "infeasible"),
+        ];
+        for (prev, r_d, gain, offset, path) in cases {
+            let prediction = |g: &So3| Prediction {
+                angle: g.angle_to(&r_m),
+                cmd_norm: gain * g.angle_to(&r_m) + offset,
+                mv_margin: 1.0,
+            };
+            let mut k = 0;
+            let (g, rep, (payload, index)) = gov.step_with(
+                &prev,
+                &r_d,
+                &r_m,
+                || [brake],
+                |g| {
+                    k += 1;
+                    (prediction(g), (*g, k))
+                },
+            );
+            let taken = match rep {
+                r if !r.feasible => "infeasible",
+                r if r.retreat > 0.0 => "retreat",
+                r if r.alpha == 1.0 => "alpha = 1",
+                _ => "search",
+            };
+            assert_eq!(taken, path, "{rep:?}");
+            assert_eq!(payload, g, "{path}");
+            assert!((1..=rep.evaluations).contains(&index), "{path}: {rep:?}");
+            assert_eq!(rep.prediction, prediction(&g), "{path}");
+            let plain = gov.step(&prev, &r_d, &r_m, || [brake], prediction);
+            assert_eq!(plain, (g, rep), "{path}");
+        }
     }
 }
