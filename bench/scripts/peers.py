@@ -15,7 +15,8 @@ default start values, the attitude and rates, the command and the fire latch con
 
 Each peer is run `--rounds` times (default 5) and its best in-loop time kept, alternating
 peers so that the machine's state is shared. Prints one line per master (ms per simulated
-second and x real time) and the ratios, then one JSON line with every number.
+second and x real time) and the ratios, then one JSON line with every number and every round;
+warns (stderr) when a series' rounds spread by more than 30 %, a sign of a busy machine.
 """
 import argparse
 import json
@@ -96,21 +97,33 @@ def fmpy_flip(fmu_dir):
     return STEPS / steps_per_s
 
 
-def bench_flip(path):
-    """The bench's best in-loop seconds: recording to results.csv, recording in memory only,
-    without observers."""
-    best, memory, bare = math.inf, math.inf, math.inf
+def bench_rounds(path):
+    """The bench's in-loop seconds of every round, by mode: `in_loop_s` (recording to
+    results.csv), `in_memory_s` (recording in memory only), `bare_s` (without observers)."""
+    rounds = {"in_loop_s": [], "in_memory_s": [], "bare_s": []}
     for line in Path(path).read_text().splitlines():
         line = line.strip()
         if not line.startswith("{"):
             continue
         d = json.loads(line)
-        best = min(best, d["in_loop_s"])
-        memory = min(memory, d.get("in_memory_s", math.inf))
-        bare = min(bare, d.get("bare_s", math.inf))
-    if not math.isfinite(best):
+        for mode, times in rounds.items():
+            if mode in d:
+                times.append(d[mode])
+    if not rounds["in_loop_s"]:
         raise RuntimeError(f"{path}: no bench measurement")
-    return best, memory, bare
+    return rounds
+
+
+# A series whose slowest round took this much longer than its fastest was measured on a busy
+# machine (on an idle one the rounds agree to a few per cent).
+NOISY = 1.3
+
+
+def noisy(series):
+    """The names of the series (name -> seconds per round) whose rounds spread beyond
+    `NOISY`, with their spread (slowest / fastest)."""
+    return {name: max(t) / min(t) for name, t in series.items()
+            if len(t) > 1 and max(t) > NOISY * min(t)}
 
 
 def line(name, seconds):
@@ -124,11 +137,15 @@ def main():
     ap.add_argument("bench_json")
     ap.add_argument("--rounds", type=int, default=5)
     args = ap.parse_args()
-    best = {"libcosim": math.inf, "fmpy": math.inf}
+    peers = {"libcosim": [], "fmpy": []}
     for _ in range(args.rounds):
-        best["libcosim"] = min(best["libcosim"], libcosim_flip(args.fmu_dir))
-        best["fmpy"] = min(best["fmpy"], fmpy_flip(args.fmu_dir))
-    bench, memory, bare = bench_flip(args.bench_json)
+        peers["libcosim"].append(libcosim_flip(args.fmu_dir))
+        peers["fmpy"].append(fmpy_flip(args.fmu_dir))
+    best = {name: min(t) for name, t in peers.items()}
+    rounds = bench_rounds(args.bench_json)
+    bench = min(rounds["in_loop_s"])
+    memory = min(rounds["in_memory_s"], default=math.inf)
+    bare = min(rounds["bare_s"], default=math.inf)
     print(line("bench (in-loop, results.csv)", bench))
     if math.isfinite(memory):
         print(line("bench (in-loop, recorder in memory)", memory))
@@ -138,6 +155,14 @@ def main():
     print(line("FMPy (FMU2Slave loop)", best["fmpy"]))
     print(f"bench/FMPy: {best['fmpy'] / bench:.1f}x faster   "
           f"bench/libcosim: {best['libcosim'] / bench:.1f}x faster")
+    series = {f"bench {mode}": t for mode, t in rounds.items()}
+    series.update({f"{name} in_loop_s": t for name, t in peers.items()})
+    busy = noisy(series)
+    if busy:
+        spread = ", ".join(f"{name} {100 * (x - 1):.0f} %" for name, x in busy.items())
+        print(f"bench-peers: warning: rounds differ by more than {100 * (NOISY - 1):.0f} % "
+              f"({spread}): the machine was busy; the best round of each is reported, but "
+              "its ratios may be off. Rerun on an idle machine.", file=sys.stderr)
     try:
         load = Path("/proc/loadavg").read_text().split()[:3]
     except OSError:
@@ -152,6 +177,7 @@ def main():
         "fmpy_real_time": STOP / best["fmpy"],
         "ratio_fmpy": best["fmpy"] / bench, "ratio_libcosim": best["libcosim"] / bench,
         "loadavg": load, "cpu": _cpu(), "nproc": os.cpu_count(),
+        "rounds": series, "noisy": sorted(busy),
     }))
 
 
