@@ -32,6 +32,7 @@ use crate::so3::{
     sinc_and_versinc, So3,
 };
 use nalgebra::{Cholesky, Matrix3, SMatrix, Vector3, Vector6, U3};
+use std::cell::Cell;
 
 /// Why the plant could not be built or stepped.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -299,41 +300,28 @@ pub struct Plant {
     newton_tol: f64,
     /// The joint axis's constant matrices and vectors (revolute step).
     axis: JointAxis,
-    /// The rates at the end of the last [`Plant::advance`] and the state they are of: a
-    /// communication step needs them twice at that state, for the outputs after it and for
-    /// the servo's torque when the next command arrives.
-    rates_end: Option<(RatesInput, Rates)>,
+    /// The rates last computed and the state they are of: a communication step needs them
+    /// twice at the same state, for the outputs after it and for the servo's torque when the
+    /// next command arrives. Filled when first needed (a loop that reads no outputs and holds
+    /// its command computes none). Boxed: inline, it rearranged the plant's hot fields and cost
+    /// the LGVI step 2 % (criterion `lgvi_step_1ms/revolute`).
+    rates_memo: Box<Cell<Option<(RatesInput, Rates)>>>,
 }
 
-/// What a state's rates depend on besides the geometry, bit for bit: the momenta and the
-/// joint angle (locked, revolute) or the two attitudes (spherical).
+/// What a locked or revolute state's rates depend on besides the geometry, bit for bit: the
+/// momenta and the joint angle (the joint type is the plant's). A spherical state's rates are
+/// not memoised (their key, the two attitudes, would cost as much as it saves).
 #[derive(Debug, Clone, Copy, PartialEq)]
-enum RatesInput {
-    Locked([u64; 4]),
-    Revolute([u64; 5]),
-    Spherical([u64; 24]),
-}
+struct RatesInput([u64; 5]);
 
 impl RatesInput {
-    fn of(s: &PlantState) -> Self {
-        match s.momenta {
-            Momenta::Locked { p } => RatesInput::Locked([p.x, p.y, p.z, s.theta].map(f64::to_bits)),
-            Momenta::Revolute { p, p_theta } => {
-                RatesInput::Revolute([p.x, p.y, p.z, p_theta, s.theta].map(f64::to_bits))
-            }
-            Momenta::Spherical { p_b, p_a } => {
-                let mut bits = [0; 24];
-                let values = p_b
-                    .iter()
-                    .chain(p_a.iter())
-                    .chain(s.r_b.matrix().iter())
-                    .chain(s.r_a.matrix().iter());
-                for (b, x) in bits.iter_mut().zip(values) {
-                    *b = x.to_bits();
-                }
-                RatesInput::Spherical(bits)
-            }
-        }
+    fn of(s: &PlantState) -> Option<Self> {
+        let key = match s.momenta {
+            Momenta::Locked { p } => [p.x, p.y, p.z, 0.0, s.theta],
+            Momenta::Revolute { p, p_theta } => [p.x, p.y, p.z, p_theta, s.theta],
+            Momenta::Spherical { .. } => return None,
+        };
+        Some(RatesInput(key.map(f64::to_bits)))
     }
 }
 
@@ -694,7 +682,7 @@ impl Plant {
             lock,
             newton_tol: NEWTON_TOL,
             axis,
-            rates_end: None,
+            rates_memo: Box::new(Cell::new(None)),
             state: PlantState {
                 t: 0.0,
                 r_b,
@@ -918,10 +906,18 @@ impl Plant {
     }
 
     /// [`Plant::rates`], with the (unreachable) failures as errors.
+    #[inline(never)]
     fn try_rates(&self) -> Result<Rates, PlantError> {
-        match &self.rates_end {
-            Some((input, rates)) if *input == RatesInput::of(&self.state) => Ok(*rates),
-            _ => self.rates_of(&self.state),
+        let Some(input) = RatesInput::of(&self.state) else {
+            return self.rates_of(&self.state);
+        };
+        match self.rates_memo.get() {
+            Some((memo, rates)) if memo == input => Ok(rates),
+            _ => {
+                let rates = self.rates_of(&self.state)?;
+                self.rates_memo.set(Some((input, rates)));
+                Ok(rates)
+            }
         }
     }
 
@@ -1127,11 +1123,6 @@ impl Plant {
             self.step_subdividing(h, &cmd, t_end, 0)?;
         }
         self.state.cmd = cmd(self.state.t);
-        // (A failure, unreachable for a plant, is reported where the rates are needed.)
-        self.rates_end = self
-            .rates_of(&self.state)
-            .ok()
-            .map(|rates| (RatesInput::of(&self.state), rates));
         Ok(())
     }
 
