@@ -354,9 +354,11 @@ impl TimeSeriesRecorder {
         // A new file replaces an old regular file instead of the old one being truncated: ext4
         // starts the writeback of a file truncated and rewritten when it is closed
         // (`auto_da_alloc`), which the end of the run would wait for (0.1 ms of a 1.3 ms flip).
-        // Anything else (a symbolic link, a device such as /dev/stdout) is written through as
-        // before. If the old file cannot be removed, creating the new one says why.
-        if std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_file()) {
+        // Anything else (a symbolic link, a device such as /dev/stdout, a read-only file) is
+        // opened as before. If the old file cannot be removed, creating the new one says why.
+        if std::fs::symlink_metadata(path)
+            .is_ok_and(|m| m.file_type().is_file() && !m.permissions().readonly())
+        {
             let _ = std::fs::remove_file(path);
         }
         let file = std::fs::File::create(path).map_err(|e| Error::Output {

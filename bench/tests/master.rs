@@ -162,7 +162,7 @@ fn rollback_retries_discarded_steps_in_halves() {
 
 /// A run's `results.csv` replaces an old regular file (a new file: a hard link to the old one
 /// keeps the old rows) and is written through a symbolic link (the link stays, its target gets
-/// the rows).
+/// the rows). A read-only one is left to the file system's permissions (not removed).
 #[cfg(unix)]
 #[test]
 fn results_replace_an_old_file_and_are_written_through_a_link() {
@@ -190,4 +190,23 @@ fn results_replace_an_old_file_and_are_written_through_a_link() {
         .file_type()
         .is_symlink());
     assert_eq!(std::fs::read_to_string(&target).unwrap(), rows);
+
+    std::fs::remove_file(&results).unwrap();
+    std::fs::write(&results, "old rows\n").unwrap();
+    let mut readonly = std::fs::metadata(&results).unwrap().permissions();
+    readonly.set_readonly(true);
+    std::fs::set_permissions(&results, readonly).unwrap();
+    std::fs::hard_link(&results, dir.join("old2.csv")).unwrap();
+    // As root the file is opened and rewritten in place; otherwise the run is refused. Either
+    // way it is not replaced: the hard link sees what the path holds.
+    let outcome = run_system(&sys, Some(&dir), &[], false);
+    let now = std::fs::read_to_string(&results).unwrap();
+    assert_eq!(std::fs::read_to_string(dir.join("old2.csv")).unwrap(), now);
+    match outcome {
+        Ok(_) => assert_eq!(now, rows),
+        Err(e) => {
+            assert!(e.to_string().contains("results.csv"), "{e}");
+            assert_eq!(now, "old rows\n");
+        }
+    }
 }
