@@ -117,7 +117,7 @@ pub fn run_system_with(
         record.extend(figure_variables(master.units(), &file.flip, &hil));
     }
     let mut recorder = TimeSeriesRecorder::new(master.units(), &record, true)?;
-    recorder.reserve(master.experiment().steps() + 1);
+    recorder.reserve(master.experiment().steps().saturating_add(1));
     if plots {
         // Before the run (a HIL flight cannot be repeated for a typo in a plot).
         check_plots(path, &file, &recorder, flip_run)?;
@@ -644,7 +644,7 @@ pub fn simulate_fmu(
     master.initialize()?;
     let specs: Vec<String> = opts.record.iter().map(|r| format!("{name}.{r}")).collect();
     let mut recorder = TimeSeriesRecorder::new(master.units(), &specs, false)?;
-    recorder.reserve(master.experiment().steps() + 1);
+    recorder.reserve(master.experiment().steps().saturating_add(1));
     if let Some(path) = &opts.output {
         recorder.stream_to(path)?;
     }
