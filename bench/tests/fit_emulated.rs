@@ -79,13 +79,16 @@ fn two_emulated_flights_identify_the_perturbed_robot() {
     let start = std::time::Instant::now();
     for seed in 0..n {
         let name = format!("fit-emulated-{seed}");
+        // As systems/hil-emulated-perturbed.toml: the link is 5 ms late by design, so the
+        // pre-flight allows the default 10 ms of round trip on top of it.
         let system = common::hil_variant(&name, |b| {
             common::with_hil(
                 b,
                 &format!(
                     "[unit.hil.emulator]\nseed = {seed}\ndelay_ms = {DELAY_MS}\nnoise_deg = 0.1\nframe_loss = 0.1\n\
                      [unit.hil.emulator.plant]\nJ_body_xx = 9.96177e-6\nJ_body_yy = 1.2285e-5\n\
-                     J_body_zz = 2.59077e-6\nm_app = 3.84e-3\nservo_kv = 4e-4\n"
+                     J_body_zz = 2.59077e-6\nm_app = 3.84e-3\nservo_kv = 4e-4\n\
+                     [unit.hil.preflight]\nmax_round_trip_ms = 15.0\n"
                 ),
             )
         });
