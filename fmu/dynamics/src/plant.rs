@@ -906,7 +906,6 @@ impl Plant {
     }
 
     /// [`Plant::rates`], with the (unreachable) failures as errors.
-    #[inline(never)]
     fn try_rates(&self) -> Result<Rates, PlantError> {
         let Some(input) = RatesInput::of(&self.state) else {
             return self.rates_of(&self.state);
