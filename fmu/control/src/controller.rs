@@ -451,8 +451,10 @@ pub struct ControllerOutput {
 }
 
 /// Everything that changes from sample to sample: `Controller::state`/`set_state` (and the serde
-/// form of [`Controller`]) give bit-exact save and restore.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+/// form of [`Controller`]) give bit-exact save and restore. `Copy`: the rollback copy of
+/// [`Controller::step`] and the source state [`Controller::step_from`] starts from are one block
+/// copy, not a field-by-field clone.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct ControllerState {
     /// Samples taken.
     pub samples: u64,
@@ -672,6 +674,45 @@ pub struct JointEstimate {
     pub theta: f64,
     /// Relative rate (body frame, rad/s).
     pub rate: Vector3<f64>,
+    /// The revolute angle's sine and cosine as the servo's sub-steps left them (advanced by
+    /// angle addition): the next sample starts from them instead of calling `sin_cos` while
+    /// they belong to `theta` ([`CarriedTrig::theta`]); `None`, or a `theta` changed since,
+    /// takes them from the angle.
+    #[serde(default)]
+    pub trig: Option<CarriedTrig>,
+}
+
+/// A revolute angle's sine and cosine carried from one sample to the next (see
+/// [`JointEstimate::trig`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct CarriedTrig {
+    /// The angle they belong to (rad): they are used only while the estimate's angle is this,
+    /// bit for bit.
+    pub theta: f64,
+    /// `sin theta`.
+    pub sin: f64,
+    /// `cos theta`.
+    pub cos: f64,
+    /// Samples they have been carried since taken from the angle.
+    pub age: u32,
+}
+
+impl CarriedTrig {
+    /// Samples a carried sine and cosine live before the next sample takes them from the angle
+    /// again. Over 16 samples of five sub-steps they part from `sin_cos(theta)` by the rounding
+    /// of the 80 additions to `theta` itself (at most 40 ulp of `theta`) and of the angle
+    /// additions: 5e-14 on a swing of +-15 rad.
+    pub const REFRESH: u32 = 16;
+
+    /// How far `(sin, cos)` may be from `sin_cos(theta)` in a valid state
+    /// ([`Controller::check_state`]), per radian of `|theta|` above 1: a hundred times what
+    /// [`CarriedTrig::REFRESH`] samples accumulate, far below what would change a command.
+    pub const TOLERANCE: f64 = 1e-12;
+
+    /// [`CarriedTrig::TOLERANCE`] at the angle `theta`.
+    pub fn tolerance(theta: f64) -> f64 {
+        Self::TOLERANCE * theta.abs().max(1.0)
+    }
 }
 
 impl JointEstimate {
@@ -681,7 +722,14 @@ impl JointEstimate {
             q: So3::exp(&(theta * n)),
             theta,
             rate: Vector3::zeros(),
+            trig: None,
         }
+    }
+
+    /// The carried sine and cosine, if they belong to the current angle.
+    fn carried_trig(&self) -> Option<CarriedTrig> {
+        self.trig
+            .filter(|t| t.theta.to_bits() == self.theta.to_bits())
     }
 }
 
@@ -714,11 +762,15 @@ impl JointModel {
 
     /// `(sin theta, cos theta)` of a revolute estimate's angle (unused otherwise: `(0, 1)`),
     /// for [`JointModel::body_rate_with`] and [`JointModel::advance_with`]: a caller that needs
-    /// both at the same estimate computes it once.
+    /// both at the same estimate computes it once. The values the last servo advance carried
+    /// ([`JointEstimate::trig`]) where they belong to the angle, else `sin_cos`.
     pub fn sin_cos(&self, est: &JointEstimate) -> (f64, f64) {
         match self.geo.joint {
             JointKind::Spherical => (0.0, 1.0),
-            _ => est.theta.sin_cos(),
+            _ => match est.carried_trig() {
+                Some(t) => (t.sin, t.cos),
+                None => est.theta.sin_cos(),
+            },
         }
     }
 
@@ -902,6 +954,8 @@ struct AxisMotion {
     w: f64,
     theta: f64,
     sin_cos: (f64, f64),
+    /// Samples since `sin_cos` was taken from the angle ([`CarriedTrig::age`]).
+    age: u32,
 }
 
 impl AxisMotion {
@@ -911,6 +965,7 @@ impl AxisMotion {
             w: n.dot(&est.rate),
             theta: est.theta,
             sin_cos,
+            age: est.carried_trig().map_or(0, |t| t.age),
         }
     }
 
@@ -952,10 +1007,18 @@ impl AxisMotion {
         Ok(())
     }
 
-    /// Writes the rate (along `n`) and angle back.
+    /// Writes the rate (along `n`) and angle back, with the sine and cosine to carry to the
+    /// next sample unless they are due to be taken from the angle again.
     fn store(self, est: &mut JointEstimate, n: &Vector3<f64>) {
         est.rate = self.w * n;
         est.theta = self.theta;
+        let age = self.age + 1;
+        est.trig = (age < CarriedTrig::REFRESH).then_some(CarriedTrig {
+            theta: self.theta,
+            sin: self.sin_cos.0,
+            cos: self.sin_cos.1,
+            age,
+        });
     }
 }
 
@@ -982,6 +1045,9 @@ pub struct Controller {
     params: Arc<ControllerParams>,
     joint: JointModel,
     governor: ReferenceGovernor,
+    /// Eq. 4's margin for the body inertia `J_b`, the governor's unless `gov_mv_locked`
+    /// (formed once, not per sample).
+    eq4_body: ExistenceMargin,
     r_d: So3,
     state: ControllerState,
 }
@@ -1087,6 +1153,7 @@ impl Controller {
             iterations: params.gov_iterations,
         });
         let n = joint.geo.n;
+        let eq4_body = ExistenceMargin::new(&joint.geo.j_b);
         let state = ControllerState {
             joint: JointEstimate::at_rest(params.model.theta0, &n),
             motion: JointEstimate::at_rest(params.model.theta0, &n),
@@ -1105,6 +1172,7 @@ impl Controller {
             params: Arc::new(params),
             joint,
             governor,
+            eq4_body,
             state: ControllerState { last, ..state },
         })
     }
@@ -1185,6 +1253,18 @@ impl Controller {
         for e in [&s.joint, &s.motion] {
             if !(e.theta.is_finite() && finite3(&e.rate)) {
                 return bad("joint estimate not finite");
+            }
+            if let Some(t) = e.carried_trig() {
+                let (sin, cos) = t.theta.sin_cos();
+                let off = (t.sin - sin).abs().max((t.cos - cos).abs());
+                let tolerance = CarriedTrig::tolerance(t.theta);
+                if off.is_nan() || off > tolerance {
+                    return bad(&format!(
+                        "the carried (sin, cos) = ({}, {}) of the joint angle {} are {off:e} \
+                         from its sine and cosine (at most {tolerance:e})",
+                        t.sin, t.cos, t.theta,
+                    ));
+                }
             }
         }
         let o = &s.last;
@@ -1354,7 +1434,7 @@ impl Controller {
     /// A failure of the nominal model ([`ControllerError`], impossible for validated parameters
     /// and finite inputs) leaves the state as it was before the call.
     pub fn step(&mut self, meas: &Measurement) -> Result<ControllerOutput, ControllerError> {
-        let before = self.state.clone();
+        let before = self.state;
         let result = self.step_unchecked(meas);
         if result.is_err() {
             self.state = before;
@@ -1374,13 +1454,13 @@ impl Controller {
         meas: &Measurement,
     ) -> Result<ControllerOutput, ControllerError> {
         if Arc::ptr_eq(&self.params, &source.params) || self.params == source.params {
-            self.state.clone_from(&source.state);
+            self.state = source.state;
         } else {
             self.clone_from(source);
         }
         let result = self.step_unchecked(meas);
         if result.is_err() {
-            self.state.clone_from(&source.state);
+            self.state = source.state;
         }
         result
     }
@@ -1529,7 +1609,11 @@ impl Controller {
         let w_c = self.state.w_c;
         let k_omega = self.params.k_omega;
         let h_mv = self.params.gov_mv_factor * h;
-        let eq4 = ExistenceMargin::new(&j_mv);
+        let eq4 = if self.params.gov_mv_locked {
+            ExistenceMargin::new(&j_mv)
+        } else {
+            self.eq4_body
+        };
         // A candidate's prediction, with the control law's demand, integrated body-rate
         // command and joint-rate command (before the clamp) for it: the chosen candidate's
         // are the sample's (steps 4 and 5).
@@ -1591,7 +1675,8 @@ impl Controller {
         }
         // 6. Trigger, on the attitude and rate when the command (and the fire latch) apply.
         let error_to_target = |r: &So3| {
-            let c = 0.5 * ((self.r_d.transpose() * *r).matrix().trace() - 1.0);
+            // tr(R_d^T R) is the entrywise product's sum: no matrix product.
+            let c = 0.5 * (self.r_d.matrix().dot(r.matrix()) - 1.0);
             c.clamp(-1.0, 1.0).acos()
         };
         let theta_err = error_to_target(&r_p);
@@ -1648,7 +1733,7 @@ impl Controller {
     ///
     /// A failure of the nominal model leaves the state as it was before the call.
     pub fn coast(&mut self, time: f64) -> Result<ControllerOutput, ControllerError> {
-        let before = self.state.clone();
+        let before = self.state;
         let result = self.coast_unchecked(time);
         if result.is_err() {
             self.state = before;
@@ -1780,28 +1865,28 @@ mod tests {
             c.step(&Measurement::attitude(*r.matrix(), 0.005 * k as f64))
                 .unwrap();
         }
-        let good = c.state().clone();
+        let good = *c.state();
         let refused = |c: &mut Controller, s: ControllerState, needle: &str| {
             let e = c.set_state(s).unwrap_err();
             assert!(e.to_string().contains(needle), "{e}");
         };
         // A track longer than its arrays once panicked on slicing.
-        let mut s = good.clone();
+        let mut s = good;
         s.track.len = ModelTrack::LEN + 1;
         refused(&mut c, s, "model track of 9 points");
-        let mut s = good.clone();
+        let mut s = good;
         s.track.times[1] = s.track.times[0];
         refused(&mut c, s, "increasing times");
-        let mut s = good.clone();
+        let mut s = good;
         s.w_c.x = f64::NAN;
         refused(&mut c, s, "not finite");
-        let mut s = good.clone();
+        let mut s = good;
         s.gamma = Some(So3::from_matrix(&(So3::ry(1.0).matrix() * 1.01), 1.0).unwrap());
         refused(&mut c, s, "not a rotation");
-        let mut s = good.clone();
+        let mut s = good;
         s.delay_id.residual[0] = -1.0;
         refused(&mut c, s, "delay identification");
-        let mut s = good.clone();
+        let mut s = good;
         s.last.omega_cmd.y = f64::INFINITY;
         refused(&mut c, s, "last output");
         assert_eq!(c.state(), &good, "unchanged");
@@ -2018,6 +2103,73 @@ mod tests {
                 pair[1]
             );
         }
+    }
+
+    /// The sine and cosine a servo advance carries to the next sample stay within 2e-13 of the
+    /// angle's own on a +-15 rad swing (40 ulp of the angle, the bound of its own rounding over
+    /// `CarriedTrig::REFRESH` samples; far inside `CarriedTrig::TOLERANCE`) and are taken from
+    /// the angle again
+    /// every `CarriedTrig::REFRESH` samples; they are used only for the angle they belong to,
+    /// and a state whose carried values do not belong to its angle is refused.
+    #[test]
+    fn carried_sine_and_cosine_stay_on_the_angle_and_are_refreshed() {
+        let m = PlantParams::default();
+        let joint = JointModel::new(&m).unwrap();
+        let n = joint.geo.n;
+        let mut pair = [
+            JointEstimate::at_rest(0.3, &n),
+            JointEstimate::at_rest(-1.1, &n),
+        ];
+        let (mut worst, mut swing, mut refreshed, mut oldest) = (0.0f64, 0.0f64, 0, 0);
+        for k in 0..2000 {
+            // Swings of +-150 rad/s: up to 0.15 rad per 1 ms sub-step.
+            let cmd = (150.0 * (0.05 * k as f64).sin()) * n;
+            let [a, b] = &mut pair;
+            let (sa, sb) = (joint.sin_cos(a), joint.sin_cos(b));
+            joint
+                .advance_pair_with((a, sa), (b, sb), &m, &cmd, 0.005, true)
+                .unwrap();
+            for est in &pair {
+                swing = swing.max(est.theta.abs());
+                match est.trig {
+                    Some(t) => {
+                        assert_eq!(t.theta.to_bits(), est.theta.to_bits());
+                        let (sin, cos) = est.theta.sin_cos();
+                        worst = worst.max((t.sin - sin).abs()).max((t.cos - cos).abs());
+                        oldest = oldest.max(t.age);
+                        assert_eq!(joint.sin_cos(est), (t.sin, t.cos));
+                    }
+                    None => refreshed += 1,
+                }
+            }
+        }
+        assert!(worst < 2e-13, "carried sine and cosine {worst:e} off");
+        assert!(swing > 10.0, "the estimates swung to {swing} rad only");
+        assert_eq!(oldest, CarriedTrig::REFRESH - 1);
+        assert_eq!(refreshed, 2 * 2000 / CarriedTrig::REFRESH as usize);
+        // An angle changed since (a state set by hand) takes its own sine and cosine.
+        let mut moved = pair[0];
+        moved.theta += 0.5;
+        assert_eq!(joint.sin_cos(&moved), moved.theta.sin_cos());
+        // A state whose carried values belong to its angle but are wrong is refused; one whose
+        // values belong to another angle is accepted (they are not used).
+        let mut c = Controller::new(ControllerParams::default()).unwrap();
+        let mut s = *c.state();
+        s.joint.trig = Some(CarriedTrig {
+            theta: s.joint.theta,
+            sin: s.joint.theta.sin() + 1e-9,
+            cos: s.joint.theta.cos(),
+            age: 1,
+        });
+        let e = c.set_state(s).unwrap_err();
+        assert!(e.to_string().contains("carried (sin, cos)"), "{e}");
+        s.joint.trig.as_mut().unwrap().theta += 1.0;
+        c.set_state(s).unwrap();
+        // A state written before the field existed reads as carrying nothing.
+        let mut json = serde_json::to_value(*c.state()).unwrap();
+        json["joint"].as_object_mut().unwrap().remove("trig");
+        let old: ControllerState = serde_json::from_value(json).unwrap();
+        assert_eq!(old.joint.trig, None);
     }
 
     /// The rate observer corrects an estimate, never the first sample's assumed rest: a body

@@ -619,7 +619,7 @@ fn state_save_and_restore_is_bit_exact() {
     // TOML: Rust's float formatting and parsing round-trip exactly (serde_json's default
     // parser does not guarantee the last bit; its `float_roundtrip` feature does).
     let text = toml::to_string(&ctl).unwrap();
-    let saved_state = ctl.state().clone();
+    let saved_state = *ctl.state();
     let saved_plant = plant.state().clone();
     let a = drive(&mut ctl, &mut plant, 40);
     // Restore from text into a fresh controller, and by set_state into the running one.

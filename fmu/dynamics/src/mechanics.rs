@@ -189,11 +189,13 @@ impl JointInertiaTrig {
     fn eval(&self, c: f64, s: f64, with_slope: bool) -> (f64, f64, f64) {
         let [mut d, mut n] = self.constant;
         let (mut dd, mut dn) = (0.0, 0.0);
-        // (ck, sk) = (cos k theta, sin k theta) by complex multiplication.
-        let (mut ck, mut sk) = (1.0, 0.0);
         let degree = self.degree;
-        for (t, dt) in self.terms[..degree].iter().zip(&self.slope_terms[..degree]) {
-            (ck, sk) = (ck * c - sk * s, sk * c + ck * s);
+        let multiples = multiple_angles(c, s, degree);
+        for ((t, dt), &(ck, sk)) in self.terms[..degree]
+            .iter()
+            .zip(&self.slope_terms[..degree])
+            .zip(&multiples)
+        {
             d += t[0] * ck + t[1] * sk;
             n += t[2] * ck + t[3] * sk;
             if with_slope {
@@ -207,6 +209,25 @@ impl JointInertiaTrig {
         let ratio = n * inv_d;
         (self.corner - ratio, (ratio * dd - dn) * inv_d, d)
     }
+}
+
+/// `(cos k theta, sin k theta)` for `k = 1..=degree` (zeros above) from `(c, s) =
+/// (cos theta, sin theta)` by complex multiplication, in a tree (each multiple from two of at
+/// most half its order: at most three dependent products deep, not `degree` as in the chain
+/// `k -> k + 1`), for the controller's sub-steps, whose evaluations chain.
+#[inline(always)]
+fn multiple_angles(c: f64, s: f64, degree: usize) -> [(f64, f64); JOINT_INERTIA_DEGREE] {
+    let times = |(a, b): (f64, f64), (x, y): (f64, f64)| (a * x - b * y, b * x + a * y);
+    let m1 = (c, s);
+    let m2 = times(m1, m1);
+    let m3 = times(m2, m1);
+    let m4 = times(m2, m2);
+    let (m5, m6) = if degree > 4 {
+        (times(m4, m1), times(m3, m3))
+    } else {
+        ((0.0, 0.0), (0.0, 0.0))
+    };
+    [m1, m2, m3, m4, m5, m6]
 }
 
 /// `K` trigonometric polynomials of degree at most 6 in the joint angle, by their Fourier

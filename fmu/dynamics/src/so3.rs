@@ -52,25 +52,26 @@ pub(crate) fn sinc_and_versinc(x: f64) -> (f64, f64) {
 
 /// `(sin x, cos x)`: below 0.25 rad by their Taylor series (to `x^11` and `x^12`; truncation
 /// below 1e-17, a tenth of the cost of the library call), else [`f64::sin_cos`]. For advancing
-/// an angle's sine and cosine by small increments (angle addition).
+/// an angle's sine and cosine by small increments (angle addition), where the result feeds the
+/// next increment: the series are summed in Estrin's scheme (powers `y = x^2`, `y^2`, `y^4`
+/// side by side, half the dependent operations of Horner's), as `x - x u` and `1 - v` so
+/// that the last operation rounds once at the result's magnitude.
 #[inline]
 pub fn sin_cos_small(x: f64) -> (f64, f64) {
     if x.abs() >= 0.25 {
         return x.sin_cos();
     }
-    // Horner in x^2 with the coefficients 1/k! folded at compile time (no division chain).
-    let x2 = x * x;
-    let sin = x
-        * (1.0
-            - x2 * (1.0 / 6.0
-                - x2 * (1.0 / 120.0
-                    - x2 * (1.0 / 5040.0 - x2 * (1.0 / 362880.0 - x2 * (1.0 / 39916800.0))))));
-    let cos = 1.0
-        - x2 * (0.5
-            - x2 * (1.0 / 24.0
-                - x2 * (1.0 / 720.0
-                    - x2 * (1.0 / 40320.0 - x2 * (1.0 / 3628800.0 - x2 * (1.0 / 479001600.0))))));
-    (sin, cos)
+    // The coefficients 1/k! are folded at compile time (no division chain).
+    let y = x * x;
+    let y2 = y * y;
+    let y4 = y2 * y2;
+    // u = y/3! - y^2/5! + y^3/7! - y^4/9! + y^5/11!
+    let u = (y * (1.0 / 6.0) - y2 * (1.0 / 120.0 - y * (1.0 / 5040.0)))
+        - y4 * (1.0 / 362880.0 - y * (1.0 / 39916800.0));
+    // v = y/2! - y^2/4! + y^3/6! - y^4/8! + y^5/10! - y^6/12!
+    let v = (y * 0.5 - y2 * (1.0 / 24.0 - y * (1.0 / 720.0)))
+        - y4 * ((1.0 / 40320.0 - y * (1.0 / 3628800.0)) + y2 * (1.0 / 479001600.0));
+    (x - x * u, 1.0 - v)
 }
 
 /// `exp(hat(w)) - I`, computed without forming the identity, so that a small rotation's
@@ -224,18 +225,22 @@ impl So3 {
         // X <- X + X (I - X^T X) / 2 converges quadratically to the same polar factor, at a tenth
         // of the SVD's cost. Once the error is at the 1e-15 level one more step takes it to
         // round-off (the iterates approach from one side, so stopping at the threshold would
-        // leave a bias). Anything else, or no convergence, takes the SVD.
+        // leave a bias); an input already there (a rotation computed in floating point) takes
+        // that one step only. Anything else, or no convergence, takes the SVD. The errors are
+        // compared squared (no square root on the path).
+        const START: f64 = 0.1 * 0.1;
+        const DONE: f64 = 4e-15 * 4e-15;
         let eye = Matrix3::identity();
         let mut x = *m;
         let mut e = eye - x.transpose() * x;
-        if e.norm() <= 0.1 {
-            for _ in 0..8 {
+        if e.norm_squared() <= START {
+            for _ in 0..9 {
+                let done = e.norm_squared() <= DONE;
                 x += 0.5 * (x * e);
-                e = eye - x.transpose() * x;
-                if e.norm() <= 4e-15 {
-                    x += 0.5 * (x * e);
+                if done {
                     return Ok(So3(x));
                 }
+                e = eye - x.transpose() * x;
             }
         }
         let svd = m.svd(true, true);
@@ -292,9 +297,14 @@ impl So3 {
         let skew = vee(r); // sin(theta) * axis
         let s = skew.norm();
         let c = 0.5 * (r.trace() - 1.0);
+        // theta = atan(s / c) < s / c < 1e-4 (a small rotation, e.g. between a converged
+        // reference and its goal): no `atan2` needed.
+        if c > 0.0 && s < 1e-4 * c {
+            // theta / sin(theta) = 1 + theta^2/6 + ...
+            return skew * (1.0 + s * s / 6.0);
+        }
         let theta = s.atan2(c);
         if theta < 1e-4 {
-            // theta / sin(theta) = 1 + theta^2/6 + ...
             return skew * (1.0 + s * s / 6.0);
         }
         if c > -0.7 {
