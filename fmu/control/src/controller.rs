@@ -675,9 +675,9 @@ pub struct JointEstimate {
     /// Relative rate (body frame, rad/s).
     pub rate: Vector3<f64>,
     /// The revolute angle's sine and cosine as the servo's sub-steps left them (advanced by
-    /// angle addition): the next sample starts from them instead of calling `sin_cos` while
-    /// they belong to `theta` ([`CarriedTrig::theta`]); `None`, or a `theta` changed since,
-    /// takes them from the angle.
+    /// angle addition; revolute joint with `bob_servo_model` only): the next sample starts from
+    /// them instead of calling `sin_cos` while they belong to `theta` ([`CarriedTrig::theta`]);
+    /// `None`, or a `theta` changed since, takes them from the angle.
     #[serde(default)]
     pub trig: Option<CarriedTrig>,
 }
@@ -693,20 +693,22 @@ pub struct CarriedTrig {
     pub sin: f64,
     /// `cos theta`.
     pub cos: f64,
-    /// Samples they have been carried since taken from the angle.
+    /// Sub-steps (angle additions) they have been advanced by since taken from the angle.
     pub age: u32,
 }
 
 impl CarriedTrig {
-    /// Samples a carried sine and cosine live before the next sample takes them from the angle
-    /// again. Over 16 samples of five sub-steps they part from `sin_cos(theta)` by the rounding
-    /// of the 80 additions to `theta` itself (at most 40 ulp of `theta`) and of the angle
-    /// additions: 5e-14 on a swing of +-15 rad.
-    pub const REFRESH: u32 = 16;
+    /// Angle additions a carried sine and cosine take before the next sample takes them from
+    /// the angle again (with 5 ms samples of five sub-steps: every 16th sample; a sample of
+    /// 80 sub-steps or more never carries them). They part from `sin_cos(theta)` by the
+    /// rounding of those additions to `theta` itself (at most 40 ulp of `theta`) and of the
+    /// angle additions (about 2e-16 each): at most 2.5e-14 per radian of `|theta|` above 1,
+    /// 4.9e-14 measured on a swing of +-15 rad.
+    pub const MAX_ADDITIONS: u32 = 80;
 
     /// How far `(sin, cos)` may be from `sin_cos(theta)` in a valid state
-    /// ([`Controller::check_state`]), per radian of `|theta|` above 1: a hundred times what
-    /// [`CarriedTrig::REFRESH`] samples accumulate, far below what would change a command.
+    /// ([`Controller::check_state`]), per radian of `|theta|` above 1: 40 times the bound of
+    /// [`CarriedTrig::MAX_ADDITIONS`], far below what would change a command.
     pub const TOLERANCE: f64 = 1e-12;
 
     /// [`CarriedTrig::TOLERANCE`] at the angle `theta`.
@@ -954,7 +956,7 @@ struct AxisMotion {
     w: f64,
     theta: f64,
     sin_cos: (f64, f64),
-    /// Samples since `sin_cos` was taken from the angle ([`CarriedTrig::age`]).
+    /// Angle additions since `sin_cos` was taken from the angle ([`CarriedTrig::age`]).
     age: u32,
 }
 
@@ -1004,6 +1006,7 @@ impl AxisMotion {
         let step = dt * self.w;
         self.theta += step;
         self.sin_cos = advance_sin_cos(self.sin_cos, step);
+        self.age = self.age.saturating_add(1);
         Ok(())
     }
 
@@ -1012,12 +1015,11 @@ impl AxisMotion {
     fn store(self, est: &mut JointEstimate, n: &Vector3<f64>) {
         est.rate = self.w * n;
         est.theta = self.theta;
-        let age = self.age + 1;
-        est.trig = (age < CarriedTrig::REFRESH).then_some(CarriedTrig {
+        est.trig = (self.age < CarriedTrig::MAX_ADDITIONS).then_some(CarriedTrig {
             theta: self.theta,
             sin: self.sin_cos.0,
             cos: self.sin_cos.1,
-            age,
+            age: self.age,
         });
     }
 }
@@ -1212,7 +1214,9 @@ impl Controller {
 
     /// Whether `s` can be a controller's state: every number finite, every rotation on SO(3)
     /// (to 1e-8), the model track at most [`ModelTrack::LEN`] points at increasing times, the
-    /// identification's sums >= 0.
+    /// identification's sums >= 0, the joint estimates' carried sines and cosines those of
+    /// their angles ([`CarriedTrig::tolerance`]) and younger than
+    /// [`CarriedTrig::MAX_ADDITIONS`].
     pub fn check_state(s: &ControllerState) -> Result<(), ControllerError> {
         let bad = |what: &str| Err(ControllerError(format!("invalid controller state: {what}")));
         let finite = |xs: &[f64]| xs.iter().all(|x| x.is_finite());
@@ -1254,15 +1258,27 @@ impl Controller {
             if !(e.theta.is_finite() && finite3(&e.rate)) {
                 return bad("joint estimate not finite");
             }
-            if let Some(t) = e.carried_trig() {
+            // Every carried pair, used now or not: its angle may come back bit for bit.
+            if let Some(t) = e.trig {
                 let (sin, cos) = t.theta.sin_cos();
                 let off = (t.sin - sin).abs().max((t.cos - cos).abs());
                 let tolerance = CarriedTrig::tolerance(t.theta);
-                if off.is_nan() || off > tolerance {
+                // (`f64::max` drops a NaN: the values' finiteness is checked on its own.)
+                let finite = [t.theta, t.sin, t.cos].iter().all(|x| x.is_finite());
+                if !finite || off > tolerance {
                     return bad(&format!(
                         "the carried (sin, cos) = ({}, {}) of the joint angle {} are {off:e} \
                          from its sine and cosine (at most {tolerance:e})",
                         t.sin, t.cos, t.theta,
+                    ));
+                }
+                if t.age >= CarriedTrig::MAX_ADDITIONS {
+                    return bad(&format!(
+                        "the carried (sin, cos) of the joint angle {} are {} angle additions \
+                         old (at most {})",
+                        t.theta,
+                        t.age,
+                        CarriedTrig::MAX_ADDITIONS - 1
                     ));
                 }
             }
@@ -2106,10 +2122,10 @@ mod tests {
     }
 
     /// The sine and cosine a servo advance carries to the next sample stay within 2e-13 of the
-    /// angle's own on a +-15 rad swing (40 ulp of the angle, the bound of its own rounding over
-    /// `CarriedTrig::REFRESH` samples; far inside `CarriedTrig::TOLERANCE`) and are taken from
-    /// the angle again
-    /// every `CarriedTrig::REFRESH` samples; they are used only for the angle they belong to,
+    /// angle's own on a +-15 rad swing (their rounding bound there: 40 ulp of 15 rad plus 80
+    /// angle additions, 8.7e-14; the tolerance 1.5e-11) and are taken from the angle again
+    /// after `CarriedTrig::MAX_ADDITIONS` sub-steps; they are used only for the angle they
+    /// belong to,
     /// and a state whose carried values do not belong to its angle is refused.
     #[test]
     fn carried_sine_and_cosine_stay_on_the_angle_and_are_refreshed() {
@@ -2145,26 +2161,41 @@ mod tests {
         }
         assert!(worst < 2e-13, "carried sine and cosine {worst:e} off");
         assert!(swing > 10.0, "the estimates swung to {swing} rad only");
-        assert_eq!(oldest, CarriedTrig::REFRESH - 1);
-        assert_eq!(refreshed, 2 * 2000 / CarriedTrig::REFRESH as usize);
+        // Five sub-steps per 5 ms sample: carried 15 samples, taken from the angle at the 16th.
+        assert_eq!(oldest, CarriedTrig::MAX_ADDITIONS - 5);
+        assert_eq!(refreshed, 2 * 2000 / 16);
         // An angle changed since (a state set by hand) takes its own sine and cosine.
         let mut moved = pair[0];
         moved.theta += 0.5;
         assert_eq!(joint.sin_cos(&moved), moved.theta.sin_cos());
-        // A state whose carried values belong to its angle but are wrong is refused; one whose
-        // values belong to another angle is accepted (they are not used).
+        // A state is refused whose carried values are not their angle's (whether that is the
+        // estimate's angle now or not: it may come back), or older than a refresh allows; the
+        // values of another angle than the estimate's are accepted when they are that angle's.
         let mut c = Controller::new(ControllerParams::default()).unwrap();
-        let mut s = *c.state();
-        s.joint.trig = Some(CarriedTrig {
-            theta: s.joint.theta,
-            sin: s.joint.theta.sin() + 1e-9,
-            cos: s.joint.theta.cos(),
-            age: 1,
-        });
-        let e = c.set_state(s).unwrap_err();
-        assert!(e.to_string().contains("carried (sin, cos)"), "{e}");
-        s.joint.trig.as_mut().unwrap().theta += 1.0;
-        c.set_state(s).unwrap();
+        let good = *c.state();
+        let carrying = |theta: f64, sin_off: f64, age: u32| {
+            let mut s = good;
+            s.joint.trig = Some(CarriedTrig {
+                theta,
+                sin: theta.sin() + sin_off,
+                cos: theta.cos(),
+                age,
+            });
+            s
+        };
+        let theta = good.joint.theta;
+        for (s, needle) in [
+            (carrying(theta, 1e-9, 5), "carried (sin, cos)"),
+            (carrying(theta + 1.0, f64::NAN, 5), "carried (sin, cos)"),
+            (carrying(f64::INFINITY, 0.0, 5), "carried (sin, cos)"),
+            (carrying(theta, 0.0, u32::MAX), "angle additions old"),
+        ] {
+            let e = c.set_state(s).unwrap_err();
+            assert!(e.to_string().contains(needle), "{e}");
+        }
+        c.set_state(carrying(theta + 1.0, 0.0, 5)).unwrap();
+        c.set_state(carrying(theta, 1e-13, CarriedTrig::MAX_ADDITIONS - 1))
+            .unwrap();
         // A state written before the field existed reads as carrying nothing.
         let mut json = serde_json::to_value(*c.state()).unwrap();
         json["joint"].as_object_mut().unwrap().remove("trig");

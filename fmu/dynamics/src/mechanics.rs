@@ -211,10 +211,10 @@ impl JointInertiaTrig {
     }
 }
 
-/// `(cos k theta, sin k theta)` for `k = 1..=degree` (zeros above) from `(c, s) =
-/// (cos theta, sin theta)` by complex multiplication, in a tree (each multiple from two of at
-/// most half its order: at most three dependent products deep, not `degree` as in the chain
-/// `k -> k + 1`), for the controller's sub-steps, whose evaluations chain.
+/// `(cos k theta, sin k theta)` for `k = 1..=degree` (zeros above 4 when `degree <= 4`) from
+/// `(c, s) = (cos theta, sin theta)` by complex multiplication in a tree (`m4 = m2^2`,
+/// `m6 = m3^2`, the others `m(k-1) m1`: at most three dependent products deep, not `degree` as
+/// in the chain `k -> k + 1`), for the controller's sub-steps, whose evaluations chain.
 #[inline(always)]
 fn multiple_angles(c: f64, s: f64, degree: usize) -> [(f64, f64); JOINT_INERTIA_DEGREE] {
     let times = |(a, b): (f64, f64), (x, y): (f64, f64)| (a * x - b * y, b * x + a * y);
