@@ -677,7 +677,8 @@ pub struct JointEstimate {
     /// The revolute angle's sine and cosine as the servo's sub-steps left them (advanced by
     /// angle addition; revolute joint with `bob_servo_model` only): the next sample starts from
     /// them instead of calling `sin_cos` while they belong to `theta` ([`CarriedTrig::theta`]);
-    /// `None`, or a `theta` changed since, takes them from the angle.
+    /// a `theta` changed since, or `None` (a state saved before this field existed), takes them
+    /// from the angle.
     #[serde(default)]
     pub trig: Option<CarriedTrig>,
 }
@@ -698,9 +699,9 @@ pub struct CarriedTrig {
 }
 
 impl CarriedTrig {
-    /// Angle additions a carried sine and cosine take before the next sample takes them from
-    /// the angle again (with 5 ms samples of five sub-steps: every 16th sample; a sample of
-    /// 80 sub-steps or more never carries them). They part from `sin_cos(theta)` by the
+    /// Angle additions a carried sine and cosine take before they are taken from the angle
+    /// again, at the end of the sample that reaches this many (with 5 ms samples of five
+    /// sub-steps: every 16th sample; a sample of 80 sub-steps or more, every time). They part from `sin_cos(theta)` by the
     /// rounding of those additions to `theta` itself (at most 40 ulp of `theta`) and of the
     /// angle additions (about 2e-16 each): at most 2.5e-14 per radian of `|theta|` above 1,
     /// 4.9e-14 measured on a swing of +-15 rad.
@@ -711,6 +712,17 @@ impl CarriedTrig {
     /// [`CarriedTrig::MAX_ADDITIONS`], far below what would change a command.
     pub const TOLERANCE: f64 = 1e-12;
 
+    /// `theta`'s own sine and cosine (age 0).
+    pub fn of(theta: f64) -> Self {
+        let (sin, cos) = theta.sin_cos();
+        CarriedTrig {
+            theta,
+            sin,
+            cos,
+            age: 0,
+        }
+    }
+
     /// [`CarriedTrig::TOLERANCE`] at the angle `theta`.
     pub fn tolerance(theta: f64) -> f64 {
         Self::TOLERANCE * theta.abs().max(1.0)
@@ -718,13 +730,13 @@ impl CarriedTrig {
 }
 
 impl JointEstimate {
-    /// At rest at angle `theta` about the unit axis `n`.
+    /// At rest at angle `theta` about the unit axis `n`, carrying its sine and cosine.
     pub fn at_rest(theta: f64, n: &Vector3<f64>) -> Self {
         JointEstimate {
             q: So3::exp(&(theta * n)),
             theta,
             rate: Vector3::zeros(),
-            trig: None,
+            trig: Some(CarriedTrig::of(theta)),
         }
     }
 
@@ -1011,15 +1023,22 @@ impl AxisMotion {
     }
 
     /// Writes the rate (along `n`) and angle back, with the sine and cosine to carry to the
-    /// next sample unless they are due to be taken from the angle again.
+    /// next sample: the advanced ones, or the angle's own when they are due to be taken from
+    /// it again. (Always `Some`: a `None` leaves the option's payload uninitialised, and the
+    /// compiler may read it before the discriminant in [`JointEstimate::carried_trig`], which
+    /// memory checkers report.)
     fn store(self, est: &mut JointEstimate, n: &Vector3<f64>) {
         est.rate = self.w * n;
         est.theta = self.theta;
-        est.trig = (self.age < CarriedTrig::MAX_ADDITIONS).then_some(CarriedTrig {
-            theta: self.theta,
-            sin: self.sin_cos.0,
-            cos: self.sin_cos.1,
-            age: self.age,
+        est.trig = Some(if self.age < CarriedTrig::MAX_ADDITIONS {
+            CarriedTrig {
+                theta: self.theta,
+                sin: self.sin_cos.0,
+                cos: self.sin_cos.1,
+                age: self.age,
+            }
+        } else {
+            CarriedTrig::of(self.theta)
         });
     }
 }
@@ -2147,16 +2166,18 @@ mod tests {
                 .unwrap();
             for est in &pair {
                 swing = swing.max(est.theta.abs());
-                match est.trig {
-                    Some(t) => {
-                        assert_eq!(t.theta.to_bits(), est.theta.to_bits());
-                        let (sin, cos) = est.theta.sin_cos();
-                        worst = worst.max((t.sin - sin).abs()).max((t.cos - cos).abs());
-                        oldest = oldest.max(t.age);
-                        assert_eq!(joint.sin_cos(est), (t.sin, t.cos));
-                    }
-                    None => refreshed += 1,
+                let t = est
+                    .trig
+                    .expect("a servo advance carries the sine and cosine");
+                assert_eq!(t.theta.to_bits(), est.theta.to_bits());
+                let (sin, cos) = est.theta.sin_cos();
+                if t.age == 0 {
+                    refreshed += 1;
+                    assert_eq!((t.sin, t.cos), (sin, cos));
                 }
+                worst = worst.max((t.sin - sin).abs()).max((t.cos - cos).abs());
+                oldest = oldest.max(t.age);
+                assert_eq!(joint.sin_cos(est), (t.sin, t.cos));
             }
         }
         assert!(worst < 2e-13, "carried sine and cosine {worst:e} off");
