@@ -701,10 +701,10 @@ pub struct CarriedTrig {
 impl CarriedTrig {
     /// Angle additions a carried sine and cosine take before they are taken from the angle
     /// again, at the end of the sample that reaches this many (with 5 ms samples of five
-    /// sub-steps: every 16th sample; a sample of 80 sub-steps or more, every time). They part from `sin_cos(theta)` by the
-    /// rounding of those additions to `theta` itself (at most 40 ulp of `theta`) and of the
-    /// angle additions (about 2e-16 each): at most 2.5e-14 per radian of `|theta|` above 1,
-    /// 4.9e-14 measured on a swing of +-15 rad.
+    /// sub-steps: every 16th sample; a sample of 80 sub-steps or more, every time). They part
+    /// from `sin_cos(theta)` by the rounding of those additions to `theta` itself (at most
+    /// 40 ulp of `theta`) and of the angle additions (about 2e-16 each): at most 2.5e-14 per
+    /// radian of `|theta|` above 1, 4.9e-14 measured on a swing of +-15 rad.
     pub const MAX_ADDITIONS: u32 = 80;
 
     /// How far `(sin, cos)` may be from `sin_cos(theta)` in a valid state
@@ -726,6 +726,36 @@ impl CarriedTrig {
     /// [`CarriedTrig::TOLERANCE`] at the angle `theta`.
     pub fn tolerance(theta: f64) -> f64 {
         Self::TOLERANCE * theta.abs().max(1.0)
+    }
+
+    /// Why these cannot be a valid state's (see [`Controller::check_state`]): not finite, not
+    /// their angle's sine and cosine to [`CarriedTrig::tolerance`], or older than
+    /// [`CarriedTrig::MAX_ADDITIONS`]. Checked whether or not they belong to the estimate's
+    /// angle now: that angle may come back bit for bit.
+    pub fn invalid(&self) -> Option<String> {
+        let (sin, cos) = self.theta.sin_cos();
+        let off = (self.sin - sin).abs().max((self.cos - cos).abs());
+        let tolerance = Self::tolerance(self.theta);
+        // (`f64::max` drops a NaN: the values' finiteness is checked on its own.)
+        let finite = [self.theta, self.sin, self.cos]
+            .iter()
+            .all(|x| x.is_finite());
+        if !finite || off > tolerance {
+            return Some(format!(
+                "the carried (sin, cos) = ({}, {}) of the joint angle {} are {off:e} from its \
+                 sine and cosine (at most {tolerance:e})",
+                self.sin, self.cos, self.theta,
+            ));
+        }
+        (self.age >= Self::MAX_ADDITIONS).then(|| {
+            format!(
+                "the carried (sin, cos) of the joint angle {} are {} angle additions old (at \
+                 most {})",
+                self.theta,
+                self.age,
+                Self::MAX_ADDITIONS - 1
+            )
+        })
     }
 }
 
@@ -1277,29 +1307,8 @@ impl Controller {
             if !(e.theta.is_finite() && finite3(&e.rate)) {
                 return bad("joint estimate not finite");
             }
-            // Every carried pair, used now or not: its angle may come back bit for bit.
-            if let Some(t) = e.trig {
-                let (sin, cos) = t.theta.sin_cos();
-                let off = (t.sin - sin).abs().max((t.cos - cos).abs());
-                let tolerance = CarriedTrig::tolerance(t.theta);
-                // (`f64::max` drops a NaN: the values' finiteness is checked on its own.)
-                let finite = [t.theta, t.sin, t.cos].iter().all(|x| x.is_finite());
-                if !finite || off > tolerance {
-                    return bad(&format!(
-                        "the carried (sin, cos) = ({}, {}) of the joint angle {} are {off:e} \
-                         from its sine and cosine (at most {tolerance:e})",
-                        t.sin, t.cos, t.theta,
-                    ));
-                }
-                if t.age >= CarriedTrig::MAX_ADDITIONS {
-                    return bad(&format!(
-                        "the carried (sin, cos) of the joint angle {} are {} angle additions \
-                         old (at most {})",
-                        t.theta,
-                        t.age,
-                        CarriedTrig::MAX_ADDITIONS - 1
-                    ));
-                }
+            if let Some(why) = e.trig.and_then(|t| t.invalid()) {
+                return bad(&why);
             }
         }
         let o = &s.last;
