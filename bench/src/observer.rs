@@ -64,6 +64,8 @@ pub struct TimeSeriesRecorder {
     stride: u64,
     /// The CSV file rows are written to, if any.
     sink: Option<CsvSink>,
+    /// Samples the run is expected to take ([`TimeSeriesRecorder::reserve`]).
+    expected: Option<u64>,
     /// The current row's values, in column order.
     row: Vec<f64>,
     row_text: Vec<String>,
@@ -86,6 +88,10 @@ enum Cell {
 struct RowBatch {
     values: Vec<f64>,
     texts: Vec<String>,
+    /// The run is expected to end before another full batch: the writer then waits for the
+    /// rest by spinning ([`CsvSink::SPIN`]) instead of sleeping, so that the run's end does not
+    /// wait for the writer thread to be woken.
+    ends_soon: bool,
 }
 
 /// The results file, written by a thread of its own: the stepping loop only copies each
@@ -94,6 +100,10 @@ struct RowBatch {
 /// bounded and a slow disk slows the loop instead of filling memory); the thread formats and
 /// writes them in order. The first I/O error ends the thread and is reported, with the path,
 /// by the next row handed over or by [`CsvSink::close`]; every row before it is in the file.
+/// Near a run's known end ([`TimeSeriesRecorder::reserve`]) the writer waits for the last rows,
+/// and `close` for the writer, by spinning up to [`CsvSink::SPIN`] before sleeping: the two
+/// wake-ups of sleeping threads the end waited for (the writer's, then the loop's) took
+/// 0.02-0.03 ms of a 1.2 ms flip (BENCHMARKS.md).
 #[derive(Debug)]
 struct CsvSink {
     path: std::path::PathBuf,
@@ -103,6 +113,13 @@ struct CsvSink {
     /// Whether any column is a text column.
     has_text: bool,
     tx: Option<std::sync::mpsc::SyncSender<RowBatch>>,
+    /// Rows handed over so far, and the rows the run is expected to hand over in all
+    /// ([`TimeSeriesRecorder::reserve`]), if known.
+    rows_sent: u64,
+    rows_expected: Option<u64>,
+    /// Whether waits at the run's end spin first (more than one processor: a spinning thread
+    /// would otherwise take the processor from the thread it waits for).
+    spin: bool,
     /// The writer's result, sent once the file is written and closed.
     done: Option<std::sync::mpsc::Receiver<std::io::Result<()>>>,
     /// The writer thread, joined on drop (its exit need not hold up the run's end).
@@ -114,6 +131,9 @@ impl CsvSink {
     const ROWS_PER_BATCH: usize = 16;
     /// Full batches that may wait for the writer thread.
     const BATCHES_IN_FLIGHT: usize = 32;
+    /// How long a wait at the run's end spins before it sleeps (then the run is not ending
+    /// soon after all, or the disk is slow).
+    const SPIN: std::time::Duration = std::time::Duration::from_millis(1);
 
     /// Starts the writer thread on `out` (the header already written).
     fn start(
@@ -138,11 +158,14 @@ impl CsvSink {
             path: path.to_path_buf(),
             batch: RowBatch {
                 values: Vec::with_capacity(Self::ROWS_PER_BATCH * width),
-                texts: Vec::new(),
+                ..RowBatch::default()
             },
             width,
             has_text,
             tx: Some(tx),
+            rows_sent: 0,
+            rows_expected: None,
+            spin: std::thread::available_parallelism().is_ok_and(|n| n.get() > 1),
             done: Some(done),
             writer: Some(writer),
         })
@@ -151,17 +174,28 @@ impl CsvSink {
     /// Hands the current batch to the writer thread; an error if the thread has stopped on
     /// one (the rows before it are written).
     fn send(&mut self) -> Result<()> {
-        let full = std::mem::replace(
+        let mut full = std::mem::replace(
             &mut self.batch,
             RowBatch {
                 values: Vec::with_capacity(Self::ROWS_PER_BATCH * self.width),
-                texts: Vec::new(),
+                ..RowBatch::default()
             },
         );
+        self.rows_sent += (full.values.len() / self.width) as u64;
+        full.ends_soon = self.ends_soon();
         match self.tx.as_ref() {
             Some(tx) if tx.send(full).is_ok() => Ok(()),
             _ => self.close(),
         }
+    }
+
+    /// Whether the run is expected to end before another full batch (after the rows sent):
+    /// fewer than [`CsvSink::ROWS_PER_BATCH`] rows are still to come, and waits spin.
+    fn ends_soon(&self) -> bool {
+        self.spin
+            && self.rows_expected.is_some_and(|n| {
+                self.rows_sent <= n && n - self.rows_sent < Self::ROWS_PER_BATCH as u64
+            })
     }
 
     /// Hands over the last rows, waits for the writer thread to write, flush and close the
@@ -169,12 +203,16 @@ impl CsvSink {
     fn close(&mut self) -> Result<()> {
         if let Some(tx) = self.tx.take() {
             if !self.batch.values.is_empty() {
+                let mut last = std::mem::take(&mut self.batch);
+                // The writer waits for the hang-up next.
+                last.ends_soon = self.spin;
                 // A refused batch means the thread stopped on an error, reported below.
-                let _ = tx.send(std::mem::take(&mut self.batch));
+                let _ = tx.send(last);
             }
             // Dropping `tx` ends the writer's loop.
         }
-        match self.done.take().map(|done| done.recv()) {
+        let spin = self.spin;
+        match self.done.take().map(|done| receive(&done, spin)) {
             None | Some(Ok(Ok(()))) => Ok(()),
             Some(Ok(Err(e))) => Err(Error::output(&self.path, e)),
             Some(Err(_)) => Err(Error::output(
@@ -187,8 +225,9 @@ impl CsvSink {
 
 /// The writer thread's work: formats each batch's rows ([`write_real`], [`write_integer`], a
 /// CSV field per text) in order and writes them to `out`, until the sender hangs up; then
-/// flushes. Stops at the first I/O error (`rx` is dropped with it, so the stepping loop's next
-/// batch is refused).
+/// flushes. After a batch marked `ends_soon` it waits for the next by spinning first
+/// ([`receive`]). Stops at the first I/O error (`rx` is dropped with it, so the stepping loop's
+/// next batch is refused).
 fn write_batches(
     rx: std::sync::mpsc::Receiver<RowBatch>,
     out: &mut std::io::BufWriter<std::fs::File>,
@@ -196,7 +235,9 @@ fn write_batches(
 ) -> std::io::Result<()> {
     let width = cells.len() + 1;
     let mut line = Vec::with_capacity(64 * width);
-    for batch in rx {
+    let mut ends_soon = false;
+    while let Ok(batch) = receive(&rx, ends_soon) {
+        ends_soon = batch.ends_soon;
         let mut texts = batch.texts.iter();
         for row in batch.values.chunks_exact(width) {
             line.clear();
@@ -214,6 +255,29 @@ fn write_batches(
         }
     }
     out.flush()
+}
+
+/// The next message of `rx`, spinning up to [`CsvSink::SPIN`] first if `spin` (then sleeping
+/// until it comes); an error once the sender has hung up.
+fn receive<T>(
+    rx: &std::sync::mpsc::Receiver<T>,
+    spin: bool,
+) -> std::result::Result<T, std::sync::mpsc::RecvError> {
+    use std::sync::mpsc::TryRecvError;
+    if spin {
+        let start = std::time::Instant::now();
+        loop {
+            match rx.try_recv() {
+                Ok(x) => return Ok(x),
+                Err(TryRecvError::Disconnected) => return Err(std::sync::mpsc::RecvError),
+                Err(TryRecvError::Empty) if start.elapsed() < CsvSink::SPIN => {
+                    std::hint::spin_loop()
+                }
+                Err(TryRecvError::Empty) => break,
+            }
+        }
+    }
+    rx.recv()
 }
 
 impl Drop for CsvSink {
@@ -342,6 +406,7 @@ impl TimeSeriesRecorder {
             taken: 0,
             stride: 1,
             sink: None,
+            expected: None,
             row: vec![0.0; n],
             row_text: vec![String::new(); n],
         })
@@ -382,12 +447,17 @@ impl TimeSeriesRecorder {
             })
             .collect();
         self.sink = Some(CsvSink::start(path, out, cells)?);
+        self.expect_rows();
         Ok(())
     }
 
     /// Reserves the retained copy for `samples` samples (at most [`Self::RETAINED`]), so that
-    /// a run of known length does not grow it while it steps.
+    /// a run of known length does not grow it while it steps, and tells the results file's
+    /// writer when the run will end (its waits for the last rows then spin instead of
+    /// sleeping: the run's end does not wait for a thread to be woken).
     pub fn reserve(&mut self, samples: u64) {
+        self.expected = Some(samples);
+        self.expect_rows();
         let n = samples.min(Self::RETAINED as u64) as usize;
         let n = n.saturating_sub(self.time.len());
         self.time.reserve(n);
@@ -396,6 +466,15 @@ impl TimeSeriesRecorder {
                 ColumnData::Numeric(v) => v.reserve(n),
                 ColumnData::Text(v) => v.reserve(n),
             }
+        }
+    }
+
+    /// Tells the sink how many more rows the run is expected to hand over.
+    fn expect_rows(&mut self) {
+        if let Some(sink) = self.sink.as_mut() {
+            sink.rows_expected = self
+                .expected
+                .map(|n| n.saturating_sub(self.taken) + sink.rows_sent);
         }
     }
 
@@ -945,15 +1024,30 @@ mod tests {
     use super::{write_integer, Cell, CsvSink};
 
     /// Rows of (time, real, integer, text) through the writer thread: the file is the rows
-    /// formatted in order, across batch boundaries and the last partial batch.
+    /// formatted in order, across batch boundaries and the last partial batch, whether the
+    /// run's length is unknown, as expected, or ends before or after the rows expected (the
+    /// writer's spinning waits change nothing written).
     #[test]
     fn the_writer_thread_writes_every_row_in_order() {
+        let rows = 3 * CsvSink::ROWS_PER_BATCH + 5;
+        for expected in [
+            None,
+            Some(rows),
+            Some(rows - 20),
+            Some(rows + 40),
+            Some(rows - 5),
+        ] {
+            write_rows(rows, expected.map(|n| n as u64));
+        }
+    }
+
+    fn write_rows(rows: usize, expected: Option<u64>) {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("rows.csv");
         let out = std::io::BufWriter::new(std::fs::File::create(&path).unwrap());
         let mut sink =
             CsvSink::start(&path, out, vec![Cell::Real, Cell::Integer, Cell::Text]).unwrap();
-        let rows = 3 * CsvSink::ROWS_PER_BATCH + 5;
+        sink.rows_expected = expected;
         let mut want = Vec::new();
         for k in 0..rows {
             let (t, x, n) = (k as f64 * 0.005, (k as f64).sin() * 1e-7, k as i64 - 7);
@@ -973,8 +1067,39 @@ mod tests {
         sink.close().unwrap();
         assert_eq!(
             String::from_utf8(std::fs::read(&path).unwrap()).unwrap(),
-            String::from_utf8(want).unwrap()
+            String::from_utf8(want).unwrap(),
+            "{expected:?} rows expected"
         );
+    }
+
+    /// Waits spin only for the rows after the last full batch of a run of known length: for
+    /// the flip's 201 rows in batches of 16, after the batch that ends at row 192. Never for an
+    /// unknown length, past the end expected, or on one processor.
+    #[test]
+    fn waits_spin_only_before_the_last_rows_expected() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("rows.csv");
+        let out = std::io::BufWriter::new(std::fs::File::create(&path).unwrap());
+        let mut sink = CsvSink::start(&path, out, vec![Cell::Real]).unwrap();
+        let batch = CsvSink::ROWS_PER_BATCH as u64;
+        let spinning = |sink: &mut CsvSink, expected: Option<u64>| -> Vec<u64> {
+            sink.rows_expected = expected;
+            (0..30)
+                .map(|k| k * batch)
+                .filter(|&sent| {
+                    sink.rows_sent = sent;
+                    sink.ends_soon()
+                })
+                .collect()
+        };
+        sink.spin = true;
+        assert_eq!(spinning(&mut sink, Some(201)), [12 * batch]);
+        assert_eq!(spinning(&mut sink, Some(12 * batch)), [12 * batch]);
+        assert_eq!(spinning(&mut sink, None), Vec::<u64>::new());
+        sink.spin = false;
+        assert_eq!(spinning(&mut sink, Some(201)), Vec::<u64>::new());
+        sink.rows_sent = 0;
+        sink.close().unwrap();
     }
 
     /// A disk that fails (Linux's /dev/full: every write is ENOSPC) is reported, with the
