@@ -106,6 +106,7 @@ use harpoon_dynamics::moser_veselov::{existence_brake_direction, ExistenceMargin
 use harpoon_dynamics::params::{JointKind, ParamError, PlantParams};
 use harpoon_dynamics::so3::{sin_cos_small, vee, So3};
 use harpoon_dynamics::sym3::min_eigenvalue_sym3;
+pub use harpoon_dynamics::CarriedTrig;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
@@ -676,90 +677,22 @@ pub struct JointEstimate {
     pub rate: Vector3<f64>,
     /// The revolute angle's sine and cosine as the servo's sub-steps left them (advanced by
     /// angle addition; revolute joint with `bob_servo_model` only): the next sample starts from
-    /// them instead of calling `sin_cos` while they belong to `theta` ([`CarriedTrig::theta`]);
-    /// a `theta` changed since, or `None` (a state saved before this field existed), takes them
-    /// from the angle.
+    /// them instead of calling `sin_cos` while they belong to `theta`
+    /// ([`CarriedTrig::belongs_to`]), taken from the angle again after
+    /// [`JointEstimate::TRIG_MAX_ADDITIONS`]; a `theta` changed since, or `None` (a state saved
+    /// before this field existed), takes them from the angle.
     #[serde(default)]
     pub trig: Option<CarriedTrig>,
 }
 
-/// A revolute angle's sine and cosine carried from one sample to the next (see
-/// [`JointEstimate::trig`]).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct CarriedTrig {
-    /// The angle they belong to (rad): they are used only while the estimate's angle is this,
-    /// bit for bit.
-    pub theta: f64,
-    /// `sin theta`.
-    pub sin: f64,
-    /// `cos theta`.
-    pub cos: f64,
-    /// Sub-steps (angle additions) they have been advanced by since taken from the angle.
-    pub age: u32,
-}
-
-impl CarriedTrig {
-    /// Angle additions a carried sine and cosine take before they are taken from the angle
-    /// again, at the end of the sample that reaches this many (with 5 ms samples of five
-    /// sub-steps: every 16th sample; a sample of 80 sub-steps or more, every time). They part
-    /// from `sin_cos(theta)` by the rounding of those additions to `theta` itself (at most
-    /// 40 ulp of `theta`) and of the angle additions (about 2e-16 each): at most 2.5e-14 per
-    /// radian of `|theta|` above 1, 4.9e-14 measured on a swing of +-15 rad.
-    pub const MAX_ADDITIONS: u32 = 80;
-
-    /// How far `(sin, cos)` may be from `sin_cos(theta)` in a valid state
-    /// ([`Controller::check_state`]), per radian of `|theta|` above 1: 40 times the bound of
-    /// [`CarriedTrig::MAX_ADDITIONS`], far below what would change a command.
-    pub const TOLERANCE: f64 = 1e-12;
-
-    /// `theta`'s own sine and cosine (age 0).
-    pub fn of(theta: f64) -> Self {
-        let (sin, cos) = theta.sin_cos();
-        CarriedTrig {
-            theta,
-            sin,
-            cos,
-            age: 0,
-        }
-    }
-
-    /// [`CarriedTrig::TOLERANCE`] at the angle `theta`.
-    pub fn tolerance(theta: f64) -> f64 {
-        Self::TOLERANCE * theta.abs().max(1.0)
-    }
-
-    /// Why these cannot be a valid state's (see [`Controller::check_state`]): not finite, not
-    /// their angle's sine and cosine to [`CarriedTrig::tolerance`], or older than
-    /// [`CarriedTrig::MAX_ADDITIONS`]. Checked whether or not they belong to the estimate's
-    /// angle now: that angle may come back bit for bit.
-    pub fn invalid(&self) -> Option<String> {
-        let (sin, cos) = self.theta.sin_cos();
-        let off = (self.sin - sin).abs().max((self.cos - cos).abs());
-        let tolerance = Self::tolerance(self.theta);
-        // (`f64::max` drops a NaN: the values' finiteness is checked on its own.)
-        let finite = [self.theta, self.sin, self.cos]
-            .iter()
-            .all(|x| x.is_finite());
-        if !finite || off > tolerance {
-            return Some(format!(
-                "the carried (sin, cos) = ({}, {}) of the joint angle {} are {off:e} from its \
-                 sine and cosine (at most {tolerance:e})",
-                self.sin, self.cos, self.theta,
-            ));
-        }
-        (self.age >= Self::MAX_ADDITIONS).then(|| {
-            format!(
-                "the carried (sin, cos) of the joint angle {} are {} angle additions old (at \
-                 most {})",
-                self.theta,
-                self.age,
-                Self::MAX_ADDITIONS - 1
-            )
-        })
-    }
-}
-
 impl JointEstimate {
+    /// Angle additions (servo sub-steps) after which the carried sine and cosine are taken
+    /// from the angle again, at the end of the sample that reaches this many (with 5 ms
+    /// samples of five sub-steps: every 16th sample; a sample of 80 sub-steps or more, every
+    /// time). They then part from `sin_cos(theta)` by at most 2.5e-14 per radian of `|theta|`
+    /// above 1 ([`CarriedTrig::TOLERANCE`]).
+    pub const TRIG_MAX_ADDITIONS: u32 = 80;
+
     /// At rest at angle `theta` about the unit axis `n`, carrying its sine and cosine.
     pub fn at_rest(theta: f64, n: &Vector3<f64>) -> Self {
         JointEstimate {
@@ -772,8 +705,7 @@ impl JointEstimate {
 
     /// The carried sine and cosine, if they belong to the current angle.
     fn carried_trig(&self) -> Option<CarriedTrig> {
-        self.trig
-            .filter(|t| t.theta.to_bits() == self.theta.to_bits())
+        self.trig.filter(|t| t.belongs_to(self.theta))
     }
 }
 
@@ -1060,16 +992,12 @@ impl AxisMotion {
     fn store(self, est: &mut JointEstimate, n: &Vector3<f64>) {
         est.rate = self.w * n;
         est.theta = self.theta;
-        est.trig = Some(if self.age < CarriedTrig::MAX_ADDITIONS {
-            CarriedTrig {
-                theta: self.theta,
-                sin: self.sin_cos.0,
-                cos: self.sin_cos.1,
-                age: self.age,
-            }
-        } else {
-            CarriedTrig::of(self.theta)
-        });
+        est.trig = Some(CarriedTrig::after_additions(
+            self.theta,
+            self.sin_cos,
+            self.age,
+            JointEstimate::TRIG_MAX_ADDITIONS,
+        ));
     }
 }
 
@@ -1265,7 +1193,7 @@ impl Controller {
     /// (to 1e-8), the model track at most [`ModelTrack::LEN`] points at increasing times, the
     /// identification's sums >= 0, the joint estimates' carried sines and cosines those of
     /// their angles ([`CarriedTrig::tolerance`]) and younger than
-    /// [`CarriedTrig::MAX_ADDITIONS`].
+    /// [`JointEstimate::TRIG_MAX_ADDITIONS`].
     pub fn check_state(s: &ControllerState) -> Result<(), ControllerError> {
         let bad = |what: &str| Err(ControllerError(format!("invalid controller state: {what}")));
         let finite = |xs: &[f64]| xs.iter().all(|x| x.is_finite());
@@ -1307,7 +1235,10 @@ impl Controller {
             if !(e.theta.is_finite() && finite3(&e.rate)) {
                 return bad("joint estimate not finite");
             }
-            if let Some(why) = e.trig.and_then(|t| t.invalid()) {
+            if let Some(why) = e
+                .trig
+                .and_then(|t| t.invalid(JointEstimate::TRIG_MAX_ADDITIONS))
+            {
                 return bad(&why);
             }
         }
@@ -2152,7 +2083,7 @@ mod tests {
     /// The sine and cosine a servo advance carries to the next sample stay within 2e-13 of the
     /// angle's own on a +-15 rad swing (their rounding bound there: 40 ulp of 15 rad plus 80
     /// angle additions, 8.7e-14; the tolerance 1.5e-11) and are taken from the angle again
-    /// after `CarriedTrig::MAX_ADDITIONS` sub-steps; they are used only for the angle they
+    /// after `JointEstimate::TRIG_MAX_ADDITIONS` sub-steps; they are used only for the angle they
     /// belong to,
     /// and a state whose carried values do not belong to its angle is refused.
     #[test]
@@ -2192,7 +2123,7 @@ mod tests {
         assert!(worst < 2e-13, "carried sine and cosine {worst:e} off");
         assert!(swing > 10.0, "the estimates swung to {swing} rad only");
         // Five sub-steps per 5 ms sample: carried 15 samples, taken from the angle at the 16th.
-        assert_eq!(oldest, CarriedTrig::MAX_ADDITIONS - 5);
+        assert_eq!(oldest, JointEstimate::TRIG_MAX_ADDITIONS - 5);
         assert_eq!(refreshed, 2 * 2000 / 16);
         // An angle changed since (a state set by hand) takes its own sine and cosine.
         let mut moved = pair[0];
@@ -2224,8 +2155,12 @@ mod tests {
             assert!(e.to_string().contains(needle), "{e}");
         }
         c.set_state(carrying(theta + 1.0, 0.0, 5)).unwrap();
-        c.set_state(carrying(theta, 1e-13, CarriedTrig::MAX_ADDITIONS - 1))
-            .unwrap();
+        c.set_state(carrying(
+            theta,
+            1e-13,
+            JointEstimate::TRIG_MAX_ADDITIONS - 1,
+        ))
+        .unwrap();
         // A state written before the field existed reads as carrying nothing.
         let mut json = serde_json::to_value(*c.state()).unwrap();
         json["joint"].as_object_mut().unwrap().remove("trig");

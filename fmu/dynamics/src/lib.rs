@@ -7,6 +7,7 @@
 //! Conventions and equations: `shared/DESIGN.md` sections 2-4.
 
 mod bordered;
+pub mod carried_trig;
 pub mod continuous;
 pub mod gear;
 pub mod mechanics;
@@ -17,6 +18,7 @@ pub mod servo;
 pub mod so3;
 pub mod sym3;
 
+pub use carried_trig::CarriedTrig;
 pub use continuous::{ContinuousModel, OracleState};
 pub use gear::{Gear, GearFlight};
 pub use mechanics::Geometry;

@@ -22,6 +22,7 @@
 //! ~1e-13 relative.
 
 use crate::bordered::Bordered3;
+use crate::carried_trig::CarriedTrig;
 use crate::gear::Gear;
 use crate::mechanics::Geometry;
 use crate::moser_veselov::{MoserVeselov, MvError};
@@ -108,10 +109,31 @@ struct Guess {
     /// And the one before that, if all four had.
     #[serde(default)]
     prev3: Option<(Vector3<f64>, Vector3<f64>, f64)>,
-    /// Revolute joint: `(theta, cos theta, sin theta)` at the end of the step, the cosine and
-    /// sine advanced from the step's start by angle addition (see [`JOINT_TRIG_REFRESH`]).
-    #[serde(default)]
-    joint_trig: Option<(f64, f64, f64)>,
+    /// Revolute joint: the joint angle's sine and cosine at the end of the step, advanced from
+    /// the step's start by angle addition (see [`JOINT_TRIG_MAX_ADDITIONS`]). A state saved
+    /// before they carried their age (an array `[theta, cos, sin]`) reads as carrying none.
+    #[serde(default, deserialize_with = "joint_trig_of_any_version")]
+    joint_trig: Option<CarriedTrig>,
+}
+
+/// [`Guess::joint_trig`] as saved by this version, or by one before it (the array
+/// `[theta, cos, sin]`, read as carrying nothing: the next step takes them from the angle).
+fn joint_trig_of_any_version<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> Result<Option<CarriedTrig>, D::Error> {
+    #[derive(serde::Deserialize)]
+    #[serde(untagged)]
+    enum Saved {
+        Carried(CarriedTrig),
+        // Its values are not used: only its shape is recognised.
+        Before(#[allow(dead_code)] (f64, f64, f64)),
+    }
+    Ok(
+        match <Option<Saved> as serde::Deserialize>::deserialize(d)? {
+            Some(Saved::Carried(t)) => Some(t),
+            Some(Saved::Before(_)) | None => None,
+        },
+    )
 }
 
 impl Guess {
@@ -193,7 +215,7 @@ impl Guess {
             && step(&self.prev3)
             && self
                 .joint_trig
-                .is_none_or(|(t, c, s)| t.is_finite() && c.is_finite() && s.is_finite())
+                .is_none_or(|t| t.theta.is_finite() && t.sin.is_finite() && t.cos.is_finite())
     }
 }
 
@@ -403,16 +425,13 @@ struct RevoluteFrame {
     u_a: Vector3<f64>,
 }
 
-/// Every this many internal steps the revolute step takes `E0`'s cosine and sine from the joint
-/// angle (`sin_cos`) instead of the previous step's angle addition: the addition's rounding
-/// (~1e-16 per step) accumulates over at most this many steps, and the joint rotation stays
-/// within ~4e-16 of `E(theta)` (as before: `E0` is the rotation by the stored angle).
-const JOINT_TRIG_REFRESH: u64 = 16;
-
-/// How far a restored state's carried cosine and sine of the joint angle may be from
-/// `sin_cos(theta)`: well above what [`JOINT_TRIG_REFRESH`] steps of angle addition accumulate,
-/// far below what would show in the attitudes.
-const JOINT_TRIG_TOL: f64 = 1e-13;
+/// After this many angle additions (internal steps) the revolute step takes the joint angle's
+/// cosine and sine from the angle (`sin_cos`, [`CarriedTrig::after_additions`]) instead of the
+/// previous step's angle addition: the addition's rounding (~1e-16 per step) accumulates over
+/// at most this many steps, and the joint rotation stays within ~4e-16 of `E(theta)` (as
+/// before: `E0` is the rotation by the stored angle). A restored state's pair is validated by
+/// [`CarriedTrig::invalid`].
+const JOINT_TRIG_MAX_ADDITIONS: u32 = 16;
 
 /// Constants of the joint axis: `E(theta) = n n^T + cos(theta) A1 + sin(theta) A2`.
 #[derive(Debug, Clone, Copy)]
@@ -470,9 +489,9 @@ struct RevolutePoint {
     /// `cos` and `sin` of `theta[k] + dtheta`, by angle addition from `E0`'s.
     c1: f64,
     s1: f64,
-    /// `E1 = E(theta[k] + dtheta)` from `(c1, s1)`, which the next step starts from (and every
-    /// [`JOINT_TRIG_REFRESH`] steps re-derives from the joint angle, so that round-off does not
-    /// accumulate in the joint rotation).
+    /// `E1 = E(theta[k] + dtheta)` from `(c1, s1)`, which the next step starts from (and after
+    /// [`JOINT_TRIG_MAX_ADDITIONS`] steps re-derives from the joint angle, so that round-off does
+    /// not accumulate in the joint rotation).
     e1: So3,
     /// `X_a = F_a - I = E0^T (X_b E1) + (exp(dtheta hat n) - I)`.
     x_a: Matrix3<f64>,
@@ -829,15 +848,13 @@ impl Plant {
             if !g.is_finite() {
                 return bad("the Newton predictor is not finite".into());
             }
-            if let Some((t, c, sn)) = g.joint_trig {
-                // Carried by angle addition for at most 16 steps, the pair stays within a few
-                // 1e-15 of `sin_cos(t)`: anything farther would bend `E0` off a rotation.
-                let (sin, cos) = t.sin_cos();
-                if (c - cos).abs() > JOINT_TRIG_TOL || (sn - sin).abs() > JOINT_TRIG_TOL {
-                    return bad(format!(
-                        "the joint angle's stored cosine and sine ({c}, {sn}) are not those of {t}"
-                    ));
-                }
+            // Carried by angle addition for fewer than 16 steps, the pair stays within a few
+            // 1e-15 of its angle's: anything farther would bend `E0` off a rotation.
+            if let Some(why) = g
+                .joint_trig
+                .and_then(|t| t.invalid(JOINT_TRIG_MAX_ADDITIONS))
+            {
+                return bad(why);
             }
         }
         let expected = Gear::new(
@@ -1236,15 +1253,14 @@ impl Plant {
         let tol = self.newton_tol;
         let theta0 = self.state.theta;
         // E0's cosine and sine as the last step left them, unless the joint angle has been set
-        // since, or it is time to take them from the angle again.
-        let trig = match self.state.guess.and_then(|gs| gs.joint_trig) {
-            Some((t, c, s)) if t == theta0 && self.state.steps % JOINT_TRIG_REFRESH != 0 => (c, s),
-            _ => {
-                let (s, c) = theta0.sin_cos();
-                (c, s)
-            }
-        };
-        let fr = RevoluteFrame::new(g, &self.axis, trig, g.mu * inv_h);
+        // since (or the guess is gone).
+        let trig = self
+            .state
+            .guess
+            .and_then(|gs| gs.joint_trig)
+            .filter(|t| t.belongs_to(theta0))
+            .unwrap_or_else(|| CarriedTrig::of(theta0));
+        let fr = RevoluteFrame::new(g, &self.axis, (trig.cos, trig.sin), g.mu * inv_h);
         let tau0 = n.dot(&self.state.tau);
         let (mut f_b, mut dtheta) = match self.state.guess {
             Some(gs) => gs.predict_cubic(h),
@@ -1350,7 +1366,12 @@ impl Plant {
         };
         s.tau = tau1 * n;
         s.guess = Some(Guess {
-            joint_trig: Some((theta1, c1, s1)),
+            joint_trig: Some(CarriedTrig::after_additions(
+                theta1,
+                (s1, c1),
+                trig.age + 1,
+                JOINT_TRIG_MAX_ADDITIONS,
+            )),
             ..Guess::after(s.guess, h, f_b, Vector3::zeros(), dtheta)
         });
         Ok(())

@@ -68,6 +68,71 @@ fn saved_state_restores_a_bit_identical_continuation_also_through_json() {
     }
 }
 
+/// The revolute step carries the joint angle's sine and cosine in its state: after `n` steps
+/// they are `n mod 16` angle additions old (taken from the angle at the end of every 16th
+/// step), and within round-off of the angle's own. A restored state's pair is checked: one off
+/// its angle, or older than 16 steps, is refused. A state saved before the pair carried its age
+/// (the array `[theta, cos, sin]`) loads, and continues as the saved run to round-off.
+#[test]
+fn the_carried_joint_sine_and_cosine_are_refreshed_checked_and_old_states_load() {
+    let mut p = PlantParams::harpoon_v2();
+    p.omega_b0 = [0.3, 1.0, -0.2];
+    let mut plant = Plant::new(p).unwrap();
+    plant.set_command(Vector3::new(1.0, 30.0, -2.0));
+    let trig = |plant: &Plant| {
+        let json = serde_json::to_value(plant.state()).unwrap();
+        json["guess"]["joint_trig"].clone()
+    };
+    for n in 1..=40u64 {
+        plant.do_step(1e-3).unwrap();
+        let t = trig(&plant);
+        assert_eq!(t["age"].as_u64(), Some(n % 16), "after {n} steps: {t}");
+        let theta = t["theta"].as_f64().unwrap();
+        assert_eq!(theta, plant.theta());
+        let off = (t["sin"].as_f64().unwrap() - theta.sin())
+            .abs()
+            .max((t["cos"].as_f64().unwrap() - theta.cos()).abs());
+        assert!(off < 1e-15, "after {n} steps: {off:e}");
+    }
+    let saved = serde_json::to_value(plant.state()).unwrap();
+    let reference = {
+        let mut p = plant.clone();
+        for _ in 0..20 {
+            p.do_step(5e-3).unwrap();
+        }
+        p.outputs()
+    };
+    let with = |f: &dyn Fn(&mut serde_json::Value)| {
+        let mut v = saved.clone();
+        f(&mut v["guess"]["joint_trig"]);
+        serde_json::from_value::<PlantState>(v).unwrap()
+    };
+    let before = plant.state().clone();
+    for (state, needle) in [
+        (
+            with(&|t| t["sin"] = (t["sin"].as_f64().unwrap() + 1e-9).into()),
+            "carried (sin, cos)",
+        ),
+        (with(&|t| t["age"] = 16.into()), "16 angle additions old"),
+    ] {
+        let e = plant.set_state(state).unwrap_err();
+        assert!(matches!(e, PlantError::InvalidState(_)), "{e:?}");
+        assert!(e.to_string().contains(needle), "{e}");
+        assert_eq!(plant.state(), &before);
+    }
+    let old = with(&|t| {
+        *t = serde_json::json!([t["theta"], t["cos"], t["sin"]]);
+    });
+    plant.set_state(old).unwrap();
+    for _ in 0..20 {
+        plant.do_step(5e-3).unwrap();
+    }
+    let (a, b) = (plant.outputs(), reference);
+    let rel = |x: f64, y: f64| (x - y).abs() / y.abs().max(1.0);
+    assert!(rel(a.theta, b.theta) < 1e-12, "{} {}", a.theta, b.theta);
+    assert!(rel(a.pitch, b.pitch) < 1e-12, "{} {}", a.pitch, b.pitch);
+}
+
 /// A state that does not fit the plant is refused, naming why, and the plant is unchanged:
 /// momenta of another joint type (once a panic for the locked joint, silently the wrong
 /// physics for the others), non-finite values, attitudes off SO(3) or not related by the joint
