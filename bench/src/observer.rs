@@ -469,12 +469,14 @@ impl TimeSeriesRecorder {
         }
     }
 
-    /// Tells the sink how many more rows the run is expected to hand over.
+    /// Tells the sink how many rows it is expected to be handed in all: those handed over or
+    /// batched so far and the samples still to come.
     fn expect_rows(&mut self) {
         if let Some(sink) = self.sink.as_mut() {
+            let so_far = sink.rows_sent + (sink.batch.values.len() / sink.width) as u64;
             sink.rows_expected = self
                 .expected
-                .map(|n| n.saturating_sub(self.taken) + sink.rows_sent);
+                .map(|n| n.saturating_sub(self.taken).saturating_add(so_far));
         }
     }
 
@@ -1020,8 +1022,8 @@ fn write_integer(line: &mut Vec<u8>, x: i64) {
 
 #[cfg(test)]
 mod tests {
-    use super::{tie_free, write_real, write_real_fmt};
-    use super::{write_integer, Cell, CsvSink};
+    use super::{receive, tie_free, write_real, write_real_fmt};
+    use super::{write_integer, Cell, Column, ColumnData, CsvSink, TimeSeriesRecorder};
 
     /// Rows of (time, real, integer, text) through the writer thread: the file is the rows
     /// formatted in order, across batch boundaries and the last partial batch, whether the
@@ -1048,6 +1050,8 @@ mod tests {
         let mut sink =
             CsvSink::start(&path, out, vec![Cell::Real, Cell::Integer, Cell::Text]).unwrap();
         sink.rows_expected = expected;
+        // Spinning waits whatever the machine's processors.
+        sink.spin = true;
         let mut want = Vec::new();
         for k in 0..rows {
             let (t, x, n) = (k as f64 * 0.005, (k as f64).sin() * 1e-7, k as i64 - 7);
@@ -1070,6 +1074,66 @@ mod tests {
             String::from_utf8(want).unwrap(),
             "{expected:?} rows expected"
         );
+    }
+
+    /// A spinning wait that outlasts [`CsvSink::SPIN`] falls back to sleeping and still gets
+    /// the message; a hang-up ends either wait.
+    #[test]
+    fn a_spinning_wait_that_times_out_still_receives() {
+        for spin in [true, false] {
+            let (tx, rx) = std::sync::mpsc::sync_channel::<u32>(1);
+            let late = std::thread::spawn(move || {
+                std::thread::sleep(5 * CsvSink::SPIN);
+                tx.send(7).unwrap();
+            });
+            assert_eq!(receive(&rx, spin), Ok(7));
+            late.join().unwrap();
+            assert!(receive(&rx, spin).is_err(), "hung up");
+        }
+    }
+
+    /// The rows expected count what was handed over and batched before the length was known,
+    /// whichever of `reserve` and `stream_to` comes first.
+    #[test]
+    fn the_rows_expected_count_every_row_of_the_run() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("rows.csv");
+        for reserve_first in [true, false] {
+            let mut rec = TimeSeriesRecorder {
+                row: vec![0.0],
+                row_text: vec![String::new()],
+                stride: 1,
+                ..TimeSeriesRecorder::default()
+            };
+            rec.columns.push(Column {
+                name: "x".into(),
+                unit: 0,
+                vr: 0,
+                variable: "x".into(),
+                kind: crate::fmi2::model_description::VariableType::Real,
+                data: ColumnData::Numeric(Vec::new()),
+            });
+            if reserve_first {
+                rec.reserve(201);
+            }
+            rec.stream_to(&path).unwrap();
+            // Rows taken before the length is known: 20 handed over or batched.
+            for k in 0..20 {
+                rec.write_row(k as f64).unwrap();
+                rec.retain_row(k as f64);
+            }
+            if !reserve_first {
+                rec.reserve(201);
+            }
+            // 201 samples in all, 20 of them taken already.
+            let sink = rec.sink.as_ref().unwrap();
+            assert_eq!(
+                sink.rows_expected,
+                Some(201),
+                "reserve first: {reserve_first}"
+            );
+            rec.finish().unwrap();
+        }
     }
 
     /// Waits spin only for the rows after the last full batch of a run of known length: for

@@ -690,7 +690,7 @@ impl JointEstimate {
     /// from the angle again, at the end of the sample that reaches this many (with 5 ms
     /// samples of five sub-steps: every 16th sample; a sample of 80 sub-steps or more, every
     /// time). They then part from `sin_cos(theta)` by at most 2.5e-14 per radian of `|theta|`
-    /// above 1 ([`CarriedTrig::TOLERANCE`]).
+    /// above 1, well inside what [`CarriedTrig::invalid`] accepts.
     pub const TRIG_MAX_ADDITIONS: u32 = 80;
 
     /// At rest at angle `theta` about the unit axis `n`, carrying its sine and cosine.

@@ -32,6 +32,12 @@ impl CarriedTrig {
     /// attitude or a command.
     pub const TOLERANCE: f64 = 1e-12;
 
+    /// How far `sin^2 + cos^2` may be from 1 in a valid state, whatever the angle: each
+    /// addition moves the pair off the unit circle by a few 1e-16 at most (the angle's own
+    /// rounding only moves it along the circle), so a pair farther off would bend a rotation
+    /// built from it.
+    pub const NORM_TOLERANCE: f64 = 1e-12;
+
     /// `theta`'s own sine and cosine (age 0).
     pub fn of(theta: f64) -> Self {
         let (sin, cos) = theta.sin_cos();
@@ -76,7 +82,8 @@ impl CarriedTrig {
 
     /// Why these cannot be a valid state's for a carrier that takes them from the angle after
     /// `max_additions`: not finite, not their angle's sine and cosine to
-    /// [`CarriedTrig::tolerance`], or that old. Checked whether or not they belong to the
+    /// [`CarriedTrig::tolerance`], off the unit circle by more than
+    /// [`CarriedTrig::NORM_TOLERANCE`], or that old. Checked whether or not they belong to the
     /// carrier's angle now: that angle may come back bit for bit.
     pub fn invalid(&self, max_additions: u32) -> Option<String> {
         let (sin, cos) = self.theta.sin_cos();
@@ -91,6 +98,17 @@ impl CarriedTrig {
                 "the carried (sin, cos) = ({}, {}) of the joint angle {} are {off:e} from its \
                  sine and cosine (at most {tolerance:e})",
                 self.sin, self.cos, self.theta,
+            ));
+        }
+        let norm = (self.sin * self.sin + self.cos * self.cos - 1.0).abs();
+        if norm > Self::NORM_TOLERANCE {
+            return Some(format!(
+                "the carried (sin, cos) = ({}, {}) of the joint angle {} are {norm:e} off the \
+                 unit circle (at most {:e})",
+                self.sin,
+                self.cos,
+                self.theta,
+                Self::NORM_TOLERANCE
             ));
         }
         (self.age >= max_additions).then(|| {
@@ -146,15 +164,23 @@ mod tests {
         ] {
             assert!(bad.invalid(16).is_some(), "{bad:?}");
         }
-        // The tolerance grows with the angle: 1e-12 per radian above 1.
+        // The tolerance grows with the angle (1e-12 per radian above 1) along the unit circle,
+        // not off it.
         let far = CarriedTrig::of(1000.0);
-        assert_eq!(
-            CarriedTrig {
-                sin: far.sin + 5e-10,
-                ..far
-            }
-            .invalid(16),
-            None
+        let (s, c) = (1000.0 + 5e-10_f64).sin_cos();
+        let along = CarriedTrig {
+            sin: s,
+            cos: c,
+            ..far
+        };
+        assert_eq!(along.invalid(16), None);
+        let off = CarriedTrig {
+            sin: far.sin + 5e-10,
+            ..far
+        };
+        assert!(
+            off.invalid(16).unwrap().contains("off the unit circle"),
+            "{off:?}"
         );
     }
 }

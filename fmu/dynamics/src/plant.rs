@@ -848,8 +848,8 @@ impl Plant {
             if !g.is_finite() {
                 return bad("the Newton predictor is not finite".into());
             }
-            // Carried by angle addition for fewer than 16 steps, the pair stays within a few
-            // 1e-15 of its angle's: anything farther would bend `E0` off a rotation.
+            // Carried by angle addition for fewer than 16 steps, the pair stays on the unit
+            // circle and within a few 1e-15 of its angle's (`CarriedTrig::invalid`).
             if let Some(why) = g
                 .joint_trig
                 .and_then(|t| t.invalid(JOINT_TRIG_MAX_ADDITIONS))

@@ -124,6 +124,7 @@ fn the_carried_joint_sine_and_cosine_are_refreshed_checked_and_old_states_load()
         *t = serde_json::json!([t["theta"], t["cos"], t["sin"]]);
     });
     plant.set_state(old).unwrap();
+    assert!(trig(&plant).is_null(), "an old state's pair is not used");
     for _ in 0..20 {
         plant.do_step(5e-3).unwrap();
     }
