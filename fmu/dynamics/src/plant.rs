@@ -116,24 +116,44 @@ struct Guess {
     joint_trig: Option<CarriedTrig>,
 }
 
-/// [`Guess::joint_trig`] as saved by this version, or by one before it (the array
-/// `[theta, cos, sin]`, read as carrying nothing: the next step takes them from the angle).
+/// [`Guess::joint_trig`] as saved by this version (a map, whose errors name its field), or by
+/// one before it (the array `[theta, cos, sin]`, read as carrying nothing: the next step takes
+/// them from the angle); `null` is none.
 fn joint_trig_of_any_version<'de, D: serde::Deserializer<'de>>(
     d: D,
 ) -> Result<Option<CarriedTrig>, D::Error> {
-    #[derive(serde::Deserialize)]
-    #[serde(untagged)]
-    enum Saved {
-        Carried(CarriedTrig),
-        // Its values are not used: only its shape is recognised.
-        Before(#[allow(dead_code)] (f64, f64, f64)),
+    use serde::de::{Deserialize, IgnoredAny, MapAccess, SeqAccess, Visitor};
+    struct AnyVersion;
+    impl<'de> Visitor<'de> for AnyVersion {
+        type Value = Option<CarriedTrig>;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("a carried (sin, cos) map, an earlier version's [theta, cos, sin], or null")
+        }
+        fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<Self::Value, A::Error> {
+            CarriedTrig::deserialize(serde::de::value::MapAccessDeserializer::new(map)).map(Some)
+        }
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+            // Three numbers, read and not used.
+            for i in 0..3 {
+                seq.next_element::<f64>()?
+                    .ok_or_else(|| serde::de::Error::invalid_length(i, &self))?;
+            }
+            match seq.next_element::<IgnoredAny>()? {
+                Some(_) => Err(serde::de::Error::invalid_length(4, &self)),
+                None => Ok(None),
+            }
+        }
+        fn visit_unit<E: serde::de::Error>(self) -> Result<Self::Value, E> {
+            Ok(None)
+        }
+        fn visit_none<E: serde::de::Error>(self) -> Result<Self::Value, E> {
+            Ok(None)
+        }
+        fn visit_some<D2: serde::Deserializer<'de>>(self, d: D2) -> Result<Self::Value, D2::Error> {
+            d.deserialize_any(AnyVersion)
+        }
     }
-    Ok(
-        match <Option<Saved> as serde::Deserialize>::deserialize(d)? {
-            Some(Saved::Carried(t)) => Some(t),
-            Some(Saved::Before(_)) | None => None,
-        },
-    )
+    d.deserialize_any(AnyVersion)
 }
 
 impl Guess {

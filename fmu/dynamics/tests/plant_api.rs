@@ -71,8 +71,9 @@ fn saved_state_restores_a_bit_identical_continuation_also_through_json() {
 /// The revolute step carries the joint angle's sine and cosine in its state: after `n` steps
 /// they are `n mod 16` angle additions old (taken from the angle at the end of every 16th
 /// step), and within round-off of the angle's own. A restored state's pair is checked: one off
-/// its angle, or older than 16 steps, is refused. A state saved before the pair carried its age
-/// (the array `[theta, cos, sin]`) loads, and continues as the saved run to round-off.
+/// its angle, or older than 16 steps, is refused, and one missing a field names it. A state
+/// saved before the pair carried its age (the array `[theta, cos, sin]`) loads, and continues
+/// as the saved run to round-off.
 #[test]
 fn the_carried_joint_sine_and_cosine_are_refreshed_checked_and_old_states_load() {
     let mut p = PlantParams::harpoon_v2();
@@ -120,6 +121,18 @@ fn the_carried_joint_sine_and_cosine_are_refreshed_checked_and_old_states_load()
         assert!(e.to_string().contains(needle), "{e}");
         assert_eq!(plant.state(), &before);
     }
+    // A pair missing a field is refused by name; an array of other than three numbers too.
+    let mut v = saved.clone();
+    v["guess"]["joint_trig"]
+        .as_object_mut()
+        .unwrap()
+        .remove("age");
+    let e = serde_json::from_value::<PlantState>(v).unwrap_err();
+    assert!(e.to_string().contains("missing field `age`"), "{e}");
+    let mut v = saved.clone();
+    v["guess"]["joint_trig"] = serde_json::json!([1.0, 0.0]);
+    let e = serde_json::from_value::<PlantState>(v).unwrap_err();
+    assert!(e.to_string().contains("invalid length 2"), "{e}");
     let old = with(&|t| {
         *t = serde_json::json!([t["theta"], t["cos"], t["sin"]]);
     });
