@@ -219,7 +219,8 @@ impl Guess {
         }
     }
 
-    /// Whether every stored number is finite and the step positive.
+    /// Whether every stored number of the predictor is finite and the step positive (the
+    /// carried joint sine and cosine are checked by [`CarriedTrig::invalid`]).
     fn is_finite(&self) -> bool {
         let finite3 = |v: &Vector3<f64>| v.iter().all(|x| x.is_finite());
         let step = |s: &Option<(Vector3<f64>, Vector3<f64>, f64)>| {
@@ -233,9 +234,6 @@ impl Guess {
             && step(&self.prev)
             && step(&self.prev2)
             && step(&self.prev3)
-            && self
-                .joint_trig
-                .is_none_or(|t| t.theta.is_finite() && t.sin.is_finite() && t.cos.is_finite())
     }
 }
 
