@@ -100,9 +100,11 @@ struct RowBatch {
 /// bounded and a slow disk slows the loop instead of filling memory); the thread formats and
 /// writes them in order. The first I/O error ends the thread and is reported, with the path,
 /// by the next row handed over or by [`CsvSink::close`]; every row before it is in the file.
-/// Near a run's known end ([`TimeSeriesRecorder::reserve`]) the writer waits for the last rows,
-/// and `close` for the writer, by spinning up to [`CsvSink::SPIN`] before sleeping: the two
-/// wake-ups of sleeping threads the end waited for (the writer's, then the loop's) took
+/// On more than one processor the writer looks for batches on its own ([`poll`]) instead of
+/// sleeping until one is handed over, so the loop wakes it only when the channel is full and at
+/// the end. Near a run's known end ([`TimeSeriesRecorder::reserve`]) the writer waits for the
+/// last rows, and `close` for the writer, by spinning up to [`CsvSink::SPIN`] before sleeping:
+/// the two wake-ups of sleeping threads the end waited for (the writer's, then the loop's) took
 /// 0.02-0.03 ms of a 1.2 ms flip (BENCHMARKS.md).
 #[derive(Debug)]
 struct CsvSink {
@@ -134,6 +136,12 @@ impl CsvSink {
     /// How long a wait at the run's end spins before it sleeps (then the run is not ending
     /// soon after all, or the disk is slow).
     const SPIN: std::time::Duration = std::time::Duration::from_millis(1);
+    /// How long the writer first waits between looks for a batch while the run goes on
+    /// (more than one processor); each look that finds none doubles it, up to
+    /// [`CsvSink::POLL_MAX`], and a batch found resets it.
+    const POLL: std::time::Duration = std::time::Duration::from_micros(100);
+    /// The longest wait between the writer's looks (a slow run, e.g. HIL in real time).
+    const POLL_MAX: std::time::Duration = std::time::Duration::from_millis(5);
 
     /// Starts the writer thread on `out` (the header already written).
     fn start(
@@ -145,10 +153,11 @@ impl CsvSink {
         let has_text = cells.contains(&Cell::Text);
         let (tx, rx) = std::sync::mpsc::sync_channel::<RowBatch>(Self::BATCHES_IN_FLIGHT);
         let (done_tx, done) = std::sync::mpsc::sync_channel(1);
+        let spin = std::thread::available_parallelism().is_ok_and(|n| n.get() > 1);
         let writer = std::thread::Builder::new()
             .name("results.csv".into())
             .spawn(move || {
-                let written = write_batches(rx, &mut out, &cells);
+                let written = write_batches(rx, &mut out, &cells, spin);
                 // The file is closed before the result is reported.
                 drop(out);
                 let _ = done_tx.send(written);
@@ -165,7 +174,7 @@ impl CsvSink {
             tx: Some(tx),
             rows_sent: 0,
             rows_expected: None,
-            spin: std::thread::available_parallelism().is_ok_and(|n| n.get() > 1),
+            spin,
             done: Some(done),
             writer: Some(writer),
         })
@@ -183,9 +192,32 @@ impl CsvSink {
         );
         self.rows_sent += (full.values.len() / self.width) as u64;
         full.ends_soon = self.ends_soon();
-        match self.tx.as_ref() {
-            Some(tx) if tx.send(full).is_ok() => Ok(()),
-            _ => self.close(),
+        let wake = full.ends_soon;
+        let Some(tx) = self.tx.as_ref() else {
+            return self.close();
+        };
+        let sent = match tx.try_send(full) {
+            Ok(()) => true,
+            Err(std::sync::mpsc::TrySendError::Full(full)) => {
+                self.wake_writer();
+                tx.send(full).is_ok()
+            }
+            Err(std::sync::mpsc::TrySendError::Disconnected(_)) => false,
+        };
+        if !sent {
+            return self.close();
+        }
+        if wake {
+            self.wake_writer();
+        }
+        Ok(())
+    }
+
+    /// Wakes the writer thread from its wait between looks for a batch (or lets its next wait
+    /// return at once).
+    fn wake_writer(&self) {
+        if let Some(w) = self.writer.as_ref() {
+            w.thread().unpark();
         }
     }
 
@@ -211,6 +243,7 @@ impl CsvSink {
             }
             // Dropping `tx` ends the writer's loop.
         }
+        self.wake_writer();
         let spin = self.spin;
         match self.done.take().map(|done| receive(&done, spin)) {
             None | Some(Ok(Ok(()))) => Ok(()),
@@ -225,18 +258,27 @@ impl CsvSink {
 
 /// The writer thread's work: formats each batch's rows ([`write_real`], [`write_integer`], a
 /// CSV field per text) in order and writes them to `out`, until the sender hangs up; then
-/// flushes. After a batch marked `ends_soon` it waits for the next by spinning first
-/// ([`receive`]). Stops at the first I/O error (`rx` is dropped with it, so the stepping loop's
-/// next batch is refused).
+/// flushes. With `poll` (more than one processor) it looks for batches between waits of its own
+/// ([`poll`]), so that handing one over never wakes it; after a batch marked `ends_soon` it
+/// waits for the next by spinning first ([`receive`]). Stops at the first I/O error (`rx` is
+/// dropped with it, so the stepping loop's next batch is refused).
 fn write_batches(
     rx: std::sync::mpsc::Receiver<RowBatch>,
     out: &mut std::io::BufWriter<std::fs::File>,
     cells: &[Cell],
+    poll_for_batches: bool,
 ) -> std::io::Result<()> {
     let width = cells.len() + 1;
     let mut line = Vec::with_capacity(64 * width);
     let mut ends_soon = false;
-    while let Ok(batch) = receive(&rx, ends_soon) {
+    let next = |ends_soon: bool| {
+        if poll_for_batches && !ends_soon {
+            poll(&rx, CsvSink::POLL, CsvSink::POLL_MAX)
+        } else {
+            receive(&rx, ends_soon)
+        }
+    };
+    while let Ok(batch) = next(ends_soon) {
         ends_soon = batch.ends_soon;
         let mut texts = batch.texts.iter();
         for row in batch.values.chunks_exact(width) {
@@ -278,6 +320,30 @@ fn receive<T>(
         }
     }
     rx.recv()
+}
+
+/// The next message of `rx`, looked for after waits of `first`, doubling up to `longest`
+/// (parked: [`std::thread::Thread::unpark`] ends a wait early); an error once the sender has
+/// hung up. The sender's `send` finds no thread blocked on the channel and wakes none: on the
+/// 2-core VM, waking the blocked writer for each batch cost the stepping loop 0.02-0.04 ms of
+/// a 1.2 ms flip (BENCHMARKS.md), the wake-up's inter-processor interrupt.
+fn poll<T>(
+    rx: &std::sync::mpsc::Receiver<T>,
+    first: std::time::Duration,
+    longest: std::time::Duration,
+) -> std::result::Result<T, std::sync::mpsc::RecvError> {
+    use std::sync::mpsc::TryRecvError;
+    let mut wait = first;
+    loop {
+        match rx.try_recv() {
+            Ok(x) => return Ok(x),
+            Err(TryRecvError::Disconnected) => return Err(std::sync::mpsc::RecvError),
+            Err(TryRecvError::Empty) => {
+                std::thread::park_timeout(wait);
+                wait = (2 * wait).min(longest);
+            }
+        }
+    }
 }
 
 impl Drop for CsvSink {
@@ -1022,7 +1088,7 @@ fn write_integer(line: &mut Vec<u8>, x: i64) {
 
 #[cfg(test)]
 mod tests {
-    use super::{receive, tie_free, write_real, write_real_fmt};
+    use super::{poll, receive, tie_free, write_real, write_real_fmt};
     use super::{write_integer, Cell, Column, ColumnData, CsvSink, TimeSeriesRecorder};
 
     /// Rows of (time, real, integer, text) through the writer thread: the file is the rows
@@ -1090,6 +1156,36 @@ mod tests {
             late.join().unwrap();
             assert!(receive(&rx, spin).is_err(), "hung up");
         }
+    }
+
+    /// The polling wait finds a message sent while it waits (nobody wakes it), returns early
+    /// when unparked, and ends on a hang-up.
+    #[test]
+    fn a_polling_wait_finds_messages_without_being_woken() {
+        use std::time::{Duration, Instant};
+        let (tx, rx) = std::sync::mpsc::sync_channel::<u32>(4);
+        let late = std::thread::spawn(move || {
+            std::thread::sleep(Duration::from_millis(3));
+            tx.send(7).unwrap();
+            tx
+        });
+        let short = Duration::from_micros(100);
+        assert_eq!(poll(&rx, short, Duration::from_millis(1)), Ok(7));
+        let tx = late.join().unwrap();
+        // Waits of a minute, cut short by an unpark once a message is there.
+        let me = std::thread::current();
+        let waker = std::thread::spawn(move || {
+            std::thread::sleep(Duration::from_millis(3));
+            tx.send(8).unwrap();
+            me.unpark();
+            tx
+        });
+        let t0 = Instant::now();
+        let minute = Duration::from_secs(60);
+        assert_eq!(poll(&rx, minute, minute), Ok(8));
+        assert!(t0.elapsed() < Duration::from_secs(30), "{:?}", t0.elapsed());
+        drop(waker.join().unwrap());
+        assert!(poll(&rx, short, short).is_err(), "hung up");
     }
 
     /// The rows expected count what was handed over and batched before the length was known,
