@@ -258,10 +258,10 @@ impl CsvSink {
 
 /// The writer thread's work: formats each batch's rows ([`write_real`], [`write_integer`], a
 /// CSV field per text) in order and writes them to `out`, until the sender hangs up; then
-/// flushes. With `poll` (more than one processor) it looks for batches between waits of its own
-/// ([`poll`]), so that handing one over never wakes it; after a batch marked `ends_soon` it
-/// waits for the next by spinning first ([`receive`]). Stops at the first I/O error (`rx` is
-/// dropped with it, so the stepping loop's next batch is refused).
+/// flushes. With `poll_for_batches` (more than one processor) it looks for batches between waits
+/// of its own ([`poll`]), so that handing one over never wakes it; after a batch marked
+/// `ends_soon` it waits for the next by spinning first ([`receive`]). Stops at the first I/O
+/// error (`rx` is dropped with it, so the stepping loop's next batch is refused).
 fn write_batches(
     rx: std::sync::mpsc::Receiver<RowBatch>,
     out: &mut std::io::BufWriter<std::fs::File>,
@@ -325,7 +325,7 @@ fn receive<T>(
 /// The next message of `rx`, looked for after waits of `first`, doubling up to `longest`
 /// (parked: [`std::thread::Thread::unpark`] ends a wait early); an error once the sender has
 /// hung up. The sender's `send` finds no thread blocked on the channel and wakes none: on the
-/// 2-core VM, waking the blocked writer for each batch cost the stepping loop 0.02-0.04 ms of
+/// 2-core VM, waking the blocked writer for each batch cost the stepping loop 0.03-0.04 ms of
 /// a 1.2 ms flip (BENCHMARKS.md), the wake-up's inter-processor interrupt.
 fn poll<T>(
     rx: &std::sync::mpsc::Receiver<T>,
