@@ -1002,7 +1002,7 @@ pub fn format_real(x: f64) -> String {
 /// `core::fmt`'s), laid out as `core::fmt` lays them out (`1` not `1.0`, `1e16` not `1e+16`;
 /// zmij switches to the exponent form at the same magnitudes), except where the two may choose
 /// different digits (a value exactly halfway between two shortest candidates: see
-/// [`tie_free`]), which go through `core::fmt` itself. The unit test
+/// `tie_free`), which go through `core::fmt` itself. The unit test
 /// `write_real_is_format_real` compares the two on a million values.
 pub fn write_real(line: &mut Vec<u8>, x: f64) {
     if x.is_finite() && tie_free(x) {

@@ -6,7 +6,7 @@
 //!
 //! The figure definitions live in the submodules: [`flip`] (the perching flip, simulated or
 //! HIL, one run or several overlaid), [`hil`] (session timing), [`sweep`] (Monte Carlo
-//! distributions), and [`Figure::plot_spec`] for a system file's own plots.
+//! distributions), and [`system_plot`] for a system file's own plots.
 
 pub mod flip;
 pub mod hil;

@@ -404,7 +404,7 @@ const MAX_GRID_BARS: usize = 60;
 /// fire time is (a communication point), each value goes to its nearest grid point and a bar
 /// spans one or more whole steps centred on grid points (so that no bar holds more grid points
 /// than another); else the bars are equal bins over the range, `sqrt(n)` of them within
-/// 10..=[`MAX_BARS`]. Every count goes into exactly one bar.
+/// 10..=`MAX_BARS`. Every count goes into exactly one bar.
 pub fn bars(
     sketch: &Sketch,
     scale: f64,

@@ -1,5 +1,5 @@
 //! Calibration of the robot from its flights (issue 13): the plant's parameters estimated by
-//! nonlinear least squares on the LGVI model, replaying the logged commands ([`replay`]), with
+//! nonlinear least squares on the LGVI model, replaying the logged commands ([`replay()`]), with
 //! their standard errors, 95 % intervals and correlations.
 //!
 //! The unknowns are the free plant parameters (as the plant FMU names them; scale parameters
@@ -78,7 +78,7 @@ fn value_of(p: &PlantParams, name: &str) -> f64 {
     p.clone().named_mut(name).map_or(f64::NAN, |v| *v)
 }
 
-/// The fittable parameters whose value in `plant` differs from `nominal`, in [`FITTABLE`]'s
+/// The fittable parameters whose value in `plant` differs from `nominal`, in `FITTABLE`'s
 /// order: what a fitted model changes (`model.toml`, the tuned controller's block).
 pub fn changed_parameters(plant: &PlantParams, nominal: &PlantParams) -> Vec<(&'static str, f64)> {
     FITTABLE

@@ -1,6 +1,6 @@
-//! Per-instance log routing. Each instance owns a boxed [`LogEnv`] whose address is the
+//! Per-instance log routing. Each instance owns a boxed `LogEnv` whose address is the
 //! `componentEnvironment` of its callbacks; the C trampoline (`logger.c`) formats the variadic
-//! message and calls [`log_sink`], which records it in the instance's sink and forwards it to the
+//! message and calls `log_sink`, which records it in the instance's sink and forwards it to the
 //! `log` crate (target `fmu`).
 
 use std::ffi::{c_char, c_int, c_void, CStr};

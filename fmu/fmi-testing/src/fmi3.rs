@@ -213,7 +213,7 @@ impl Slave {
     }
 
     /// `fmi3DoStep(t, h, noSetFMUStatePriorToCurrentPoint = true)` and what it wrote (outputs
-    /// it did not write read [`UNWRITTEN`], `lastSuccessfulTime` NaN).
+    /// it did not write read `UNWRITTEN`, `lastSuccessfulTime` NaN).
     pub fn step(&self, t: f64, h: f64) -> StepOutcome {
         let (mut event, mut terminate, mut early, mut last) =
             (UNWRITTEN, UNWRITTEN, UNWRITTEN, f64::NAN);
