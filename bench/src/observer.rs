@@ -119,8 +119,9 @@ struct CsvSink {
     /// ([`TimeSeriesRecorder::reserve`]), if known.
     rows_sent: u64,
     rows_expected: Option<u64>,
-    /// Whether waits at the run's end spin first (more than one processor: a spinning thread
-    /// would otherwise take the processor from the thread it waits for).
+    /// Whether the machine has more than one processor: then waits at the run's end spin first
+    /// (on one, a spinning thread would take the processor from the thread it waits for), and
+    /// the writer thread polls for batches ([`write_batches`]) instead of being woken for each.
     spin: bool,
     /// The writer's result, sent once the file is written and closed.
     done: Option<std::sync::mpsc::Receiver<std::io::Result<()>>>,

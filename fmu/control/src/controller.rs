@@ -2084,8 +2084,7 @@ mod tests {
     /// angle's own on a +-15 rad swing (their rounding bound there: 40 ulp of 15 rad plus 80
     /// angle additions, 8.7e-14; the tolerance 1.5e-11) and are taken from the angle again
     /// after `JointEstimate::TRIG_MAX_ADDITIONS` sub-steps; they are used only for the angle they
-    /// belong to,
-    /// and a state whose carried values do not belong to its angle is refused.
+    /// belong to, and a state whose carried values do not belong to its angle is refused.
     #[test]
     fn carried_sine_and_cosine_stay_on_the_angle_and_are_refreshed() {
         let m = PlantParams::default();
