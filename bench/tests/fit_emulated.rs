@@ -12,8 +12,9 @@
 //! timed by the host's clock, put on the motion capture's axis by the poses' typical arrival),
 //! about 0.2 ms here and not known to the test; 0.5 ms bounds it with a margin.
 //!
-//! Each seed flies two flights in real time (about 2 s each) and fits them: the default is 2
-//! seeds; `HARPOON_FIT_SEEDS=20` is the long version.
+//! The system flown is `systems/hil-emulated-perturbed.toml`, with its seed and a stop time of
+//! 0.6 s. Each seed flies two flights in real time (about 2 s each) and fits them: the default
+//! is 2 seeds; `HARPOON_FIT_SEEDS=20` is the long version.
 
 mod common;
 
@@ -30,6 +31,31 @@ const TRUTH: [(&str, f64); 3] = [
 
 /// The link's extra delay (ms).
 const DELAY_MS: f64 = 5.0;
+
+/// The system flown: the shipped one, with the seed and the stop time changed.
+const SYSTEM: &str = "hil-emulated-perturbed.toml";
+
+/// The emulator's robot and link as the shipped system file states them: the truth the fit
+/// is compared with must be the file's.
+#[test]
+fn the_truth_is_the_shipped_systems() {
+    let file: toml::Value = toml::from_str(&common::system_text(SYSTEM)).unwrap();
+    let plant = file["unit"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|u| u["name"].as_str() == Some("plant"))
+        .expect("a unit named plant");
+    let emulator = &plant["hil"]["emulator"];
+    assert_eq!(emulator["delay_ms"].as_float(), Some(DELAY_MS), "{SYSTEM}");
+    for (name, value) in TRUTH {
+        assert_eq!(
+            emulator["plant"][name].as_float(),
+            Some(value),
+            "{SYSTEM}: {name}"
+        );
+    }
+}
 
 fn seeds() -> u64 {
     std::env::var("HARPOON_FIT_SEEDS")
@@ -79,18 +105,11 @@ fn two_emulated_flights_identify_the_perturbed_robot() {
     let start = std::time::Instant::now();
     for seed in 0..n {
         let name = format!("fit-emulated-{seed}");
-        // As systems/hil-emulated-perturbed.toml: the link is 5 ms late by design, so the
-        // pre-flight allows the default 10 ms of round trip on top of it.
-        let system = common::hil_variant(&name, |b| {
-            common::with_hil(
-                b,
-                &format!(
-                    "[unit.hil.emulator]\nseed = {seed}\ndelay_ms = {DELAY_MS}\nnoise_deg = 0.1\nframe_loss = 0.1\n\
-                     [unit.hil.emulator.plant]\nJ_body_xx = 9.96177e-6\nJ_body_yy = 1.2285e-5\n\
-                     J_body_zz = 2.59077e-6\nm_app = 3.84e-3\nservo_kv = 4e-4\n\
-                     [unit.hil.preflight]\nmax_round_trip_ms = 15.0\n"
-                ),
-            )
+        // The shipped system with this seed, flown for 0.6 s: the flights this test's
+        // tolerances and coverage were set on (the file's 0.8 s is a user's longer look).
+        let system = common::system_variant(SYSTEM, &name, |b| {
+            b.replace("seed = 1\n", &format!("seed = {seed}\n"))
+                .replace("stop_time = 0.8\n", "stop_time = 0.6\n")
         });
         let dir = system.parent().unwrap();
         let (pi, two) = (dir.join("pitch-pi"), dir.join("pitch-2"));

@@ -332,16 +332,27 @@ pub fn fmi3_fmu() -> Option<PathBuf> {
 
 /// The text of `systems/hil-emulated.toml`.
 pub fn hil_emulated() -> String {
+    system_text("hil-emulated.toml")
+}
+
+/// The text of the shipped system file `systems/<file>`.
+pub fn system_text(file: &str) -> String {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    std::fs::read_to_string(root.join("systems/hil-emulated.toml")).unwrap()
+    std::fs::read_to_string(root.join("systems").join(file)).unwrap()
 }
 
 /// `systems/hil-emulated.toml` edited by `edit` (which must change it), written as
 /// `name/name.toml` in the scratch directory.
 pub fn hil_variant(name: &str, edit: impl FnOnce(&str) -> String) -> PathBuf {
-    let base = hil_emulated();
+    system_variant("hil-emulated.toml", name, edit)
+}
+
+/// `systems/<file>` edited by `edit` (which must change it), written as `name/name.toml` in
+/// the scratch directory (its relative FMU paths resolve through `HARPOON_FMU_DIR`).
+pub fn system_variant(file: &str, name: &str, edit: impl FnOnce(&str) -> String) -> PathBuf {
+    let base = system_text(file);
     let text = edit(&base);
-    assert_ne!(text, base, "{name}: the edit changed nothing");
+    assert_ne!(text, base, "{name}: the edit of {file} changed nothing");
     let dir = scratch().join(name);
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join(format!("{name}.toml"));
