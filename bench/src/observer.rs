@@ -58,6 +58,8 @@ pub struct TimeSeriesRecorder {
     boolean_groups: Vec<Group<bool>>,
     /// Integer columns read in one `get_integer` per unit.
     integer_groups: Vec<Group<i32>>,
+    /// The indices of the text columns (each read by its own `get_string`).
+    text_columns: Vec<usize>,
     /// Samples taken so far.
     taken: u64,
     /// One retained sample every `stride` taken.
@@ -112,8 +114,6 @@ struct CsvSink {
     batch: RowBatch,
     /// Values per row: 1 + the columns.
     width: usize,
-    /// Whether any column is a text column.
-    has_text: bool,
     tx: Option<std::sync::mpsc::SyncSender<RowBatch>>,
     /// Rows handed over so far, and the rows the run is expected to hand over in all
     /// ([`TimeSeriesRecorder::reserve`]), if known.
@@ -151,7 +151,6 @@ impl CsvSink {
         cells: Vec<Cell>,
     ) -> Result<CsvSink> {
         let width = cells.len() + 1;
-        let has_text = cells.contains(&Cell::Text);
         let (tx, rx) = std::sync::mpsc::sync_channel::<RowBatch>(Self::BATCHES_IN_FLIGHT);
         let (done_tx, done) = std::sync::mpsc::sync_channel(1);
         let spin = std::thread::available_parallelism().is_ok_and(|n| n.get() > 1);
@@ -171,7 +170,6 @@ impl CsvSink {
                 ..RowBatch::default()
             },
             width,
-            has_text,
             tx: Some(tx),
             rows_sent: 0,
             rows_expected: None,
@@ -462,6 +460,9 @@ impl TimeSeriesRecorder {
             }
         }
         let n = columns.len();
+        let text_columns = (0..n)
+            .filter(|&k| matches!(columns[k].data, ColumnData::Text(_)))
+            .collect();
         let boolean_groups = groups(&columns, VariableType::Boolean);
         let integer_groups = groups(&columns, VariableType::Integer);
         Ok(TimeSeriesRecorder {
@@ -470,6 +471,7 @@ impl TimeSeriesRecorder {
             real_groups,
             boolean_groups,
             integer_groups,
+            text_columns,
             taken: 0,
             stride: 1,
             sink: None,
@@ -579,12 +581,8 @@ impl TimeSeriesRecorder {
         };
         sink.batch.values.push(t);
         sink.batch.values.extend_from_slice(&self.row);
-        if sink.has_text {
-            for (c, text) in self.columns.iter().zip(&self.row_text) {
-                if let ColumnData::Text(_) = c.data {
-                    sink.batch.texts.push(text.clone());
-                }
-            }
+        for &k in &self.text_columns {
+            sink.batch.texts.push(self.row_text[k].clone());
         }
         if sink.batch.values.len() >= CsvSink::ROWS_PER_BATCH * sink.width {
             sink.send()?;
@@ -600,10 +598,11 @@ impl TimeSeriesRecorder {
             return;
         }
         self.time.push(t);
-        for (k, c) in self.columns.iter_mut().enumerate() {
+        let row = self.row.iter().zip(&mut self.row_text);
+        for (c, (&x, text)) in self.columns.iter_mut().zip(row) {
             match &mut c.data {
-                ColumnData::Numeric(v) => v.push(self.row[k]),
-                ColumnData::Text(v) => v.push(std::mem::take(&mut self.row_text[k])),
+                ColumnData::Numeric(v) => v.push(x),
+                ColumnData::Text(v) => v.push(std::mem::take(text)),
             }
         }
         if self.time.len() >= Self::RETAINED {
@@ -676,10 +675,9 @@ impl Observer for TimeSeriesRecorder {
                 self.row[ci] = x as i32 as f64;
             }
         }
-        for (k, c) in self.columns.iter().enumerate() {
-            if let ColumnData::Text(_) = c.data {
-                self.row_text[k] = units[c.unit].get_string(&[c.vr])?.pop().unwrap_or_default();
-            }
+        for &k in &self.text_columns {
+            let c = &self.columns[k];
+            self.row_text[k] = units[c.unit].get_string(&[c.vr])?.pop().unwrap_or_default();
         }
         self.write_row(t)?;
         self.retain_row(t);

@@ -570,3 +570,59 @@ fn rollback_retries_fmi3_discards_in_halves() {
     let x: f64 = last[col("a.x")].parse().unwrap();
     assert!((x - 0.4).abs() < 1e-12, "{x}");
 }
+
+/// The unit's calls on whole scalars of one type go straight to the FMU; a call with an array
+/// element, a Float32, an Int16 or a repeated handle takes the general path. Both give the
+/// same values, and a repeated handle is written once with its last value.
+#[test]
+fn direct_and_general_calls_agree() {
+    use harpoon_bench::unit::SimulationUnit;
+    let Some(path) = common::fmi3_fmu() else {
+        return;
+    };
+    let fmu = ImportedFmu::open(path).unwrap();
+    let mut unit = harpoon_bench::fmi3::FmuUnit::new(&fmu, "u", false).unwrap();
+    unit.setup(0.0, None).unwrap();
+    unit.enter_initialization().unwrap();
+    unit.exit_initialization().unwrap();
+    let h = |unit: &harpoon_bench::fmi3::FmuUnit, name: &str| -> u32 {
+        unit.variable_index(name).unwrap() as u32
+    };
+    let (x, u_f64, u_f32) = (h(&unit, "x"), h(&unit, "u_f64"), h(&unit, "u_f32"));
+    let (u_vec2, y_i32, u_i16) = (h(&unit, "u_vec[2]"), h(&unit, "y_i32"), h(&unit, "u_i16"));
+    let (u_bool, y_bool) = (h(&unit, "u_bool"), h(&unit, "y_bool"));
+    // Reals: direct (Float64 scalars), then general (with an array element and a Float32).
+    unit.set_real(&[u_f64], &[1.5]).unwrap();
+    unit.set_real(&[u_vec2, u_f32], &[7.0, 0.75]).unwrap();
+    unit.do_step(0.0, 0.1).unwrap();
+    let mut direct = [0.0; 2];
+    unit.get_real(&[x, u_f64], &mut direct).unwrap();
+    let mut general = [0.0; 4];
+    unit.get_real(&[x, u_f64, u_vec2, u_f32], &mut general)
+        .unwrap();
+    assert_eq!(direct, general[..2], "the same values either way");
+    assert_eq!(general[1..], [1.5, 7.0, 0.75]);
+    // A repeated handle: written once, the last value.
+    unit.set_real(&[u_f64, u_f64], &[2.0, 3.0]).unwrap();
+    let mut one = [0.0];
+    unit.get_real(&[u_f64], &mut one).unwrap();
+    assert_eq!(one, [3.0]);
+    // Integers: Int32 direct, with an Int16 general.
+    let mut i_direct = [0];
+    unit.get_integer(&[y_i32], &mut i_direct).unwrap();
+    let mut i_general = [0; 2];
+    unit.get_integer(&[y_i32, u_i16], &mut i_general).unwrap();
+    assert_eq!(i_direct[0], i_general[0]);
+    assert_eq!(i_general[1], -32000);
+    // Booleans: direct both ways, and a repeated handle.
+    unit.set_boolean(&[u_bool], &[false]).unwrap();
+    let mut b = [true; 2];
+    unit.get_boolean(&[u_bool, u_bool], &mut b).unwrap();
+    assert_eq!(b, [false, false]);
+    unit.set_boolean(&[u_bool, u_bool], &[false, true]).unwrap();
+    unit.get_boolean(&[u_bool], &mut b[..1]).unwrap();
+    assert!(b[0]);
+    // Wrong lengths and kinds are refused on either path.
+    assert!(unit.set_real(&[u_f64], &[1.0, 2.0]).is_err());
+    assert!(unit.get_real(&[y_bool], &mut one).is_err());
+}

@@ -490,7 +490,22 @@ impl Instance {
         self.log.take()
     }
 
+    /// A call's status as a result: `fmi2OK` and `fmi2Warning` pass, and `fmi2Discard` of
+    /// `fmi2DoStep`; anything else is an error with the FMU's last messages (after
+    /// `fmi2Fatal` or an unknown status the instance is not called again).
+    #[inline]
     fn check(&mut self, function: &'static str, raw: Fmi2StatusRaw) -> Result<Fmi2Status> {
+        match raw.known() {
+            Some(status @ (Fmi2Status::Ok | Fmi2Status::Warning)) => Ok(status),
+            _ => self.check_other(function, raw),
+        }
+    }
+
+    /// [`Instance::check`] for a status other than `fmi2OK` and `fmi2Warning`, off the hot
+    /// path.
+    #[cold]
+    #[inline(never)]
+    fn check_other(&mut self, function: &'static str, raw: Fmi2StatusRaw) -> Result<Fmi2Status> {
         match raw.known() {
             Some(status @ (Fmi2Status::Ok | Fmi2Status::Warning)) => Ok(status),
             Some(Fmi2Status::Discard) if function == "fmi2DoStep" => Ok(Fmi2Status::Discard),

@@ -9,7 +9,6 @@
 //! description before the FMU is called (value references known, of the function's type, as
 //! many values as their elements): an FMU is never handed a buffer of the wrong size.
 
-use std::collections::HashMap;
 use std::ffi::{c_char, CStr, CString};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -48,8 +47,28 @@ pub struct ImportedFmu {
     path: PathBuf,
 }
 
-/// Each value reference's type and number of values (1 for a scalar).
-type Layout = HashMap<u32, (VariableType, usize)>;
+/// Each value reference's type and number of values (1 for a scalar). Every get and set looks
+/// up each of its value references: those below `4 n + 1024` (for `n` variables; the usual
+/// numbering) in a table indexed by value reference, the others (such as FMI 3.0's `time` at
+/// a large number) among entries sorted by value reference, searched by halving.
+struct Layout {
+    dense: Vec<Option<(VariableType, usize)>>,
+    sparse: Vec<(u32, (VariableType, usize))>,
+}
+
+impl Layout {
+    /// The type and number of values of `vr`, if the model description has it.
+    #[inline]
+    fn get(&self, vr: u32) -> Option<&(VariableType, usize)> {
+        match self.dense.get(vr as usize) {
+            Some(entry) => entry.as_ref(),
+            None => {
+                let k = self.sparse.binary_search_by_key(&vr, |&(v, _)| v).ok()?;
+                Some(&self.sparse[k].1)
+            }
+        }
+    }
+}
 
 impl std::fmt::Debug for ImportedFmu {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -255,7 +274,8 @@ impl ImportedFmu {
 
 /// Each variable's value reference with its type (enumerations as Int64) and element count.
 fn layout(md: &ModelDescription) -> Layout {
-    md.model_variables
+    let mut entries: Vec<(u32, (VariableType, usize))> = md
+        .model_variables
         .iter()
         .filter_map(|v| {
             let n = usize::try_from(md.element_count(v)?).ok()?;
@@ -265,7 +285,21 @@ fn layout(md: &ModelDescription) -> Layout {
             };
             Some((v.value_reference, (kind, n)))
         })
-        .collect()
+        .collect();
+    // Value references are unique in a valid description; the last of a repeated one wins, as
+    // it did when this was a map.
+    entries.reverse();
+    entries.sort_by_key(|&(vr, _)| vr);
+    entries.dedup_by_key(|&mut (vr, _)| vr);
+    let limit = 4 * entries.len() + 1024;
+    let split = entries.partition_point(|&(vr, _)| (vr as usize) < limit);
+    let sparse = entries.split_off(split);
+    let top = entries.last().map_or(0, |&(vr, _)| vr as usize + 1);
+    let mut dense = vec![None; top];
+    for (vr, entry) in entries {
+        dense[vr as usize] = Some(entry);
+    }
+    Layout { dense, sparse }
 }
 
 /// Every function of the list, looked up by its C name in order (the first missing one named).
@@ -436,10 +470,25 @@ impl Instance {
     /// The number of values of `vr` (1 for a scalar), if the model description has it.
     #[must_use]
     pub fn element_count(&self, vr: u32) -> Option<usize> {
-        self.layout.get(&vr).map(|&(_, n)| n)
+        self.layout.get(vr).map(|&(_, n)| n)
     }
 
+    /// A call's status as a result: `fmi3OK` and `fmi3Warning` pass, and `fmi3Discard` of
+    /// `fmi3DoStep`; anything else is an error with the FMU's last messages (after
+    /// `fmi3Fatal` or an unknown status the instance is not called again).
+    #[inline]
     fn check(&mut self, function: &'static str, raw: Fmi3StatusRaw) -> Result<Fmi3Status> {
+        match raw.known() {
+            Some(status @ (Fmi3Status::Ok | Fmi3Status::Warning)) => Ok(status),
+            _ => self.check_other(function, raw),
+        }
+    }
+
+    /// [`Instance::check`] for a status other than `fmi3OK` and `fmi3Warning`, off the hot
+    /// path.
+    #[cold]
+    #[inline(never)]
+    fn check_other(&mut self, function: &'static str, raw: Fmi3StatusRaw) -> Result<Fmi3Status> {
         match raw.known() {
             Some(status @ (Fmi3Status::Ok | Fmi3Status::Warning)) => Ok(status),
             Some(Fmi3Status::Discard) if function == "fmi3DoStep" => Ok(Fmi3Status::Discard),
@@ -490,7 +539,7 @@ impl Instance {
         };
         let mut expected = 0usize;
         for vr in vrs {
-            let &(k, n) = self.layout.get(vr).ok_or_else(|| {
+            let &(k, n) = self.layout.get(*vr).ok_or_else(|| {
                 bad(format!(
                     "valueReference {vr} is not in the model description (or its array size is unknown)"
                 ))

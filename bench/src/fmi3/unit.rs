@@ -201,6 +201,9 @@ pub struct FmuUnit {
     events: u64,
     /// How the last discarded step was reported (`fmi3Discard`, ...).
     discard: &'static str,
+    /// The FMU value references of a call that goes straight to the FMU
+    /// ([`FmuUnit::direct`]).
+    direct_vrs: Vec<u32>,
 }
 
 impl FmuUnit {
@@ -232,6 +235,7 @@ impl FmuUnit {
             rollback: None,
             events: 0,
             discard: "fmi3Discard",
+            direct_vrs: Vec::new(),
         })
     }
 
@@ -274,6 +278,27 @@ impl FmuUnit {
             });
         }
         Ok(e)
+    }
+
+    /// Whether a call on `handles` can go straight to the FMU, each handle a whole scalar of
+    /// the FMU type `kind` (and, for a write, `unique`, none repeated): then their FMU value
+    /// references are in `direct_vrs` and the values pass through unconverted, as the general
+    /// path ([`FmuUnit::read`], [`FmuUnit::write`]) would pass them, without its grouping per
+    /// type, its array bookkeeping and its conversions through [`Scalar`].
+    fn direct(&mut self, handles: &[u32], kind: VariableType, unique: bool) -> bool {
+        self.direct_vrs.clear();
+        for &h in handles {
+            match self.elements.get(h as usize) {
+                Some(e) if e.kind == kind && e.size == 1 => self.direct_vrs.push(e.vr),
+                _ => return false,
+            }
+        }
+        // A repeated scalar is written once, with its last value, by the general path.
+        const MAX_DIRECT_WRITE: usize = 64;
+        let vrs = &self.direct_vrs;
+        !unique
+            || (vrs.len() <= MAX_DIRECT_WRITE
+                && (1..vrs.len()).all(|i| !vrs[..i].contains(&vrs[i])))
     }
 
     /// Reads the values of `handles` (each FMU variable read once, in one call per type).
@@ -620,6 +645,9 @@ impl SimulationUnit for FmuUnit {
     }
     fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<()> {
         check_len("get_real", vrs.len(), values.len())?;
+        if self.direct(vrs, VariableType::Float64, false) {
+            return self.instance.get_float64(&self.direct_vrs, values);
+        }
         let read = self.read("get_real", vrs, VariableType::Real)?;
         for (v, s) in values.iter_mut().zip(read) {
             *v = match s {
@@ -631,11 +659,18 @@ impl SimulationUnit for FmuUnit {
         Ok(())
     }
     fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<()> {
+        check_len("set_real", vrs.len(), values.len())?;
+        if self.direct(vrs, VariableType::Float64, true) {
+            return self.instance.set_float64(&self.direct_vrs, values);
+        }
         let values = values.iter().map(|&x| Scalar::F(x)).collect();
         self.write("set_real", vrs, values, VariableType::Real)
     }
     fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> Result<()> {
         check_len("get_integer", vrs.len(), values.len())?;
+        if self.direct(vrs, VariableType::Int32, false) {
+            return self.instance.get_int32(&self.direct_vrs, values);
+        }
         let read = self.read("get_integer", vrs, VariableType::Integer)?;
         for (v, s) in values.iter_mut().zip(read) {
             // Int8 ... Int32, UInt8, UInt16: every value is an i32.
@@ -647,11 +682,18 @@ impl SimulationUnit for FmuUnit {
         Ok(())
     }
     fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Result<()> {
+        check_len("set_integer", vrs.len(), values.len())?;
+        if self.direct(vrs, VariableType::Int32, true) {
+            return self.instance.set_int32(&self.direct_vrs, values);
+        }
         let values = values.iter().map(|&i| Scalar::I(i.into())).collect();
         self.write("set_integer", vrs, values, VariableType::Integer)
     }
     fn get_boolean(&mut self, vrs: &[u32], values: &mut [bool]) -> Result<()> {
         check_len("get_boolean", vrs.len(), values.len())?;
+        if self.direct(vrs, VariableType::Boolean, false) {
+            return self.instance.get_boolean(&self.direct_vrs, values);
+        }
         let read = self.read("get_boolean", vrs, VariableType::Boolean)?;
         for (v, s) in values.iter_mut().zip(read) {
             *v = s == Scalar::B(true);
@@ -659,6 +701,10 @@ impl SimulationUnit for FmuUnit {
         Ok(())
     }
     fn set_boolean(&mut self, vrs: &[u32], values: &[bool]) -> Result<()> {
+        check_len("set_boolean", vrs.len(), values.len())?;
+        if self.direct(vrs, VariableType::Boolean, true) {
+            return self.instance.set_boolean(&self.direct_vrs, values);
+        }
         let values = values.iter().map(|&b| Scalar::B(b)).collect();
         self.write("set_boolean", vrs, values, VariableType::Boolean)
     }

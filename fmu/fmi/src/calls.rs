@@ -260,12 +260,13 @@ pub fn prepare_get<M: Model>(
     if instance.phase == Phase::InitializationMode {
         instance.ensure_initialized(function)?;
     }
-    if !instance.dirty {
+    if !instance.dirty && !instance.calculated {
         let time = instance.time;
         instance
             .model
             .calculate(time)
             .map_err(|e| Failure::rejected(format!("outputs cannot be computed: {e}")))?;
+        instance.calculated = true;
     }
     Ok(())
 }

@@ -253,6 +253,9 @@ pub struct Instance<M: Model> {
     pub stop_time: Option<f64>,
     /// Parameters or inputs changed since the last [`Model::initialize`] (or never initialized).
     pub dirty: bool,
+    /// [`Model::calculate`] ran, and only getters were called since: the calculated values are
+    /// up to date and the next get need not run it again ([`crate::calls::prepare_get`]).
+    pub calculated: bool,
     /// The model.
     pub model: M,
     /// Strings handed out by the last `fmi2GetString`, kept alive until the next one.
@@ -271,6 +274,7 @@ impl<M: Model> Instance<M> {
             start_time: 0.0,
             stop_time: None,
             dirty: true,
+            calculated: false,
             model: M::new(),
             strings: Vec::new(),
             states: HashMap::new(),
@@ -407,6 +411,15 @@ pub fn panic_message(payload: &(dyn Any + Send)) -> String {
     }
 }
 
+/// Whether the FMI function `function` (`fmi2...` or `fmi3...`) only reads: the getters
+/// (`fmi2Get*`, `fmi3Get*`: values, states, status, derivatives) change nothing in the model,
+/// every other function may. (FMI 3.0's `fmi3GetClock` resets a clock; this layer has no
+/// clocks and refuses it.)
+#[inline]
+fn reads_only(function: &str) -> bool {
+    function.as_bytes().get(4..7) == Some(b"Get")
+}
+
 /// Runs one FMI function for the instance behind `c`: lookup, lock, trace under `logAll`,
 /// standard check (`S`'s), phase check against `allowed`, then `body` inside `catch_unwind`.
 /// Failures are logged as `"<function>: <message>"`; a panic puts the instance into the error
@@ -479,6 +492,9 @@ fn run_call<M: Model>(
             };
             instance.logger.status(Status::Error, &message);
             return Status::Error;
+        }
+        if !reads_only(function) {
+            instance.calculated = false;
         }
         match body(instance) {
             Ok(status) => status,

@@ -77,7 +77,8 @@ pub trait Model: Sized + Send + 'static {
 
     /// Brings calculated values up to date with the current inputs at communication time
     /// `time`, before they are read (for outputs that depend directly on inputs). Only called
-    /// once the model is initialized. The default does nothing.
+    /// once the model is initialized, and not again before a call other than a getter
+    /// (`fmi2Get*`, `fmi3Get*`) may have changed the model. The default does nothing.
     fn calculate(&mut self, time: f64) -> Result<(), ModelError> {
         let _ = time;
         Ok(())

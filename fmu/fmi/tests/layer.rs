@@ -1,6 +1,7 @@
 //! The shared layer with a tiny test model exercising what the Harpoon FMUs rarely reach: String
-//! variables, a discarded step (stepFailed state), and a panic inside the model (caught at the C
-//! boundary, instance in the error state, recoverable by fmi2Reset), through FMI 2.0 and FMI 3.0.
+//! variables, a discarded step (stepFailed state), a panic inside the model (caught at the C
+//! boundary, instance in the error state, recoverable by fmi2Reset), through FMI 2.0 and FMI 3.0,
+//! and when the layer runs the model's `calculate`.
 
 use harpoon_fmi::fmi2::abi::*;
 use harpoon_fmi::fmi2::xml;
@@ -14,6 +15,8 @@ pub struct Probe {
     mode: String,
     gain: f64,
     count: Option<f64>,
+    /// `Model::calculate` calls so far.
+    calculations: u32,
 }
 
 type P = Probe;
@@ -34,6 +37,7 @@ static VARIABLES: &[Variable<Probe>] = &[
     },
     real_parameter!(P, "gain", 1, None, "Count increment per second", m => m.gain),
     real_output!(P, "count", 2, Continuous, None, "Integrated gain", m => m.count),
+    real_output!(P, "calculations", 3, Discrete, None, "Model::calculate calls so far", m => Some(f64::from(m.calculations))),
 ];
 
 static INFO: ModelInfo<Probe> = ModelInfo::new(
@@ -61,6 +65,7 @@ impl Model for Probe {
             mode: "normal".into(),
             gain: 1.0,
             count: None,
+            calculations: 0,
         }
     }
     fn initialize(&mut self, _start: f64, _events: &mut Events) -> Result<(), ModelError> {
@@ -82,6 +87,10 @@ impl Model for Probe {
                 Ok(())
             }
         }
+    }
+    fn calculate(&mut self, _time: f64) -> Result<(), ModelError> {
+        self.calculations += 1;
+        Ok(())
     }
     fn snapshot(&self) -> Probe {
         self.clone()
@@ -257,4 +266,38 @@ fn fmi3_panic_in_the_model_is_an_error_not_a_crash() {
     assert_eq!(s.reset(), Fmi3Status::Ok);
     s.initialize();
     assert_eq!(s.do_step(0.0, 0.1), Fmi3Status::Ok);
+}
+
+/// The layer runs `calculate` before the first read after any call but a getter, and not for
+/// reads that follow only reads (values, a saved state): FMI 2.0 and FMI 3.0.
+#[test]
+fn calculate_runs_once_per_change_of_the_model() {
+    let s = probe();
+    let calculations = |s: &Slave| s.get_real(&[3]).unwrap()[0];
+    // Reads, then reads again: one calculation.
+    s.get_real(&[2]).unwrap();
+    let first = calculations(&s);
+    s.get_real(&[2, 3]).unwrap();
+    let saved = s.get_state().unwrap();
+    assert_eq!(calculations(&s), first, "only reads since");
+    // Each call that may change the model: an input set, a step, a restored state.
+    assert_eq!(set_mode(&s, c"normal"), Fmi2Status::Ok);
+    assert_eq!(calculations(&s), first + 1.0, "after a set");
+    assert_eq!(calculations(&s), first + 1.0);
+    assert_eq!(s.do_step(0.0, 0.1), Fmi2Status::Ok);
+    assert_eq!(calculations(&s), first + 2.0, "after a step");
+    assert_eq!(s.set_state(saved), Fmi2Status::Ok);
+    // The restored model counted as it was when saved (`first`), then calculated again.
+    assert_eq!(calculations(&s), first + 1.0, "after a restore");
+
+    // FMI 3.0: the same rule.
+    let s = probe3();
+    let calculations = |s: &harpoon_fmi_testing::fmi3::Slave| s.get_float64(&[3]).unwrap()[0];
+    s.get_float64(&[2]).unwrap();
+    let first = calculations(&s);
+    assert_eq!(calculations(&s), first, "only reads since");
+    assert_eq!(set_mode3(&s, c"normal"), Fmi3Status::Ok);
+    assert_eq!(calculations(&s), first + 1.0, "after a set");
+    assert_eq!(s.do_step(0.0, 0.1), Fmi3Status::Ok);
+    assert_eq!(calculations(&s), first + 2.0, "after a step");
 }
