@@ -268,6 +268,7 @@ impl ImportedFmu {
             name: instance_name.into(),
             states: Vec::new(),
             fatal: false,
+            booleans: Vec::new(),
         })
     }
 }
@@ -361,6 +362,9 @@ pub struct Instance {
     name: String,
     states: Vec<Fmi3FmuState>,
     fatal: bool,
+    /// The bytes of the last `fmi3GetBoolean` / `fmi3SetBoolean` (reused: no allocation per
+    /// call).
+    booleans: Vec<Fmi3Boolean>,
 }
 
 // SAFETY: the instance pointer is used only through &mut self (no concurrent calls); the log
@@ -592,7 +596,9 @@ impl Instance {
     /// `fmi3GetBoolean` (a byte other than 0 is true).
     pub fn get_boolean(&mut self, vrs: &[u32], values: &mut [bool]) -> Result<()> {
         self.check_access("fmi3GetBoolean", VariableType::Boolean, vrs, values.len())?;
-        let mut bytes: Vec<Fmi3Boolean> = vec![0; values.len()];
+        let mut bytes = std::mem::take(&mut self.booleans);
+        bytes.clear();
+        bytes.resize(values.len(), 0);
         // SAFETY: `bytes` holds exactly the elements of `vrs` (checked).
         let s = unsafe {
             (self.loaded.api.get_boolean)(
@@ -603,17 +609,22 @@ impl Instance {
                 bytes.len(),
             )
         };
-        self.check("fmi3GetBoolean", s)?;
-        for (v, b) in values.iter_mut().zip(bytes) {
-            *v = b != 0;
+        let checked = self.check("fmi3GetBoolean", s);
+        if checked.is_ok() {
+            for (v, &b) in values.iter_mut().zip(&bytes) {
+                *v = b != 0;
+            }
         }
-        Ok(())
+        self.booleans = bytes;
+        checked.map(drop)
     }
 
     /// `fmi3SetBoolean`.
     pub fn set_boolean(&mut self, vrs: &[u32], values: &[bool]) -> Result<()> {
         self.check_access("fmi3SetBoolean", VariableType::Boolean, vrs, values.len())?;
-        let bytes: Vec<Fmi3Boolean> = values.iter().map(|&b| b as Fmi3Boolean).collect();
+        let mut bytes = std::mem::take(&mut self.booleans);
+        bytes.clear();
+        bytes.extend(values.iter().map(|&b| b as Fmi3Boolean));
         // SAFETY: `bytes` holds exactly the elements of `vrs` (checked).
         let s = unsafe {
             (self.loaded.api.set_boolean)(
@@ -624,6 +635,7 @@ impl Instance {
                 bytes.len(),
             )
         };
+        self.booleans = bytes;
         self.check("fmi3SetBoolean", s).map(drop)
     }
 
