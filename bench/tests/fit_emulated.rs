@@ -107,9 +107,19 @@ fn two_emulated_flights_identify_the_perturbed_robot() {
         let name = format!("fit-emulated-{seed}");
         // The shipped system with this seed, flown for 0.6 s: the flights this test's
         // tolerances and coverage were set on (the file's 0.8 s is a user's longer look).
+        // Each edit must find its line once: a changed file fails here instead of flying
+        // every seed alike.
+        let edit = |text: &str, from: &str, to: &str| {
+            assert_eq!(
+                text.matches(from).count(),
+                1,
+                "{SYSTEM}: one '{from}' expected"
+            );
+            text.replace(from, to)
+        };
         let system = common::system_variant(SYSTEM, &name, |b| {
-            b.replace("seed = 1\n", &format!("seed = {seed}\n"))
-                .replace("stop_time = 0.8\n", "stop_time = 0.6\n")
+            let b = edit(b, "seed = 1\n", &format!("seed = {seed}\n"));
+            edit(&b, "stop_time = 0.8\n", "stop_time = 0.6\n")
         });
         let dir = system.parent().unwrap();
         let (pi, two) = (dir.join("pitch-pi"), dir.join("pitch-2"));
