@@ -20,6 +20,7 @@ pub(crate) struct Bordered3 {
 
 impl Bordered3 {
     /// Factors the system; `None` if `A` or the Schur complement is singular or not finite.
+    #[inline(always)]
     pub(crate) fn new(
         a: &Matrix3<f64>,
         b: &Vector3<f64>,
@@ -65,6 +66,7 @@ impl Bordered3 {
     /// inverse's corner `1 / s`, without forming `A^-1`: `y = (q - (A^-1 b) . r) / s` (`A`
     /// symmetric, so `b^T A^-1 r = (A^-1 b) . r`), `A^-1 b = adj(A) b / det A`. The same
     /// positive-definiteness test as [`Bordered3::new_spd`]; `None` where it fails.
+    #[inline(always)]
     pub(crate) fn spd_last(
         a: &Matrix3<f64>,
         b: &Vector3<f64>,
@@ -83,6 +85,7 @@ impl Bordered3 {
     }
 
     /// The solution `(x, y)` for the right-hand side `(r, q)`.
+    #[inline(always)]
     pub(crate) fn solve(&self, r: &Vector3<f64>, q: f64) -> (Vector3<f64>, f64) {
         let x0 = self.a_inv * r;
         let y = (q - self.c.dot(&x0)) / self.s;

@@ -24,6 +24,7 @@
 use crate::bordered::Bordered3;
 use crate::carried_trig::CarriedTrig;
 use crate::gear::Gear;
+use crate::instruction_set::{run_on, InstructionSet, Kernel};
 use crate::mechanics::Geometry;
 use crate::moser_veselov::{MoserVeselov, MvError};
 use crate::params::{JointKind, ParamError, PlantParams};
@@ -159,6 +160,7 @@ fn joint_trig_of_any_version<'de, D: serde::Deserializer<'de>>(
 impl Guess {
     /// Linear extrapolation `2 x[k-1] - x[k-2]` for a step of the same size, else the last
     /// solution scaled to the new step.
+    #[inline(always)]
     fn predict(&self, h: f64) -> (Vector3<f64>, Vector3<f64>, f64) {
         match self.prev {
             Some((fb, fa, dt)) if h == self.h => (
@@ -179,6 +181,7 @@ impl Guess {
     /// gains about a factor 10 at 1 ms: the cubic guess is within ~1e-7 rad of the solution,
     /// close enough for one Newton correction to reach round-off (the linear one, 2e-5, needs
     /// two).
+    #[inline(always)]
     fn predict_cubic(&self, h: f64) -> (Vector3<f64>, f64) {
         if h == self.h {
             match (self.prev, self.prev2, self.prev3) {
@@ -199,6 +202,7 @@ impl Guess {
     }
 
     /// The guess after a step of size `h` solved with `(f_b, f_a, dtheta)`.
+    #[inline(always)]
     fn after(
         previous: Option<Guess>,
         h: f64,
@@ -481,6 +485,7 @@ impl JointAxis {
 }
 
 impl RevoluteFrame {
+    #[inline(always)]
     fn new(g: &Geometry, axis: &JointAxis, (c0, s0): (f64, f64), mu_h: f64) -> Self {
         let e0 = So3::about_unit_axis_cs(&g.n, c0, s0);
         let e0_da = e0.matrix() * g.d_a;
@@ -520,6 +525,7 @@ struct RevolutePoint {
 }
 
 impl RevolutePoint {
+    #[inline(always)]
     fn new(
         fr: &RevoluteFrame,
         axis: &JointAxis,
@@ -560,6 +566,7 @@ impl RevolutePoint {
     /// The residual of `P_b- + E0 P_a- = P` and `n . P_a- = p_theta_target`. In the body frame
     /// at `k`: `E0 ((E0^T Dz) x d_a) = Dz x (E0 d_a)` and `n . ((E0^T Dz) x d_a) =
     /// -(n x E0 d_a) . Dz` (`E0 n = n`), so `E0^T Dz` is never formed.
+    #[inline(always)]
     fn residual(
         &self,
         g: &Geometry,
@@ -593,6 +600,7 @@ fn times_hat(m: &Matrix3<f64>, v: &Vector3<f64>) -> Matrix3<f64> {
 /// appendage's coupling terms share one column cross product with `mu/h (d_b - E0 d_a)`, and
 /// the joint row's coupling terms are `M^T (n x mu/h E0 d_a)` (`n^T hat(a) = (n x a)^T`): three
 /// 3x3 products and two column cross products.
+#[inline(always)]
 fn revolute_jacobian(
     g: &Geometry,
     at: &RevolutePoint,
@@ -637,6 +645,7 @@ enum NewtonNext {
     Fail,
 }
 
+#[inline(always)]
 fn newton_next(last: f64, prev: f64, tol: f64) -> NewtonNext {
     if !last.is_finite() {
         NewtonNext::Fail
@@ -1141,6 +1150,18 @@ impl Plant {
         dt: f64,
         cmd: impl Fn(f64) -> Vector3<f64>,
     ) -> Result<(), PlantError> {
+        self.advance_on(InstructionSet::selected(), dt, cmd)
+    }
+
+    /// [`Plant::advance`] with the internal steps compiled for `set` (the baseline if this
+    /// processor lacks `set`). Every compilation steps the same bits; this is for tests and
+    /// benchmarks that compare them.
+    pub fn advance_on(
+        &mut self,
+        set: InstructionSet,
+        dt: f64,
+        cmd: impl Fn(f64) -> Vector3<f64>,
+    ) -> Result<(), PlantError> {
         if !(dt.is_finite() && dt >= 0.0) {
             return Err(PlantError::BadInput(format!(
                 "communication step {dt} s must be finite and >= 0"
@@ -1154,7 +1175,7 @@ impl Plant {
         let t0 = self.state.t;
         for k in 0..n {
             let t_end = t0 + (k + 1) as f64 * h;
-            self.step_subdividing(h, &cmd, t_end, 0)?;
+            self.step_subdividing(set, h, &cmd, t_end, 0)?;
         }
         self.state.cmd = cmd(self.state.t);
         Ok(())
@@ -1162,19 +1183,20 @@ impl Plant {
 
     fn step_subdividing(
         &mut self,
+        set: InstructionSet,
         h: f64,
         cmd: &impl Fn(f64) -> Vector3<f64>,
         t_end: f64,
         depth: u32,
     ) -> Result<(), PlantError> {
-        match self.step_once(h, cmd, t_end) {
+        match self.step_once(set, h, cmd, t_end) {
             Ok(()) => Ok(()),
             Err(e) if depth >= 6 => Err(e),
             Err(_) => {
                 self.state.guess = None;
                 let mid = t_end - 0.5 * h;
-                self.step_subdividing(0.5 * h, cmd, mid, depth + 1)?;
-                self.step_subdividing(0.5 * h, cmd, t_end, depth + 1)
+                self.step_subdividing(set, 0.5 * h, cmd, mid, depth + 1)?;
+                self.step_subdividing(set, 0.5 * h, cmd, t_end, depth + 1)
             }
         }
     }
@@ -1183,6 +1205,7 @@ impl Plant {
     /// accumulating round-off in `t`).
     fn step_once(
         &mut self,
+        set: InstructionSet,
         h: f64,
         cmd: &impl Fn(f64) -> Vector3<f64>,
         t_end: f64,
@@ -1205,17 +1228,21 @@ impl Plant {
                 "joint-rate command {c1:?} at t = {t_end} is not finite"
             )));
         }
-        match self.state.momenta {
-            Momenta::Locked { p } => self.step_locked(h, p)?,
-            Momenta::Revolute { p, p_theta } => self.step_revolute(h, p, p_theta, &c1)?,
-            Momenta::Spherical { p_b, p_a } => self.step_spherical(h, p_b, p_a, &c1)?,
-        }
+        run_on(
+            set,
+            JointStep {
+                plant: self,
+                h,
+                cmd1: &c1,
+            },
+        )?;
         self.state.tau_cmd = c1;
         self.state.t = t_end;
         self.state.steps += 1;
         Ok(())
     }
 
+    #[inline(always)]
     fn step_locked(&mut self, h: f64, p: Vector3<f64>) -> Result<(), PlantError> {
         // Locked momenta come with the locked joint's map (`new`, `check_state`).
         let Some(lock) = self.lock.as_ref() else {
@@ -1258,6 +1285,7 @@ impl Plant {
     /// Newton correction it yields is below the tolerance (typically after one update: the
     /// guess is within ~1e-7 rad, so the first correction leaves ~1e-15), or when the chord
     /// iteration's contraction says the update that led to it left less ([`newton_next`]).
+    #[inline(always)]
     fn step_revolute(
         &mut self,
         h: f64,
@@ -1398,6 +1426,7 @@ impl Plant {
     /// Spherical step: unknowns `F_b`, `F_a`; `P_b- = P_b - h/2 tau[k]`,
     /// `P_a- = P_a + h/2 Q^T tau[k]`; then `P_b = P_b+ - h/2 tau[k+1]`,
     /// `P_a = P_a+ + h/2 Q[k+1]^T tau[k+1]`. Increments as in the revolute step.
+    #[inline(always)]
     fn step_spherical(
         &mut self,
         h: f64,
@@ -1540,5 +1569,28 @@ impl Plant {
         s.tau = tau1;
         s.guess = Some(Guess::after(s.guess, h, f_b, f_a, 0.0));
         Ok(())
+    }
+}
+
+/// One internal LGVI step of the joint's kind, the integrator's hot code: a [`Kernel`], so that
+/// it is compiled for each [`InstructionSet`] (the joints' steps and everything hot they call
+/// are `#[inline(always)]` for that).
+struct JointStep<'a> {
+    plant: &'a mut Plant,
+    h: f64,
+    cmd1: &'a Vector3<f64>,
+}
+
+impl Kernel for JointStep<'_> {
+    type Output = Result<(), PlantError>;
+
+    #[inline(always)]
+    fn run(self) -> Self::Output {
+        let (plant, h) = (self.plant, self.h);
+        match plant.state.momenta {
+            Momenta::Locked { p } => plant.step_locked(h, p),
+            Momenta::Revolute { p, p_theta } => plant.step_revolute(h, p, p_theta, self.cmd1),
+            Momenta::Spherical { p_b, p_a } => plant.step_spherical(h, p_b, p_a, self.cmd1),
+        }
     }
 }

@@ -281,10 +281,10 @@ impl So3 {
         So3(Matrix3::identity() + exp_minus_identity(w))
     }
 
-    /// `R (I + x) = R + R x`, for `x` as in [`So3::from_increment`]. Adding the small product to
-    /// `R` (rather than multiplying by a rounded `I + x`) keeps the rounding errors of a long
-    /// chain of near-identity steps unbiased, so orthogonality wanders like a random walk instead
-    /// of drifting linearly.
+    /// `R (I + x) = R + R x`, for an increment `x = F - I` (as [`exp_minus_identity`] gives).
+    /// Adding the small product to `R` (rather than multiplying by a rounded `I + x`) keeps the
+    /// rounding errors of a long chain of near-identity steps unbiased, so orthogonality wanders
+    /// like a random walk instead of drifting linearly.
     pub(crate) fn compose_increment(&self, x: &Matrix3<f64>) -> Self {
         So3(self.0 + self.0 * x)
     }

@@ -294,3 +294,36 @@ fn outputs_after_set_state_are_of_the_state_set() {
         assert_eq!(fresh.outputs(), early_outputs, "{joint:?}");
     }
 }
+
+/// The internal steps are compiled for the baseline and for x86-64-v3
+/// (`harpoon_dynamics::instruction_set`); both must step the same bits, every joint, at every
+/// communication point, under a command that changes within the step.
+#[test]
+fn every_instruction_set_steps_the_same_bits() {
+    use harpoon_dynamics::InstructionSet;
+    if !InstructionSet::X86_64V3.available() {
+        println!("skipped: this processor has no x86-64-v3, so only the baseline runs");
+        return;
+    }
+    for joint in [JointKind::Locked, JointKind::Revolute, JointKind::Spherical] {
+        let mut p = PlantParams::harpoon_v2();
+        p.joint_type = joint;
+        p.omega_b0 = [0.5, 2.0, -0.3];
+        let mut baseline = Plant::new(p.clone()).unwrap();
+        let mut wide = Plant::new(p).unwrap();
+        let cmd = |t: f64| Vector3::new(3.0 * (7.0 * t).sin(), 40.0 * (10.0 * t).sin(), -t);
+        for k in 0..200 {
+            baseline
+                .advance_on(InstructionSet::Baseline, 5e-3, cmd)
+                .unwrap();
+            wide.advance_on(InstructionSet::X86_64V3, 5e-3, cmd)
+                .unwrap();
+            let (a, b) = (
+                serde_json::to_string(baseline.state()).unwrap(),
+                serde_json::to_string(wide.state()).unwrap(),
+            );
+            assert_eq!(a, b, "{joint:?}: the states differ after step {k}");
+        }
+        assert_eq!(baseline.outputs(), wide.outputs(), "{joint:?}");
+    }
+}
