@@ -592,7 +592,7 @@ impl TimeSeriesRecorder {
 
     /// Keeps the current row if it falls on the stride, halving the retained copy when full.
     fn retain_row(&mut self, t: f64) {
-        let keep = self.taken % self.stride == 0;
+        let keep = self.taken.is_multiple_of(self.stride);
         self.taken += 1;
         if !keep {
             return;

@@ -3,8 +3,7 @@
 //! must be the same bits either way. `systems/flip180.toml` and `roll20-pitch60.toml` (a
 //! spherical joint) run by the CLI twice, once forced to the baseline
 //! (`HARPOON_INSTRUCTION_SET=baseline`): the same results CSV byte for byte. Skips (fails under
-//! `HARPOON_REQUIRE_ALL=1`) when the FMUs are missing; on a processor without x86-64-v3 both
-//! runs are the baseline's and the test says so.
+//! `HARPOON_REQUIRE_ALL=1`) when the FMUs are missing or the processor has no x86-64-v3.
 
 mod common;
 
@@ -47,7 +46,7 @@ fn the_shipped_systems_fly_the_same_bits_on_every_instruction_set() {
         return common::skip("no FMUs: run scripts/build-fmus");
     };
     if !InstructionSet::X86_64V3.available() {
-        println!("this processor has no x86-64-v3: both runs are the baseline's");
+        return common::skip("this processor has no x86-64-v3: both runs would be the baseline's");
     }
     let scratch = common::scratch();
     for system in ["flip180.toml", "roll20-pitch60.toml"] {

@@ -51,7 +51,7 @@ pub fn hex_encode(bytes: &[u8]) -> String {
 #[must_use]
 pub fn hex_decode(text: &str) -> Option<Vec<u8>> {
     let t = text.trim();
-    if t.len() % 2 != 0 || !t.is_ascii() {
+    if !t.len().is_multiple_of(2) || !t.is_ascii() {
         return None;
     }
     (0..t.len())

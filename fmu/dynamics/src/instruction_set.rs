@@ -7,13 +7,16 @@
 //! floating-point operations, so AVX2's wider registers and VEX's three-operand encodings change
 //! only the speed (tests `every_instruction_set_steps_the_same_bits` in
 //! `fmu/dynamics/tests/plant_api.rs` and `bench/tests/instruction_sets.rs`, the shipped FMUs'
-//! flips byte for byte). A processor without x86-64-v3 (before Intel Haswell, AMD Excavator)
-//! runs the baseline. What it gains: BENCHMARKS.md, "Ninth pass".
+//! flips byte for byte). "The same bits" is on one processor: the libm functions the kernel
+//! calls are glibc's choice of variant for the processor, in either compilation. A processor
+//! without x86-64-v3 (before Intel Haswell, AMD Excavator) runs the baseline. What it gains:
+//! BENCHMARKS.md, "Ninth pass".
 
 use std::sync::OnceLock;
 
-/// The environment variable that forces the baseline compilation (`baseline`), e.g. to compare
-/// the two; any other value, or none, lets the processor pick.
+/// The environment variable that forces the baseline compilation (`baseline`, in any case), e.g.
+/// to compare the two; any other value, or none, lets the processor pick. Read once, at the
+/// first kernel run (in an FMU: its first step).
 pub const OVERRIDE_VARIABLE: &str = "HARPOON_INSTRUCTION_SET";
 
 /// An instruction set the hot kernels are compiled for.
@@ -54,7 +57,8 @@ impl InstructionSet {
     pub fn selected() -> Self {
         static SELECTED: OnceLock<InstructionSet> = OnceLock::new();
         *SELECTED.get_or_init(|| {
-            let forced = std::env::var_os(OVERRIDE_VARIABLE).is_some_and(|v| v == "baseline");
+            let forced = std::env::var_os(OVERRIDE_VARIABLE)
+                .is_some_and(|v| v.eq_ignore_ascii_case("baseline"));
             if !forced && Self::X86_64V3.available() {
                 Self::X86_64V3
             } else {
@@ -65,9 +69,10 @@ impl InstructionSet {
 }
 
 /// A hot computation to run in the compilation of an [`InstructionSet`]: `run` must be
-/// `#[inline(always)]` and so must everything hot that it calls, because only code inlined into
-/// [`run_on`]'s x86-64-v3 body is compiled for x86-64-v3.
-pub trait Kernel {
+/// `#[inline(always)]`, and so must the hot functions it calls, because only code inlined into
+/// [`run_on`]'s x86-64-v3 body is compiled for x86-64-v3; a function it calls out of line runs
+/// its baseline compilation.
+pub(crate) trait Kernel {
     /// What the computation returns.
     type Output;
     /// The computation.
@@ -76,7 +81,7 @@ pub trait Kernel {
 
 /// Runs `kernel` compiled for `set` when the processor has it, else as the baseline.
 #[inline]
-pub fn run_on<K: Kernel>(set: InstructionSet, kernel: K) -> K::Output {
+pub(crate) fn run_on<K: Kernel>(set: InstructionSet, kernel: K) -> K::Output {
     #[cfg(target_arch = "x86_64")]
     if set == InstructionSet::X86_64V3 && set.available() {
         // SAFETY: `run_x86_64_v3` is compiled for the features that `available` has just found

@@ -302,7 +302,11 @@ fn outputs_after_set_state_are_of_the_state_set() {
 fn every_instruction_set_steps_the_same_bits() {
     use harpoon_dynamics::InstructionSet;
     if !InstructionSet::X86_64V3.available() {
-        println!("skipped: this processor has no x86-64-v3, so only the baseline runs");
+        let reason = "this processor has no x86-64-v3, so only the baseline runs";
+        if std::env::var_os("HARPOON_REQUIRE_ALL").is_some_and(|v| v == "1") {
+            panic!("required prerequisite missing (HARPOON_REQUIRE_ALL=1): {reason}");
+        }
+        println!("SKIPPED: {reason}");
         return;
     }
     for joint in [JointKind::Locked, JointKind::Revolute, JointKind::Spherical] {
