@@ -18,9 +18,6 @@
 
 mod common;
 
-use std::path::Path;
-use std::process::Command;
-
 /// The emulated robot: harpoon-v2 with the body's inertia x1.3, the appendage's mass x0.8 and
 /// the servo gain x2.
 const TRUTH: [(&str, f64); 3] = [
@@ -64,26 +61,6 @@ fn seeds() -> u64 {
         .unwrap_or(2)
 }
 
-/// `harpoon-bench run SYSTEM --out OUT` with extra arguments; must succeed.
-fn fly(system: &Path, out: &Path, fmu_dir: &Path, extra: &[&str]) {
-    let _ = std::fs::remove_dir_all(out);
-    let o = Command::new(common::bench_bin())
-        .args(["run", &system.display().to_string(), "--out"])
-        .arg(out)
-        .arg("--no-plots")
-        .args(extra)
-        .env("HARPOON_FMU_DIR", fmu_dir)
-        .output()
-        .unwrap();
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{}: {}",
-        out.display(),
-        String::from_utf8_lossy(&o.stderr)
-    );
-}
-
 /// A parameter of `fit.json`.
 fn parameter<'a>(fit: &'a serde_json::Value, name: &str) -> &'a serde_json::Value {
     fit["parameters"]
@@ -123,12 +100,13 @@ fn two_emulated_flights_identify_the_perturbed_robot() {
         });
         let dir = system.parent().unwrap();
         let (pi, two) = (dir.join("pitch-pi"), dir.join("pitch-2"));
-        fly(&system, &pi, &fmu_dir, &[]);
-        fly(
+        common::run_ok(&system, &pi, &fmu_dir, &[], |_| {});
+        common::run_ok(
             &system,
             &two,
             &fmu_dir,
             &["--set", "controller.pitch_d=2.0"],
+            |_| {},
         );
         let fit_dir = dir.join("fit");
         let _ = std::fs::remove_dir_all(&fit_dir);

@@ -9,7 +9,6 @@ mod common;
 
 use harpoon_dynamics::instruction_set::{InstructionSet, OVERRIDE_VARIABLE};
 use std::path::Path;
-use std::process::Command;
 
 /// `harpoon-bench run SYSTEM --out OUT --no-plots` with the FMUs of `fmu_dir`, the kernels forced
 /// to the baseline or not; the results CSV.
@@ -17,26 +16,12 @@ fn results(system: &str, fmu_dir: &Path, out: &Path, baseline: bool) -> Vec<u8> 
     let system = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../systems")
         .join(system);
-    let mut command = Command::new(common::bench_bin());
-    command
-        .arg("run")
-        .arg(&system)
-        .arg("--out")
-        .arg(out)
-        .arg("--no-plots")
-        .env("HARPOON_FMU_DIR", fmu_dir)
-        .env_remove(OVERRIDE_VARIABLE);
-    if baseline {
-        command.env(OVERRIDE_VARIABLE, "baseline");
-    }
-    let o = command.output().expect("run harpoon-bench");
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{}: {}",
-        system.display(),
-        String::from_utf8_lossy(&o.stderr)
-    );
+    common::run_ok(&system, out, fmu_dir, &[], |command| {
+        command.env_remove(OVERRIDE_VARIABLE);
+        if baseline {
+            command.env(OVERRIDE_VARIABLE, "baseline");
+        }
+    });
     std::fs::read(out.join("results.csv")).unwrap()
 }
 

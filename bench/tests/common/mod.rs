@@ -236,6 +236,37 @@ pub fn fit_ok(runs: &[&Path], out: &Path, extra: &[&str], what: &str) -> serde_j
     serde_json::from_str(&std::fs::read_to_string(out.join("fit.json")).unwrap()).unwrap()
 }
 
+/// `harpoon-bench run SYSTEM --out OUT --no-plots EXTRA...` with the FMUs of `fmu_dir`, into
+/// an emptied `OUT`; `configure` may add to the command (e.g. its environment). Must exit 0.
+pub fn run_ok(
+    system: &Path,
+    out: &Path,
+    fmu_dir: &Path,
+    extra: &[&str],
+    configure: impl FnOnce(&mut Command),
+) {
+    let _ = std::fs::remove_dir_all(out);
+    let mut command = Command::new(bench_bin());
+    command
+        .arg("run")
+        .arg(system)
+        .arg("--out")
+        .arg(out)
+        .arg("--no-plots")
+        .args(extra)
+        .env("HARPOON_FMU_DIR", fmu_dir);
+    configure(&mut command);
+    let o = command.output().expect("run harpoon-bench");
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{} -> {}: {}",
+        system.display(),
+        out.display(),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
 /// Runs the CLI with a private TMPDIR; returns (exit code, stdout, stderr, leftover temp entries).
 pub fn run_cli(args: &[&str]) -> (i32, String, String, Vec<String>) {
     let tmp = tempfile::tempdir_in(scratch()).unwrap();
